@@ -275,7 +275,7 @@ class InattentionMonitor(Model):
         return InattentionOutputs(self.inattention_index(state, inputs), a_i, a_max, best_yaw,
                                   state.eyes_off_time, state.warning, state.warning_count)
 
-    def step(self, state: InattentionState, inputs: InattentionInputs, dt: float) -> InattentionState:
+    def step(self, state: InattentionState, inputs: InattentionInputs, t: float, dt: float) -> InattentionState:
         s_eye = self._sight(state, inputs)[3]
         off_road = self.inattention_index(state, inputs) > self.params.off_road_threshold
         eyes_off = state.eyes_off_time + dt if off_road else 0.0

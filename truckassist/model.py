@@ -5,7 +5,8 @@ for its ``Parameters``, ``Inputs``, ``Outputs`` and ``State``, and three pure me
 
 - ``initial_state()``                 the state at the start time,
 - ``outputs(state, inputs)``          the outputs at a communication point,
-- ``step(state, inputs, dt)``         the state one step ``dt`` later, inputs held.
+- ``step(state, inputs, t, dt)``      the state at ``t + dt`` from the state at ``t``,
+                                        inputs held over the step.
 
 Fields carry their unit, description and valid range as dataclass metadata
 (:func:`quantity`), so that every wrapper (the FMUs, a plain Python loop, a sweep)
@@ -137,5 +138,5 @@ class Model:
     def outputs(self, state: Any, inputs: Any) -> Any:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def step(self, state: Any, inputs: Any, dt: float) -> Any:  # pragma: no cover - abstract
+    def step(self, state: Any, inputs: Any, t: float, dt: float) -> Any:  # pragma: no cover - abstract
         raise NotImplementedError

@@ -131,7 +131,7 @@ class Truck(Model):
             return math.copysign(k_max, omega_cmd)
         return previous
 
-    def step(self, state: TruckState, inputs: TruckInputs, dt: float) -> TruckState:
+    def step(self, state: TruckState, inputs: TruckInputs, t: float, dt: float) -> TruckState:
         p = self.params
         u_cmd = min(max(inputs.u_cmd, 0.0), p.max_speed)
         curvature = self.command_curvature(u_cmd, inputs.omega_cmd, state.curvature)

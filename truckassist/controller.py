@@ -1,0 +1,158 @@
+"""Desired speed (eq. 3) and the shared control law of the assistant (eq. 8-10).
+
+    v_d    = v_max / (1 + k1 |rho| + k2 |Upsilon|)                       (eq. 3)
+             along the path tangent at h_d
+    v_ref  = J(theta)^-1 (i_p v_d + W (h_d - h) / T0) + (1 - i_p) v_h      (eq. 10)
+    W      = diag(w_m / (1 + |h~_m|)),  0 < w_m < 1                        (eq. 8, section g)
+
+The assistant's share grows with the inattention index i_p and the driver's share
+v_h = (u_h, omega_h) shrinks with it. When the commanded speed exceeds v_d, it is
+brought down to v_d keeping the commanded curvature (Fig. 13). With the assistant
+off, v_ref = v_h (Fig. 10a).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import Model, quantity
+from .path import Path, TrackingErrors, tracking_errors
+from .tracks import resolve_track
+
+__all__ = ["ControllerParameters", "AssistController", "desired_speed", "shared_control"]
+
+
+def desired_speed(v_max: float, k1: float, k2: float, rho: float, curvature: float) -> float:
+    """Eq. 3: the desired speed from the position error and the path curvature."""
+    return v_max / (1.0 + k1 * abs(rho) + k2 * abs(curvature))
+
+
+def shared_control(theta: float, a: float, i_p: float, v_d: np.ndarray, error: np.ndarray,
+                   weights: tuple[float, float], sample_time: float, v_h: np.ndarray) -> np.ndarray:
+    """Eq. 10: (u, omega) from the assistant's and the driver's shares.
+
+    Parameters
+    ----------
+    theta : float
+        Heading of the truck, rad.
+    a : float
+        Distance of the point of interest ahead of the rear axle, m.
+    i_p : float
+        Inattention index in [0, 1].
+    v_d : ndarray, shape (2,)
+        Desired velocity of the point h (eq. 3 along the path tangent), m/s.
+    error : ndarray, shape (2,)
+        h_d - h, m.
+    weights : (float, float)
+        w_x, w_y of the error weight W, each in (0, 1).
+    sample_time : float
+        T0, s.
+    v_h : ndarray, shape (2,)
+        The driver's (u_h, omega_h).
+    """
+    w = np.array([weights[0] / (1.0 + abs(error[0])), weights[1] / (1.0 + abs(error[1]))])
+    b = i_p * v_d + w * error / sample_time
+    c, s = math.cos(theta), math.sin(theta)
+    v1 = np.array([c * b[0] + s * b[1], (-s * b[0] + c * b[1]) / a])  # J(theta)^-1 b
+    return v1 + (1.0 - i_p) * np.asarray(v_h)
+
+
+@dataclass(frozen=True)
+class ControllerParameters:
+    track: str = quantity("day", None, "Built-in track name or CSV file of x,y points")
+    lane_width: float = quantity(3.5, "m", "Lane width", low=1.0, high=10.0)
+    truck_width: float = quantity(2.55, "m", "Width of the truck, for leaving the lane", low=0.5, high=5.0)
+    a: float = quantity(1.5, "m", "Distance of the point of interest h ahead of the rear axle", low=0.0, high=15.0, low_open=True)
+    v_max: float = quantity(22.0, "m/s", "Largest desired speed on the path (eq. 3)", low=0.0, high=60.0, low_open=True)
+    k1: float = quantity(0.5, "1/m", "Weight of the position error in eq. 3", low=0.0)
+    k2: float = quantity(60.0, "m", "Weight of the path curvature in eq. 3", low=0.0)
+    w_x: float = quantity(0.05, "1", "Error weight w_x of eq. 8", low=0.0, high=1.0, low_open=True, high_open=True)
+    w_y: float = quantity(0.05, "1", "Error weight w_y of eq. 8", low=0.0, high=1.0, low_open=True, high_open=True)
+    sample_time: float = quantity(0.02, "s", "T0 of eq. 8-10; should equal the macro step", low=0.0, high=10.0, low_open=True)
+    limit_speed: bool = quantity(True, None, "Bring a speed above v_d down to v_d (Fig. 13)")
+    assist_enabled: bool = quantity(True, None, "False: the assistant is off and v_ref = v_h (Fig. 10a)")
+
+
+@dataclass(frozen=True)
+class ControllerInputs:
+    x: float = quantity(0.0, "m", "x of the point of interest h")
+    y: float = quantity(0.0, "m", "y of the point of interest h")
+    theta: float = quantity(0.0, "rad", "Heading of the truck")
+    i_p: float = quantity(0.0, "1", "Inattention index")
+    u_h: float = quantity(0.0, "m/s", "Driver's speed command")
+    omega_h: float = quantity(0.0, "rad/s", "Driver's yaw-rate command")
+
+
+@dataclass(frozen=True)
+class ControllerState:
+    s: float | None  # arc length of h_d at the last step
+
+
+@dataclass(frozen=True)
+class ControllerOutputs:
+    u_ref: float = quantity(0.0, "m/s", "Speed of v_ref")
+    omega_ref: float = quantity(0.0, "rad/s", "Yaw rate of v_ref")
+    v_d: float = quantity(0.0, "m/s", "Desired speed of eq. 3")
+    rho: float = quantity(0.0, "m", "Distance from h to h_d")
+    theta_err: float = quantity(0.0, "rad", "Heading error theta~")
+    curvature: float = quantity(0.0, "1/m", "Signed path curvature at h_d (eq. 4)")
+    x_d: float = quantity(0.0, "m", "x of the closest path point h_d")
+    y_d: float = quantity(0.0, "m", "y of the closest path point h_d")
+    progress: float = quantity(0.0, "m", "Arc length of h_d along the path")
+    lateral_error: float = quantity(0.0, "m", "Signed lateral offset of h from the path, left positive")
+    out_of_lane: bool = quantity(False, None, "The truck's side is past a lane edge")
+
+
+class AssistController(Model):
+    """Eq. 3 and eq. 8-10 on one path."""
+
+    Parameters = ControllerParameters
+    Inputs = ControllerInputs
+    Outputs = ControllerOutputs
+    State = ControllerState
+    feedthrough = {name: ("x", "y", "theta", "i_p", "u_h", "omega_h") for name in ("u_ref", "omega_ref")} | {
+        name: ("x", "y", "theta") for name in ("v_d", "rho", "theta_err", "curvature", "x_d", "y_d",
+                                                "progress", "lateral_error", "out_of_lane")}
+
+    def __init__(self, params: ControllerParameters | None = None):
+        super().__init__(params)
+        self.path: Path = resolve_track(self.params.track)
+        self._memo = (None, None)
+
+    def initial_state(self) -> ControllerState:
+        return ControllerState(None)
+
+    def errors(self, state: ControllerState, inputs: ControllerInputs) -> TrackingErrors:
+        key = (inputs.x, inputs.y, inputs.theta, state.s)
+        if self._memo[0] != key:
+            self._memo = (key, tracking_errors(self.path, inputs.x, inputs.y, inputs.theta, state.s))
+        return self._memo[1]
+
+    def command(self, err: TrackingErrors, inputs: ControllerInputs) -> tuple[float, float, float]:
+        """(u_ref, omega_ref, v_d) for the errors of this step."""
+        p = self.params
+        v_d = desired_speed(p.v_max, p.k1, p.k2, err.rho, err.closest.curvature)
+        if not p.assist_enabled:
+            return inputs.u_h, inputs.omega_h, v_d
+        i_p = min(max(inputs.i_p, 0.0), 1.0)
+        heading = err.closest.heading
+        u, omega = shared_control(inputs.theta, p.a, i_p, v_d * np.array([math.cos(heading), math.sin(heading)]),
+                                  np.array([err.x_err, err.y_err]), (p.w_x, p.w_y), p.sample_time,
+                                  np.array([inputs.u_h, inputs.omega_h]))
+        if p.limit_speed and u > v_d:
+            omega *= v_d / u  # same curvature, lower speed
+            u = v_d
+        return float(u), float(omega), v_d
+
+    def outputs(self, state: ControllerState, inputs: ControllerInputs) -> ControllerOutputs:
+        err = self.errors(state, inputs)
+        u, omega, v_d = self.command(err, inputs)
+        half_free = 0.5 * (self.params.lane_width - self.params.truck_width)
+        c = err.closest
+        return ControllerOutputs(u, omega, v_d, err.rho, err.heading_err, c.curvature, c.x, c.y, c.s,
+                                 err.lateral, abs(err.lateral) > half_free)
+
+    def step(self, state: ControllerState, inputs: ControllerInputs, t: float, dt: float) -> ControllerState:
+        return ControllerState(self.errors(state, inputs).closest.s)

@@ -1,0 +1,255 @@
+"""A synthetic distracted driver in place of the person in the headset, and replay of traces.
+
+Gaze. The driver looks at the road (head toward the far point, that is into the
+curve) and now and then glances away: at the navigation display, a phone, or a
+mirror. Off-road glance durations are log-normal, median 1.1 s and log-sd 0.45, cut
+at 4.6 s: most glances are under 2 s (NHTSA visual-manual distraction guidelines,
+2013: 85 % of glances at most 2 s) with a tail to about 4.6 s as seen in the 100-Car
+naturalistic study. On-road gaps between glances are exponential. Glance ``i`` is
+drawn from a generator seeded by ``(seed, i)``, so a run is reproducible from
+``seed`` alone and does not depend on the step size.
+
+Steering. The two-point visual control model of Salvucci & Gray (2004, Perception
+33:1233): the steering(-wheel) angle phi changes as
+
+    dphi = k_far dtheta_far + k_near dtheta_near + k_I theta_near dt
+
+with theta_near, theta_far the visual angles of a near point and a far point on
+the road, perceived after a reaction delay. While the eyes are off the road the
+wheel is held and no percept is taken; when they return, the model catches up
+with the change of the angles during the glance.
+
+Speed. The driver's speed command moves toward a preferred speed (which may exceed
+the limit) and eases off in curves to a comfortable lateral acceleration.
+
+Replay. With ``replay_file`` set, head yaw, steering-wheel angle and speed come
+from a recorded CSV trace (columns ``time, head_yaw, steering_wheel_angle, speed``
+in s, rad, rad, m/s), interpolated linearly and held after its end.
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import Model, quantity
+from .path import wrap_angle
+from .tracks import resolve_track
+
+__all__ = ["DriverParameters", "Driver", "Glance", "glance", "load_trace"]
+
+# Where the eyes go when they leave the road: (yaw left-positive, rad; probability).
+GLANCE_TARGETS = (
+    (math.radians(35.0), 0.35),    # navigation display, centre console
+    (math.radians(25.0), 0.25),    # phone held low and right
+    (math.radians(-60.0), 0.25),   # left mirror (left-hand drive)
+    (math.radians(65.0), 0.15),    # right mirror
+)
+_TARGET_YAWS = np.array([t[0] for t in GLANCE_TARGETS])
+_TARGET_CDF = np.cumsum([t[1] for t in GLANCE_TARGETS])
+
+
+@dataclass(frozen=True)
+class Glance:
+    """One off-road glance: the on-road gap before it, its duration and where it goes."""
+
+    gap: float
+    duration: float
+    yaw: float
+
+
+@dataclass(frozen=True)
+class DriverParameters:
+    track: str = quantity("day", None, "Built-in track name or CSV file of x,y points")
+    replay_file: str = quantity("", None, "CSV trace (time, head_yaw, steering_wheel_angle, speed) to replay; empty: synthetic driver")
+    seed: int = quantity(1, None, "Seed of the glance schedule", low=0)
+    wheelbase: float = quantity(3.70, "m", "Wheelbase L", low=0.5, high=15.0)
+    steering_ratio: float = quantity(15.0, "1", "Steering ratio rd", low=1.0, high=40.0)
+    max_wheel_angle: float = quantity(math.radians(30.0), "rad", "Road-wheel lock angle", low=0.0, high=math.radians(89.0), low_open=True)
+    eye_offset: float = quantity(4.0, "m", "Driver's eye ahead of the rear axle", low=-5.0, high=20.0)
+    preferred_speed: float = quantity(24.0, "m/s", "Speed the driver wants on a straight", low=0.0)
+    initial_speed: float = quantity(20.0, "m/s", "Speed command at the start", low=0.0)
+    speed_time_constant: float = quantity(4.0, "s", "Time constant of the speed command", low=0.0, low_open=True)
+    comfort_lateral_acceleration: float = quantity(1.8, "m/s2", "Lateral acceleration the driver accepts in curves", low=0.0, low_open=True)
+    reaction_time: float = quantity(0.3, "s", "Delay between what the eyes see and the hands", low=0.0, high=2.0)
+    near_distance: float = quantity(8.0, "m", "Distance of the near point ahead of the eye", low=1.0)
+    far_time: float = quantity(2.0, "s", "Time headway of the far point", low=0.1)
+    far_min_distance: float = quantity(20.0, "m", "Least distance of the far point", low=1.0)
+    k_far: float = quantity(2.0, "1", "Gain of the far-point angle change", low=0.0)
+    k_near: float = quantity(1.5, "1", "Gain of the near-point angle change", low=0.0)
+    k_integral: float = quantity(1.0, "1/s", "Gain of the near-point angle", low=0.0)
+    gap_mean: float = quantity(6.0, "s", "Mean on-road time between glances (exponential)", low=0.0, low_open=True)
+    gap_min: float = quantity(1.5, "s", "Least on-road time between glances", low=0.0)
+    glance_median: float = quantity(1.1, "s", "Median off-road glance duration (log-normal)", low=0.0, low_open=True)
+    glance_log_sd: float = quantity(0.45, "1", "Log-sd of the glance duration", low=0.0)
+    glance_max: float = quantity(4.6, "s", "Longest glance", low=0.0, low_open=True)
+    head_time_constant: float = quantity(0.12, "s", "Time constant of head turns", low=0.0, low_open=True)
+
+
+@functools.lru_cache(maxsize=64)
+def glance(params: DriverParameters, index: int) -> Glance:
+    """Glance number ``index`` of the schedule of ``params.seed``."""
+    rng = np.random.default_rng([params.seed, index])
+    gap = params.gap_min + rng.exponential(params.gap_mean - min(params.gap_min, 0.5 * params.gap_mean))
+    duration = min(params.glance_median * math.exp(params.glance_log_sd * rng.standard_normal()), params.glance_max)
+    yaw = float(_TARGET_YAWS[int(np.searchsorted(_TARGET_CDF, rng.random() * _TARGET_CDF[-1]))])
+    return Glance(float(gap), float(duration), yaw)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_trace(filename: str, mtime: float) -> np.ndarray:
+    try:
+        with open(filename, encoding="utf-8") as f:
+            header = f.readline()
+            data = np.loadtxt(f, delimiter=",", ndmin=2)
+    except OSError as e:
+        raise ValueError(f"replay file '{filename}': {e.strerror}") from None
+    except ValueError as e:
+        raise ValueError(f"replay file '{filename}': {e}") from None
+    names = [n.strip().strip('"') for n in header.split(",")]
+    wanted = ["time", "head_yaw", "steering_wheel_angle", "speed"]
+    missing = [n for n in wanted if n not in names]
+    if missing:
+        raise ValueError(f"replay file '{filename}': missing column(s) {', '.join(missing)} in the header")
+    trace = data[:, [names.index(n) for n in wanted]]
+    if len(trace) < 1 or np.any(np.diff(trace[:, 0]) < 0.0) or not np.all(np.isfinite(trace)):
+        raise ValueError(f"replay file '{filename}': needs finite rows with non-decreasing time")
+    trace.setflags(write=False)
+    return trace
+
+
+def load_trace(filename: str) -> np.ndarray:
+    """A recorded trace, columns time, head_yaw, steering_wheel_angle, speed (cached per process)."""
+    try:
+        mtime = os.path.getmtime(filename)
+    except OSError:
+        raise ValueError(f"replay file '{filename}' cannot be read") from None
+    return _cached_trace(filename, mtime)
+
+
+@dataclass(frozen=True)
+class DriverInputs:
+    x_rear: float = quantity(0.0, "m", "x of the rear-axle centre")
+    y_rear: float = quantity(0.0, "m", "y of the rear-axle centre")
+    theta: float = quantity(0.0, "rad", "Heading of the truck")
+    u: float = quantity(0.0, "m/s", "Speed of the truck")
+
+
+@dataclass(frozen=True)
+class DriverState:
+    time: float                    # end of the last step
+    s: float | None                # arc length of the eye's closest point
+    head_yaw: float
+    wheel: float                   # steering-wheel angle
+    u_cmd: float
+    eyes_on_road: bool
+    glance_index: int              # the glance now under way, or the next one
+    phase_end: float               # time the current gap or glance ends
+    percepts: tuple                # ((time, theta_near, theta_far), ...) not yet older than the delay
+    last_near: float | None        # the percept the wheel last acted on
+    last_far: float | None
+
+
+@dataclass(frozen=True)
+class DriverOutputs:
+    u_h: float = quantity(0.0, "m/s", "Driver's speed command u_h")
+    omega_h: float = quantity(0.0, "rad/s", "Driver's yaw-rate command omega_h = u_h tan(phi / rd) / L")
+    steering_wheel_angle: float = quantity(0.0, "rad", "Steering-wheel angle phi the driver holds")
+    head_yaw: float = quantity(0.0, "rad", "Head yaw relative to the truck, left positive")
+    eyes_on_road: bool = quantity(True, None, "The driver is looking at the road")
+
+
+class Driver(Model):
+    """The synthetic driver (or the replay of a trace) of the module docstring."""
+
+    Parameters = DriverParameters
+    Inputs = DriverInputs
+    Outputs = DriverOutputs
+    State = DriverState
+    feedthrough = {}
+
+    def __init__(self, params: DriverParameters | None = None):
+        super().__init__(params)
+        self.path = resolve_track(self.params.track)
+        self.trace = load_trace(self.params.replay_file) if self.params.replay_file else None
+
+    def validate(self) -> list[str]:
+        problems = super().validate()
+        if self.params.gap_min > self.params.gap_mean:
+            problems.append("parameter 'gap_min' must not exceed 'gap_mean'")
+        return problems
+
+    def initial_state(self) -> DriverState:
+        first = glance(self.params, 0)
+        return DriverState(0.0, None, 0.0, 0.0, self.params.initial_speed, True, 0, first.gap, (), None, None)
+
+    # -- replay ------------------------------------------------------------------
+    def _replay(self, time: float) -> tuple[float, float, float]:
+        t = self.trace[:, 0]
+        return tuple(float(np.interp(time, t, self.trace[:, j])) for j in (1, 2, 3))
+
+    # -- perception --------------------------------------------------------------
+    def percept(self, inputs: DriverInputs, s_hint: float | None) -> tuple[float, float, float, float]:
+        """(theta_near, theta_far, curvature at the far point, arc length of the eye)."""
+        p = self.params
+        c, s = math.cos(inputs.theta), math.sin(inputs.theta)
+        ex, ey = inputs.x_rear + p.eye_offset * c, inputs.y_rear + p.eye_offset * s
+        s_eye = self.path.closest_point(ex, ey, s_hint).s
+        far = max(p.far_time * inputs.u, p.far_min_distance)
+        x, y, _, curvature = self.path.sample(np.array([s_eye + p.near_distance, s_eye + far]))
+        angles = wrap_angle(np.arctan2(y - ey, x - ex) - inputs.theta)
+        return float(angles[0]), float(angles[1]), float(curvature[1]), s_eye
+
+    def outputs(self, state: DriverState, inputs: DriverInputs | None = None) -> DriverOutputs:
+        p = self.params
+        if self.trace is not None:
+            head_yaw, wheel, u_cmd = self._replay(state.time)
+            eyes_on = True
+        else:
+            head_yaw, wheel, u_cmd, eyes_on = state.head_yaw, state.wheel, state.u_cmd, state.eyes_on_road
+        omega = u_cmd * math.tan(wheel / p.steering_ratio) / p.wheelbase
+        return DriverOutputs(u_cmd, omega, wheel, head_yaw, eyes_on)
+
+    def step(self, state: DriverState, inputs: DriverInputs, t: float, dt: float) -> DriverState:
+        p = self.params
+        t_end = t + dt
+        if self.trace is not None:
+            return dataclasses.replace(state, time=t_end)
+        near, far, far_curvature, s_eye = self.percept(inputs, state.s)
+
+        # percepts reach the hands after the reaction delay
+        percepts = state.percepts + ((t, near, far),)
+        due = [q for q in percepts if q[0] <= t - p.reaction_time + 1e-9]
+        percepts = tuple(q for q in percepts if q[0] > t - p.reaction_time + 1e-9)
+        wheel, last_near, last_far = state.wheel, state.last_near, state.last_far
+        if due and state.eyes_on_road:
+            _, seen_near, seen_far = due[-1]
+            if last_near is not None:
+                wheel += (p.k_far * (seen_far - last_far) + p.k_near * (seen_near - last_near)
+                          + p.k_integral * seen_near * dt)
+            last_near, last_far = seen_near, seen_far
+        lock = p.steering_ratio * p.max_wheel_angle
+        wheel = min(max(wheel, -lock), lock)
+
+        # speed: toward the preferred speed, eased in curves
+        target = p.preferred_speed
+        if abs(far_curvature) > 1e-9:
+            target = min(target, math.sqrt(p.comfort_lateral_acceleration / abs(far_curvature)))
+        u_cmd = target + (state.u_cmd - target) * math.exp(-dt / p.speed_time_constant)
+
+        # gaze: the glance schedule, and the head following it
+        eyes_on, index, phase_end = state.eyes_on_road, state.glance_index, state.phase_end
+        while t_end >= phase_end:
+            if eyes_on:
+                eyes_on, phase_end = False, phase_end + glance(p, index).duration
+            else:
+                index += 1
+                eyes_on, phase_end = True, phase_end + glance(p, index).gap
+        gaze_target = far if eyes_on else glance(p, index).yaw
+        head_yaw = gaze_target + (state.head_yaw - gaze_target) * math.exp(-dt / p.head_time_constant)
+        return DriverState(t_end, s_eye, head_yaw, wheel, u_cmd, eyes_on, index, phase_end,
+                           percepts, last_near, last_far)
