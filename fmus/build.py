@@ -1,0 +1,141 @@
+"""Build the project's FMUs with pythonfmu, each bundling the core and the glue.
+
+``build_fmus()`` writes ``build/fmus/<Model>.fmu`` for every model of :data:`FMUS`
+whose sources changed since its last build (the digest of its sources is stored in
+the FMU's ``resources/fingerprint.txt``). The builds run in a child process:
+pythonfmu imports each script to write its model description, and those modules
+must not stay behind in the caller's ``sys.modules``.
+
+Run as ``python -m fmus.build [--out DIR] [--force] [MODEL ...]``.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import subprocess
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+CORE = ROOT / "truckassist"
+GLUE = HERE / "truckfmu.py"
+DEFAULT_OUT = ROOT / "build" / "fmus"
+
+# model name (the FMU's file and modelIdentifier) -> folder under fmus/
+FMUS = {
+    "TruckKinematics": "truck_kinematics",
+    "AssistController": "assist_controller",
+    "Inattention": "inattention",
+    "SteeringFeedback": "steering_feedback",
+    "Driver": "driver",
+}
+
+BUILD_OPTIONS = dict(
+    needsExecutionTool=False,
+    canHandleVariableCommunicationStepSize=True,
+    canGetAndSetFMUstate=True,
+    canSerializeFMUstate=True,
+)
+
+
+def script_of(model: str) -> Path:
+    """The pythonfmu script of a model: ``fmus/<folder>/<folder>_fmu.py``."""
+    folder = FMUS[model]
+    return HERE / folder / f"{folder}_fmu.py"
+
+
+def _digest(paths) -> str:
+    h = hashlib.sha256()
+    for p in paths:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def source_digest(model: str) -> str:
+    """Digest of everything that goes into one FMU, and of the way it is built."""
+    import pythonfmu
+
+    sources = [script_of(model), GLUE, Path(__file__).resolve(), *sorted(CORE.glob("*.py"))]
+    return _digest(sources) + f" pythonfmu={pythonfmu.__version__}"
+
+
+def fingerprint_text(model: str) -> str:
+    """What ``resources/fingerprint.txt`` of a fresh build of ``model`` holds."""
+    sys.path.insert(0, str(HERE))
+    try:
+        import truckfmu
+    finally:
+        sys.path.remove(str(HERE))
+    return truckfmu._core_fingerprint() + f"build={source_digest(model)}\n"
+
+
+def built_fingerprint(fmu: Path) -> str | None:
+    """The fingerprint stored in a built FMU, or None if there is none."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            return z.read("resources/fingerprint.txt").decode()
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return None
+
+
+def is_current(model: str, out_dir: Path = DEFAULT_OUT) -> bool:
+    fmu = Path(out_dir) / f"{model}.fmu"
+    stored = built_fingerprint(fmu)
+    return stored is not None and stored.endswith(f"build={source_digest(model)}\n")
+
+
+def build_fmus(models=None, out_dir: Path = DEFAULT_OUT, force: bool = False) -> dict[str, Path]:
+    """Build the FMUs whose sources changed (all with ``force``); returns model -> .fmu path.
+
+    Raises
+    ------
+    RuntimeError
+        With pythonfmu's message when a build fails.
+    """
+    models = list(FMUS) if models is None else list(models)
+    unknown = [m for m in models if m not in FMUS]
+    if unknown:
+        raise ValueError(f"unknown FMU(s) {', '.join(unknown)}; the project builds {', '.join(FMUS)}")
+    out_dir = Path(out_dir)
+    stale = [m for m in models if force or not is_current(m, out_dir)]
+    if stale:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        run = subprocess.run([sys.executable, "-m", "fmus.build", "--child", "--out", str(out_dir), *stale],
+                             cwd=ROOT, capture_output=True, text=True)
+        if run.returncode != 0:
+            raise RuntimeError(f"building {', '.join(stale)} failed:\n{run.stderr.strip() or run.stdout.strip()}")
+    return {m: out_dir / f"{m}.fmu" for m in models}
+
+
+def _build_in_this_process(model: str, out_dir: Path) -> Path:
+    from pythonfmu.builder import FmuBuilder
+
+    with tempfile.TemporaryDirectory(prefix="fingerprint_") as tmp:
+        fingerprint = Path(tmp) / "fingerprint.txt"
+        fingerprint.write_text(fingerprint_text(model))
+        return FmuBuilder.build_FMU(script_of(model), dest=out_dir / f"{model}.fmu",
+                                    project_files=[CORE, GLUE, fingerprint], **BUILD_OPTIONS)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m fmus.build", description=__doc__.splitlines()[0])
+    parser.add_argument("models", nargs="*", help=f"models to build (default all: {', '.join(FMUS)})")
+    parser.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default build/fmus)")
+    parser.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child:
+        for model in args.models:
+            _build_in_this_process(model, Path(args.out))
+        return 0
+    for model, path in build_fmus(args.models or None, Path(args.out), args.force).items():
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

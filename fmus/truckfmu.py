@@ -1,0 +1,248 @@
+"""The one glue between a core model (``truckassist.model.Model``) and pythonfmu.
+
+Every FMU script of this project is a subclass of :class:`CoreModelSlave` that names
+its core model; this module turns the model's dataclasses into FMI variables and
+its three methods into the FMI calls:
+
+- parameters (causality parameter, fixed), inputs and outputs come from the fields
+  of ``Parameters``, ``Inputs`` and ``Outputs``, with their unit, description and
+  start value;
+- outputs are evaluated lazily from the state and the current inputs, so outputs
+  with direct feedthrough (``Model.feedthrough``) are right when an importer reads
+  them after setting inputs, and others cost nothing extra;
+- ``do_step`` calls ``Model.step`` once;
+- the FMU state holds every variable and the model's whole state (pythonfmu alone
+  would save only the registered variables);
+- ``to_xml`` adds units, display units, output dependencies and InitialUnknowns to
+  the model description that pythonfmu writes.
+
+This file is bundled into every FMU as the top-level module ``truckfmu``, next to
+the ``truckassist`` package; ``fingerprint.txt`` records the digests of both so that
+an FMU refuses to run with a different copy already imported in the process.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import os
+import sys
+from typing import Any
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
+
+import truckassist
+from truckassist.model import state_from_plain, state_to_plain
+
+__all__ = ["CoreModelSlave", "UNITS", "GLUE_DIGEST", "FINGERPRINT_FILE"]
+
+with open(__file__, "rb") as _source:
+    GLUE_DIGEST = hashlib.sha256(_source.read()).hexdigest()
+
+FINGERPRINT_FILE = "fingerprint.txt"
+
+# unit symbol -> (SI base-unit exponents, display units {name: factor})
+UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
+    "1": ({}, {}),
+    "m": ({"m": 1}, {}),
+    "m2": ({"m": 2}, {}),
+    "1/m": ({"m": -1}, {}),
+    "s": ({"s": 1}, {}),
+    "1/s": ({"s": -1}, {}),
+    "m/s": ({"m": 1, "s": -1}, {"km/h": 3.6}),
+    "m/s2": ({"m": 1, "s": -2}, {}),
+    "rad": ({"rad": 1}, {"deg": 180.0 / math.pi}),
+    "rad/s": ({"rad": 1, "s": -1}, {"deg/s": 180.0 / math.pi}),
+    "kg": ({"kg": 1}, {}),
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, {}),
+    "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, {}),
+}
+_DISPLAY = {"rad": "deg", "rad/s": "deg/s", "m/s": "km/h"}
+_TYPES = {bool: Boolean, int: Integer, float: Real, str: String}
+
+_checked_fingerprints: set[str] = set()
+
+
+def _core_fingerprint() -> str:
+    return f"truckassist={truckassist.fingerprint()}\ntruckfmu={GLUE_DIGEST}\n"
+
+
+def _check_fingerprint(resources: str | None) -> None:
+    """Refuse to run when the process holds another copy of the core than the one bundled."""
+    if not resources:
+        return
+    try:
+        with open(os.path.join(resources, FINGERPRINT_FILE), encoding="utf-8") as f:
+            bundled = "".join(line for line in f if line.startswith(("truckassist=", "truckfmu=")))
+    except OSError:
+        return  # running from the source tree (the build), not from an FMU
+    if bundled in _checked_fingerprints:
+        return
+    loaded = _core_fingerprint()
+    if bundled != loaded:
+        raise RuntimeError(
+            f"this FMU bundles another version of truckassist/truckfmu than the one already imported in this "
+            f"process from {os.path.dirname(truckassist.__file__)}; all pythonfmu FMUs of a process share one "
+            f"sys.modules, so rebuild the FMUs together (orchestrator build) or run them in separate processes")
+    _checked_fingerprints.add(bundled)
+
+
+# pythonfmu 0.7.0's fmi2Instantiate runs the FMU script again in the module's globals
+# and then releases one reference to that __dict__ which it only borrowed
+# (PyModule_GetDict). Unpaid, the dict is freed while in use and the next
+# instantiation of the same FMU crashes the host. Each run of the script creates the
+# slave class anew, so CoreModelSlave.__init_subclass__ pays one reference back there.
+_script_globals_held: list[dict] = []
+
+
+class CoreModelSlave(Fmi2Slave):
+    """An FMI 2.0 co-simulation slave around one core model class (set ``model_class``)."""
+
+    model_class: type
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=0.02)
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        module = sys.modules.get(cls.__module__)
+        if module is not None:
+            _script_globals_held.append(module.__dict__)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        _check_fingerprint(self.resources)
+        m = self.model_class
+        self.description = (m.__doc__ or "").strip().splitlines()[0]
+        self._values: dict[str, Any] = {}
+        self._fields: dict[str, tuple[str, Any, dict]] = {}  # name -> (kind, default, metadata)
+        self._model = None
+        self._state = None
+        self._out = None
+        self._initialized = False
+        for kind, cls in (("parameter", m.Parameters), ("input", m.Inputs), ("output", m.Outputs)):
+            for f in dataclasses.fields(cls):
+                if f.name in self._fields:
+                    raise TypeError(f"{m.__name__}: variable name '{f.name}' is used twice")
+                self._fields[f.name] = (kind, f.default, dict(f.metadata))
+                self._register(kind, f.name, f.default, f.metadata)
+
+    # -- variables ---------------------------------------------------------------
+    def _register(self, kind: str, name: str, default: Any, meta) -> None:
+        vtype = _TYPES[type(default)]
+        description = meta.get("description") or None
+        if kind == "output":
+            variability = Fmi2Variability.continuous if vtype is Real else Fmi2Variability.discrete
+            var = vtype(name, causality=Fmi2Causality.output, variability=variability, initial=Fmi2Initial.calculated,
+                        description=description, getter=lambda: self._output(name))
+        else:
+            self._values[name] = default
+            if kind == "parameter":
+                causality, variability = Fmi2Causality.parameter, Fmi2Variability.fixed
+                setter = lambda value: self._set_parameter(name, value)
+            else:
+                causality = Fmi2Causality.input
+                variability = Fmi2Variability.continuous if vtype is Real else Fmi2Variability.discrete
+                setter = lambda value: self._set_input(name, value)
+            var = vtype(name, causality=causality, variability=variability, start=default,
+                        description=description, getter=lambda: self._values[name], setter=setter)
+        self.register_variable(var)
+
+    def _set_parameter(self, name: str, value: Any) -> None:
+        if self._initialized and value != self._values[name]:
+            raise ValueError(f"parameter '{name}' is fixed and cannot change after initialization")
+        self._values[name] = value
+        self._model = None
+        self._out = None
+
+    def _set_input(self, name: str, value: Any) -> None:
+        self._values[name] = value
+        self._out = None
+
+    def _inputs(self):
+        return self.model_class.Inputs(**{n: self._values[n] for n, (k, _, _) in self._fields.items() if k == "input"})
+
+    def _configure(self) -> None:
+        params = self.model_class.Parameters(
+            **{n: self._values[n] for n, (k, _, _) in self._fields.items() if k == "parameter"})
+        self._model = self.model_class(params)  # raises ValueError naming every invalid parameter
+        if not self._initialized:
+            self._state = self._model.initial_state()
+        self._out = None
+
+    def _output(self, name: str) -> Any:
+        if self._out is None:
+            if self._model is None:
+                self._configure()
+            self._out = self._model.outputs(self._state, self._inputs())
+        return getattr(self._out, name)
+
+    # -- FMI calls ---------------------------------------------------------------
+    def exit_initialization_mode(self):
+        if self._model is None:
+            self._configure()
+        self._initialized = True
+        self._out = None
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        self._state = self._model.step(self._state, self._inputs(), current_time, step_size)
+        self._out = None
+        return True
+
+    def _get_fmu_state(self) -> dict:
+        return {"values": dict(self._values), "initialized": self._initialized,
+                "state": None if self._state is None else state_to_plain(self._state)}
+
+    def _set_fmu_state(self, state: dict) -> None:
+        if state["values"] != self._values:
+            self._values = dict(state["values"])
+            self._model = None
+        self._initialized = False  # so that the parameters may be restored
+        if self._model is None:
+            self._configure()
+        self._initialized = state["initialized"]
+        if state["state"] is not None:
+            self._state = state_from_plain(self.model_class.State, state["state"])
+        self._out = None
+
+    # -- model description -------------------------------------------------------
+    def to_xml(self, model_options: dict[str, str] = dict()) -> Element:
+        root = super().to_xml(model_options)
+        variables = root.find("ModelVariables")
+        index = {}
+        used_units = set()
+        for position, sv in enumerate(variables.findall("ScalarVariable"), start=1):
+            name = sv.get("name")
+            index[name] = position
+            unit = self._fields[name][2].get("unit")
+            real = sv.find("Real")
+            if real is not None and real.get("start") is not None:
+                real.set("start", repr(float(self._values[name])))  # 17 digits: the exact double
+            if real is not None and unit is not None:
+                if unit not in UNITS:
+                    raise ValueError(f"{self.model_class.__name__}.{name}: unit '{unit}' is not in truckfmu.UNITS")
+                real.set("unit", unit)
+                if unit in _DISPLAY:
+                    real.set("displayUnit", _DISPLAY[unit])
+                used_units.add(unit)
+
+        definitions = Element("UnitDefinitions")
+        for unit in sorted(used_units):
+            base, display = UNITS[unit]
+            u = SubElement(definitions, "Unit", name=unit)
+            SubElement(u, "BaseUnit", {k: str(v) for k, v in base.items()})
+            for dname, factor in display.items():
+                SubElement(u, "DisplayUnit", name=dname, factor=repr(factor))
+        root.insert(list(root).index(root.find("CoSimulation")) + 1, definitions)
+
+        root.remove(root.find("ModelStructure"))
+        structure = SubElement(root, "ModelStructure")
+        outputs = SubElement(structure, "Outputs")
+        initial = SubElement(structure, "InitialUnknowns")
+        feedthrough = self.model_class.feedthrough
+        for name, (kind, _, _) in self._fields.items():
+            if kind != "output":
+                continue
+            depends = " ".join(str(index[i]) for i in feedthrough.get(name, ()))
+            SubElement(outputs, "Unknown", index=str(index[name]), dependencies=depends)
+            SubElement(initial, "Unknown", index=str(index[name]))
+        return root
