@@ -40,6 +40,7 @@ __all__ = ["sector_area", "SectorAreas", "InattentionParameters", "InattentionMo
 _GRID_STEP = math.radians(5.0)      # first search grid of head yaw for A_max
 _REFINE_POINTS = 20                  # points of each finer grid around the best so far
 _REFINE_LEVELS = 3                   # 5 deg -> 0.5 deg -> 0.05 deg -> 0.005 deg
+_TIME_TOLERANCE = 1e-9               # s: a time this close to a limit counts as at the limit
 _CORRIDOR_SPACING = 5.0              # m between the chords of the visible-road polygon
 
 
@@ -190,6 +191,7 @@ class InattentionInputs:
 @dataclass(frozen=True)
 class InattentionState:
     s: float | None        # arc length of the eye's closest point at the last step
+    eyes_off_since: float | None  # time the gaze left the road, None while on it
     eyes_off_time: float
     warning: bool
     warning_count: int
@@ -232,7 +234,7 @@ class InattentionMonitor(Model):
         return problems
 
     def initial_state(self) -> InattentionState:
-        return InattentionState(None, 0.0, False, 0)
+        return InattentionState(None, None, 0.0, False, 0)
 
     def eye(self, x_rear: float, y_rear: float, theta: float) -> tuple[float, float]:
         off = self.params.eye_offset
@@ -278,7 +280,10 @@ class InattentionMonitor(Model):
     def step(self, state: InattentionState, inputs: InattentionInputs, t: float, dt: float) -> InattentionState:
         s_eye = self._sight(state, inputs)[3]
         off_road = self.inattention_index(state, inputs) > self.params.off_road_threshold
-        eyes_off = state.eyes_off_time + dt if off_road else 0.0
-        warning = off_road and eyes_off > distraction_time_limit(inputs.u, self.params)
+        # measured from the time the gaze left, not summed step by step, so that it
+        # reaches a limit at the same step whatever rounding the step sizes carry
+        since = (t if state.eyes_off_since is None else state.eyes_off_since) if off_road else None
+        eyes_off = (t + dt) - since if off_road else 0.0
+        warning = off_road and eyes_off > distraction_time_limit(inputs.u, self.params) + _TIME_TOLERANCE
         count = state.warning_count + int(warning and not state.warning)
-        return InattentionState(s_eye, eyes_off, warning, count)
+        return InattentionState(s_eye, since, eyes_off, warning, count)
