@@ -1,0 +1,96 @@
+"""Simulate one FMU alone with fmpy, at a fixed communication step."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import fmpy
+import numpy as np
+from fmpy.fmi1 import FMICallException
+from fmpy.model_description import ModelDescription
+
+from . import OrchestratorError
+from .messages import MessageLog
+
+__all__ = ["SingleRun", "simulate_single", "parse_assignments", "convert_start_values"]
+
+
+@dataclass(frozen=True)
+class SingleRun:
+    """What to simulate: times, start values, inputs and the variables to record.
+
+    ``stop_time`` and ``step`` default to the FMU's DefaultExperiment.
+    """
+
+    stop_time: float | None = None
+    step: float | None = None
+    start_values: dict[str, str] = field(default_factory=dict)
+    inputs: np.ndarray | None = None
+    outputs: tuple[str, ...] | None = None
+
+
+def parse_assignments(assignments: list[str]) -> dict[str, str]:
+    """``["name=value", ...]`` as a dict; a malformed item raises OrchestratorError."""
+    values = {}
+    for item in assignments:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise OrchestratorError(f"--set '{item}': expected NAME=VALUE")
+        values[name.strip()] = value.strip()
+    return values
+
+
+def convert_start_values(md: ModelDescription, values: dict[str, str], where: str) -> dict:
+    """Start values converted to each variable's type; unknown or non-settable names are errors."""
+    variables = {v.name: v for v in md.modelVariables}
+    converted = {}
+    for name, text in values.items():
+        v = variables.get(name)
+        if v is None:
+            raise OrchestratorError(f"{where}: no variable '{name}'")
+        if v.causality not in ("parameter", "input"):
+            raise OrchestratorError(f"{where}: variable '{name}' is an {v.causality}, only parameters and inputs can be set")
+        try:
+            if v.type == "Real":
+                converted[name] = float(text)
+            elif v.type in ("Integer", "Enumeration"):
+                converted[name] = int(text)
+            elif v.type == "Boolean":
+                if text.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError
+                converted[name] = text.lower() in ("true", "1")
+            else:
+                converted[name] = text
+        except ValueError:
+            raise OrchestratorError(f"{where}: '{text}' is not a valid {v.type} for '{name}'") from None
+    return converted
+
+
+def simulate_single(fmu: str | Path, run: SingleRun) -> np.ndarray:
+    """Simulate ``fmu`` as ``run`` says; results as a structured array, one row per step."""
+    fmu = Path(fmu)
+    if not fmu.is_file():
+        raise OrchestratorError(f"{fmu}: no such FMU file")
+    try:
+        md = fmpy.read_model_description(str(fmu))
+    except Exception as e:  # fmpy raises plain exceptions for broken archives
+        raise OrchestratorError(f"{fmu}: not a readable FMU ({e})") from None
+    experiment = md.defaultExperiment
+    step = run.step if run.step is not None else (experiment.stepSize if experiment and experiment.stepSize else None)
+    stop = run.stop_time if run.stop_time is not None else (experiment.stopTime if experiment and experiment.stopTime else None)
+    if step is None or stop is None:
+        raise OrchestratorError(f"{fmu}: give --step and --stop-time (the FMU has no default experiment)")
+    step, stop = float(step), float(stop)
+    if step <= 0.0:
+        raise OrchestratorError(f"--step {step:g}: the step must be positive")
+    if stop <= 0.0:
+        raise OrchestratorError(f"--stop-time {stop:g}: the stop time must be after the start time 0")
+    start_values = convert_start_values(md, run.start_values, str(fmu))
+    log = MessageLog()
+    try:
+        return fmpy.simulate_fmu(str(fmu), stop_time=stop, step_size=step, output_interval=step,
+                                 start_values=start_values, input=run.inputs, logger=log, debug_logging=True,
+                                 output=list(run.outputs) if run.outputs else None)
+    except FMICallException as e:
+        reason = log.last_problem() or "no message"
+        raise OrchestratorError(f"{fmu}: {e.function} failed ({reason})") from None
