@@ -1,0 +1,163 @@
+"""The five FMUs: model description, agreement with the core, parameters, FMU state."""
+import math
+import shutil
+import zipfile
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from fmus.build import FMUS, build_fmus, is_current
+from fmus.reference import REFERENCES, STEP, core_reference, input_signals, reference_files
+from orchestrator import OrchestratorError
+from orchestrator.results import read_csv
+from orchestrator.single import SingleRun, simulate_single
+
+pytestmark = pytest.mark.fmu
+
+
+def test_validate_fmu_reports_no_problem(fmu_path):
+    assert validate_fmu(str(fmu_path)) == []
+
+
+def test_every_real_variable_has_a_unit(fmu_path):
+    md = fmpy.read_model_description(str(fmu_path))
+    missing = [v.name for v in md.modelVariables if v.type == "Real" and not v.unit]
+    assert missing == []
+    assert float(md.defaultExperiment.stepSize) == 0.02
+
+
+def test_fmu_agrees_with_the_core(fmu_path, model_name):
+    signals = input_signals(model_name)
+    stop = REFERENCES[model_name][0]
+    result = fmpy.simulate_fmu(str(fmu_path), stop_time=stop, step_size=STEP, output_interval=STEP, input=signals)
+    core = core_reference(model_name, signals)
+    assert len(result) == len(core) == round(stop / STEP) + 1
+    for name in core.dtype.names:
+        np.testing.assert_allclose(result[name].astype(float), core[name], rtol=1e-9, atol=1e-9, err_msg=name)
+
+
+def test_committed_reference_is_up_to_date(model_name):
+    in_csv, ref_csv, _ = reference_files(model_name)
+    np.testing.assert_array_equal(read_csv(in_csv)["time"], input_signals(model_name)["time"])
+    reference = read_csv(ref_csv)
+    core = core_reference(model_name, read_csv(in_csv))
+    for name in reference.dtype.names:
+        np.testing.assert_allclose(reference[name], core[name], rtol=1e-12, atol=1e-12,
+                                   err_msg=f"{ref_csv} is out of date: run python -m fmus.reference")
+
+
+def dependencies(md, output):
+    unknown = next(u for u in md.outputs if u.variable.name == output)
+    return sorted(v.name for v in unknown.dependencies)
+
+
+@pytest.mark.parametrize("model, output, expected", [
+    ("TruckKinematics", "x", []),
+    ("Driver", "u_h", []),
+    ("Inattention", "i_p", ["head_yaw", "theta", "x_rear", "y_rear"]),
+    ("Inattention", "warning", []),
+    ("AssistController", "u_ref", ["i_p", "omega_h", "theta", "u_h", "x", "y"]),
+    ("SteeringFeedback", "vibration", ["warning"]),
+])
+def test_output_dependencies(built_fmus, model, output, expected):
+    assert dependencies(fmpy.read_model_description(str(built_fmus[model])), output) == expected
+
+
+@pytest.mark.parametrize("model, name, value, message", [
+    ("TruckKinematics", "wheelbase", "-1", "parameter 'wheelbase' = -1 m is outside its valid range"),
+    ("AssistController", "w_y", "1.0", "parameter 'w_y' = 1 is outside its valid range (0, 1)"),
+    ("Inattention", "track", "no_such_track", "track 'no_such_track' is neither a built-in track"),
+    ("Driver", "glance_max", "0", "parameter 'glance_max' = 0 s is outside its valid range"),
+])
+def test_invalid_parameter_refuses_initialization(built_fmus, model, name, value, message):
+    with pytest.raises(OrchestratorError, match="fmi2ExitInitializationMode failed") as info:
+        simulate_single(built_fmus[model], SingleRun(stop_time=0.1, start_values={name: value}))
+    assert message in str(info.value)
+
+
+def test_rebuild_only_when_sources_change(built_fmus, tmp_path):
+    out = tmp_path / "fmus"
+    shutil.copytree(built_fmus["SteeringFeedback"].parent, out)
+    assert is_current("SteeringFeedback", out)
+    before = (out / "SteeringFeedback.fmu").stat().st_mtime_ns
+    build_fmus(["SteeringFeedback"], out)
+    assert (out / "SteeringFeedback.fmu").stat().st_mtime_ns == before
+    with zipfile.ZipFile(out / "SteeringFeedback.fmu", "w") as z:  # a build of other sources
+        z.writestr("resources/fingerprint.txt", "build=old\n")
+    assert not is_current("SteeringFeedback", out)
+
+
+class Instance:
+    """One FMU instance driven through fmpy's FMU2Slave."""
+
+    def __init__(self, path, name="instance"):
+        self.md = fmpy.read_model_description(str(path))
+        self.dir = fmpy.extract(str(path))
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.reals = [v.valueReference for v in self.md.modelVariables if v.type == "Real" and v.causality == "output"]
+        self.inputs = [v.valueReference for v in self.md.modelVariables if v.type == "Real" and v.causality == "input"]
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+        self.k = 0
+
+    def run(self, steps, dt=0.02):
+        rows = []
+        for _ in range(steps):
+            t = self.k * dt
+            self.fmu.setReal(self.inputs, [math.sin(0.3 * t + i) for i in range(len(self.inputs))])
+            self.fmu.doStep(t, dt)
+            self.k += 1
+            rows.append(self.fmu.getReal(self.reals))
+        return np.array(rows)
+
+    def free(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+def test_get_and_set_state_continues_bit_identically(fmu_path):
+    a = Instance(fmu_path)
+    a.run(150)
+    state, k = a.fmu.getFMUstate(), a.k
+    first = a.run(100)
+    a.fmu.setFMUstate(state)
+    a.k = k
+    again = a.run(100)
+    a.fmu.freeFMUstate(state)
+    a.free()
+    np.testing.assert_array_equal(first, again)
+
+
+def test_serialized_state_continues_in_a_fresh_instance(fmu_path):
+    a = Instance(fmu_path, "a")
+    a.run(150)
+    state = a.fmu.getFMUstate()
+    blob = a.fmu.serializeFMUstate(state)
+    a.fmu.freeFMUstate(state)
+    expected = a.run(100)
+    b = Instance(fmu_path, "b")
+    restored = b.fmu.deSerializeFMUstate(blob)
+    b.fmu.setFMUstate(restored)
+    b.k = 150
+    np.testing.assert_array_equal(b.run(100), expected)
+    b.fmu.freeFMUstate(restored)
+    a.free()
+    b.free()
+
+
+def test_two_instances_keep_separate_state(fmu_path):
+    a, b = Instance(fmu_path, "a"), Instance(fmu_path, "b")
+    alone = a.run(120)
+    b.run(50)  # b is ahead; a must not notice
+    a2 = Instance(fmu_path, "c")
+    np.testing.assert_array_equal(a2.run(120), alone)
+    for x in (a, b, a2):
+        x.free()

@@ -1,0 +1,130 @@
+"""Inattention index (eq. 5) and the distraction warning."""
+import math
+
+import numpy as np
+import pytest
+
+from truckassist.inattention import (InattentionInputs, InattentionMonitor, InattentionParameters,
+                                     SectorAreas, sector_area)
+from truckassist.tracks import BUILTIN_TRACKS
+
+
+def raster_area(polygon, eye, direction, half_angle, radius, n=1200):
+    """Area of polygon and sector by counting the centres of an n x n grid (independent check)."""
+    lo, hi = polygon.min(axis=0), polygon.max(axis=0)
+    xs = lo[0] + (np.arange(n) + 0.5) * (hi[0] - lo[0]) / n
+    ys = lo[1] + (np.arange(n) + 0.5) * (hi[1] - lo[1]) / n
+    px, py = (a.ravel() for a in np.meshgrid(xs, ys))
+    inside = np.zeros(px.shape, bool)
+    for (x1, y1), (x2, y2) in zip(polygon, np.roll(polygon, -1, axis=0)):
+        crosses = (y1 > py) != (y2 > py)
+        inside ^= crosses & (px < (x2 - x1) * (py - y1) / np.where(crosses, y2 - y1, 1.0) + x1)
+    dx, dy = px - eye[0], py - eye[1]
+    off_axis = np.abs((np.arctan2(dy, dx) - direction + math.pi) % (2 * math.pi) - math.pi)
+    in_sector = (off_axis <= half_angle) & (dx * dx + dy * dy <= radius * radius)
+    cell = (hi[0] - lo[0]) * (hi[1] - lo[1]) / n**2
+    return np.count_nonzero(inside & in_sector) * cell
+
+
+PENTAGON = np.array([[0, 0], [10, 0], [10, 3], [5, 8], [0, 3]], float)
+
+
+@pytest.mark.parametrize("eye", [(2.0, 1.0), (-5.0, 2.0), (12.0, 10.0), (5.0, 0.0)])
+@pytest.mark.parametrize("direction", [0.3, 2.0, -1.0, 3.1])
+def test_sector_area_matches_raster_count(eye, direction):
+    exact = sector_area(PENTAGON, eye, [direction], 0.6, 7.0)[0]
+    assert exact == pytest.approx(raster_area(PENTAGON, eye, direction, 0.6, 7.0), abs=0.05)
+
+
+def test_sector_area_of_a_polygon_inside_the_sector_is_its_area():
+    square = np.array([[5, -1], [7, -1], [7, 1], [5, 1]], float)
+    assert sector_area(square, (0.0, 0.0), [0.0], 0.5, 100.0)[0] == pytest.approx(4.0, rel=1e-12)
+    assert sector_area(square[::-1], (0.0, 0.0), [0.0], 0.5, 100.0)[0] == pytest.approx(4.0, rel=1e-12)
+
+
+def test_sector_area_of_a_disk_sector():
+    big = np.array([[-300, -300], [300, -300], [300, 300], [-300, 300]], float)
+    area = SectorAreas(big, (0.0, 0.0), math.radians(30.0), 50.0)([0.0, 1.0, -2.0])
+    assert area == pytest.approx([50.0**2 * math.radians(30.0)] * 3, rel=1e-12)
+
+
+def pose_on(monitor, s):
+    """Rear-axle pose that puts the eye on the path at arc length s, heading along it."""
+    p = monitor.path.point_at(s)
+    off = monitor.params.eye_offset
+    return p.x - off * math.cos(p.heading), p.y - off * math.sin(p.heading), p.heading
+
+
+def index(monitor, s, yaw):
+    x, y, theta = pose_on(monitor, s)
+    return monitor.outputs(monitor.initial_state(), InattentionInputs(yaw, x, y, theta, 20.0)).i_p
+
+
+def test_attentive_on_a_straight_road():
+    monitor = InattentionMonitor(InattentionParameters(track="straight"))
+    assert index(monitor, 100.0, 0.0) <= 0.02
+
+
+def test_index_rises_monotonically_to_one_as_the_gaze_turns_away():
+    monitor = InattentionMonitor(InattentionParameters(track="straight"))
+    for sign in (1.0, -1.0):
+        values = [index(monitor, 100.0, sign * math.radians(d)) for d in range(0, 91, 3)]
+        assert np.all(np.diff(values) >= -1e-9)
+        assert values[-1] >= 0.99
+
+
+def test_in_a_curve_the_attentive_gaze_is_into_the_curve():
+    monitor = InattentionMonitor(InattentionParameters(track="curve_r100"))
+    s = 130.0  # in the left-hand curve
+    x, y, theta = pose_on(monitor, s)
+    out = monitor.outputs(monitor.initial_state(), InattentionInputs(0.0, x, y, theta, 20.0))
+    assert out.i_p > 0.02
+    assert out.attentive_yaw > 0.0  # into the (left) curve
+    assert index(monitor, s, out.attentive_yaw) == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("track", list(BUILTIN_TRACKS))
+@pytest.mark.parametrize("s", [60.0, 230.0, 420.0])
+def test_area_max_against_brute_force(track, s):
+    monitor = InattentionMonitor(InattentionParameters(track=track))
+    x, y, theta = pose_on(monitor, s)
+    eye = monitor.eye(x, y, theta)
+    a_i, a_max, _, _ = monitor.areas(eye, theta, 0.0)
+    polygon, _ = monitor.visible_road(eye, None)
+    yaws = np.radians(np.arange(-90.0, 90.0 + 1e-9, 0.01))
+    brute = SectorAreas(polygon, eye, monitor.params.sector_half_angle, monitor.params.sector_range, theta)(theta + yaws)
+    assert a_max == pytest.approx(brute.max(), rel=1e-3)
+    assert a_max >= a_i
+
+
+def run_gaze(monitor, yaws, speed, dt=0.02):
+    """Step the monitor with a head-yaw sequence: warnings and eyes-off times per step, warnings raised."""
+    x, y, theta = pose_on(monitor, 50.0)
+    state = monitor.initial_state()
+    warnings, times = [], []
+    for k, yaw in enumerate(yaws):
+        inputs = InattentionInputs(yaw, x, y, theta, speed)
+        state = monitor.step(state, inputs, k * dt, dt)
+        out = monitor.outputs(state, inputs)
+        warnings.append(out.warning)
+        times.append(out.eyes_off_road_time)
+    return np.array(warnings), np.array(times), out.warning_count
+
+
+@pytest.mark.parametrize("speed_kmh, limit", [(80.0, 3.5), (30.0, 6.0)])
+def test_warning_after_the_eu_eyes_off_road_time(speed_kmh, limit):
+    monitor = InattentionMonitor(InattentionParameters(track="straight"))
+    dt = 0.02
+    off_steps = int(round((limit + 1.0) / dt))
+    yaws = [1.2] * off_steps + [0.0] * 10
+    warnings, times, count = run_gaze(monitor, yaws + [1.2] * off_steps, speed_kmh / 3.6, dt)
+    first = int(np.argmax(warnings))
+    assert times[first] == pytest.approx(limit + dt, abs=1e-9)   # first step beyond the limit
+    assert warnings[off_steps - 1] and not warnings[off_steps]     # cleared when the gaze returns
+    assert count == 2  # raised again by the second long glance
+
+
+def test_no_warning_below_20_kmh():
+    monitor = InattentionMonitor(InattentionParameters(track="straight"))
+    warnings, _, _ = run_gaze(monitor, [1.2] * 600, 15.0 / 3.6)
+    assert not warnings.any()

@@ -1,0 +1,38 @@
+"""The Model contract helpers: parameter validation and state serialization."""
+import math
+
+import pytest
+
+from truckassist.controller import ControllerParameters
+from truckassist.driver import Driver
+from truckassist.model import state_from_plain, state_to_plain, validate_parameters
+from truckassist.vehicle import Truck, TruckParameters
+
+
+def test_valid_defaults_have_no_problems():
+    assert validate_parameters(TruckParameters()) == []
+
+
+@pytest.mark.parametrize("params, expected", [
+    (TruckParameters(wheelbase=-1.0), "parameter 'wheelbase' = -1 m is outside its valid range [0.5, 15]"),
+    (TruckParameters(a=0.0), "parameter 'a' = 0 m is outside its valid range (0, 15]"),
+    (ControllerParameters(w_y=1.0), "parameter 'w_y' = 1 is outside its valid range (0, 1)"),
+    (ControllerParameters(w_x=0.0), "parameter 'w_x' = 0 is outside its valid range (0, 1)"),
+    (TruckParameters(u0=math.nan), "parameter 'u0' = nan m/s is outside its valid range [0, inf)"),
+])
+def test_out_of_range_parameter_is_named(params, expected):
+    assert validate_parameters(params) == [expected]
+
+
+def test_model_refuses_invalid_parameters():
+    with pytest.raises(ValueError, match="'max_wheel_angle'"):
+        Truck(TruckParameters(max_wheel_angle=2.0))
+
+
+def test_state_round_trips_through_plain_types():
+    driver = Driver()
+    state = driver.initial_state()
+    for k in range(30):
+        state = driver.step(state, driver.Inputs(0.0, 0.0, 0.0, 20.0), k * 0.02, 0.02)
+    plain = state_to_plain(state)
+    assert state_from_plain(Driver.State, plain) == state

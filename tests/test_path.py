@@ -1,0 +1,98 @@
+"""Path geometry (Fig. 6, eq. 4) and tracks."""
+import math
+
+import numpy as np
+import pytest
+
+from truckassist.path import Path, curvature_eq4, tracking_errors
+from truckassist.tracks import BUILTIN_TRACKS, load_track_csv, resolve_track
+
+
+def circle_points(radius, n, closed=True):
+    phi = np.arange(n) * 2.0 * math.pi / n
+    return np.column_stack([radius * np.cos(phi), radius * np.sin(phi)])
+
+
+@pytest.mark.parametrize("radius, n", [(100.0, 628), (25.0, 200), (500.0, 1000)])
+def test_eq4_curvature_of_a_sampled_circle(radius, n):
+    kappa = curvature_eq4(circle_points(radius, n), closed=True)
+    assert np.all(np.abs(kappa * radius - 1.0) < 0.005)
+
+
+def test_eq4_sign_follows_the_turn():
+    clockwise = circle_points(50.0, 400)[::-1]
+    assert np.all(curvature_eq4(clockwise, closed=True) < 0.0)
+
+
+def test_arc_length_of_a_circle():
+    path = Path(circle_points(100.0, 628), closed=True)
+    chord = 2.0 * 100.0 * math.sin(math.pi / 628)
+    assert path.length == pytest.approx(628 * chord, rel=1e-12)
+
+
+def test_tracking_errors_on_a_straight():
+    path = resolve_track("straight")
+    err = tracking_errors(path, 100.3, -1.2, 0.1)
+    assert err.closest.s == pytest.approx(100.3, abs=1e-12)
+    assert (err.x_err, err.y_err) == pytest.approx((0.0, 1.2), abs=1e-12)
+    assert err.rho == pytest.approx(1.2, abs=1e-12)
+    assert err.lateral == pytest.approx(-1.2, abs=1e-12)  # right of the path
+    assert err.heading_err == pytest.approx(-0.1, abs=1e-12)
+
+
+def test_search_follows_progress_where_the_road_passes_near_itself():
+    # a hairpin: out along y = 0, a half circle of radius 3 m, back along y = 6
+    out = np.column_stack([np.arange(0.0, 100.0, 1.0), np.zeros(100)])
+    phi = np.linspace(-math.pi / 2, math.pi / 2, 12)[1:-1]
+    bend = np.column_stack([100.0 + 3.0 * np.cos(phi), 3.0 + 3.0 * np.sin(phi)])
+    back = np.column_stack([np.arange(100.0, 0.0, -1.0), np.full(100, 6.0)])
+    path = Path(np.vstack([out, bend, back]))
+    point = (50.0, 3.5)  # nearer to the return leg
+    assert path.closest_point(*point).y == pytest.approx(6.0)
+    outward = path.closest_point(*point, s_hint=48.0)
+    assert outward.y == pytest.approx(0.0) and outward.s == pytest.approx(50.0)
+
+
+def test_search_wraps_on_a_closed_track():
+    path = resolve_track("circuit")
+    near_end = path.length - 0.5
+    x, y, _, _ = path.sample(near_end)
+    found = path.closest_point(float(x), float(y), s_hint=path.length - 3.0)
+    assert found.s == pytest.approx(near_end, abs=1e-9)
+    x, y, _, _ = path.sample(2.0)
+    assert path.closest_point(float(x), float(y), s_hint=path.length - 1.0).s == pytest.approx(2.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", list(BUILTIN_TRACKS))
+def test_builtin_tracks_are_evenly_sampled_and_smooth(name):
+    path = resolve_track(name)
+    steps = np.hypot(*np.diff(path.points, axis=0).T)
+    assert np.all(np.abs(steps - 1.0) < 0.03)
+    assert np.max(np.abs(path.curvature)) < 0.011  # no radius below about 90 m
+
+
+def test_csv_track_resampled_and_closed(tmp_path):
+    pts = circle_points(40.0, 90)
+    f = tmp_path / "ring.csv"
+    f.write_text("x,y\n" + "\n".join(f"{x},{y}" for x, y in np.vstack([pts, pts[:1]])) + "\n")
+    path = load_track_csv(str(f))
+    assert path.closed
+    assert np.all(np.abs(path.curvature * 40.0 - 1.0) < 0.01)
+
+
+@pytest.mark.parametrize("content, message", [
+    ("x,y\n0,0\n1,1\n", "needs at least 3 points"),
+    ("x,y\n0,0\n1,oops\n2,2\n", "line 3: expected two numbers"),
+    ("0,0\n1,0\n1,0\n2,0\n", "coincide"),
+])
+def test_bad_csv_track_names_the_file(tmp_path, content, message):
+    f = tmp_path / "bad.csv"
+    f.write_text(content)
+    with pytest.raises(ValueError, match=message) as info:
+        resolve_track(str(f))
+    assert str(f) in str(info.value)
+
+
+def test_unknown_track():
+    with pytest.raises(ValueError, match="neither a built-in track"):
+        resolve_track("moon")
