@@ -19,7 +19,8 @@ import numpy as np
 
 from .model import Model, quantity
 from .path import Path, TrackingErrors, tracking_errors
-from .tracks import resolve_track
+from .tracks import lane_width_field, resolve_track, track_field
+from .vehicle import point_of_interest_field
 
 __all__ = ["ControllerParameters", "AssistController", "desired_speed", "shared_control"]
 
@@ -61,10 +62,10 @@ def shared_control(theta: float, a: float, i_p: float, v_d: np.ndarray, error: n
 
 @dataclass(frozen=True)
 class ControllerParameters:
-    track: str = quantity("day", None, "Built-in track name or CSV file of x,y points")
-    lane_width: float = quantity(3.5, "m", "Lane width", low=1.0, high=10.0)
+    track: str = track_field()
+    lane_width: float = lane_width_field()
     truck_width: float = quantity(2.55, "m", "Width of the truck, for leaving the lane", low=0.5, high=5.0)
-    a: float = quantity(1.5, "m", "Distance of the point of interest h ahead of the rear axle", low=0.0, high=15.0, low_open=True)
+    a: float = point_of_interest_field()
     v_max: float = quantity(22.0, "m/s", "Largest desired speed on the path (eq. 3)", low=0.0, high=60.0, low_open=True)
     k1: float = quantity(0.5, "1/m", "Weight of the position error in eq. 3", low=0.0)
     k2: float = quantity(60.0, "m", "Weight of the path curvature in eq. 3", low=0.0)

@@ -38,7 +38,8 @@ import numpy as np
 
 from .model import Model, quantity
 from .path import wrap_angle
-from .tracks import resolve_track
+from .tracks import resolve_track, track_field
+from .vehicle import eye_offset_field, lock_angle_field, steering_ratio_field, wheelbase_field
 
 __all__ = ["DriverParameters", "Driver", "Glance", "glance", "load_trace"]
 
@@ -64,13 +65,13 @@ class Glance:
 
 @dataclass(frozen=True)
 class DriverParameters:
-    track: str = quantity("day", None, "Built-in track name or CSV file of x,y points")
+    track: str = track_field()
     replay_file: str = quantity("", None, "CSV trace (time, head_yaw, steering_wheel_angle, speed) to replay; empty: synthetic driver")
     seed: int = quantity(1, None, "Seed of the glance schedule", low=0)
-    wheelbase: float = quantity(3.70, "m", "Wheelbase L", low=0.5, high=15.0)
-    steering_ratio: float = quantity(15.0, "1", "Steering ratio rd", low=1.0, high=40.0)
-    max_wheel_angle: float = quantity(math.radians(30.0), "rad", "Road-wheel lock angle", low=0.0, high=math.radians(89.0), low_open=True)
-    eye_offset: float = quantity(4.0, "m", "Driver's eye ahead of the rear axle", low=-5.0, high=20.0)
+    wheelbase: float = wheelbase_field()
+    steering_ratio: float = steering_ratio_field()
+    max_wheel_angle: float = lock_angle_field()
+    eye_offset: float = eye_offset_field()
     preferred_speed: float = quantity(24.0, "m/s", "Speed the driver wants on a straight", low=0.0)
     initial_speed: float = quantity(20.0, "m/s", "Speed command at the start", low=0.0)
     speed_time_constant: float = quantity(4.0, "s", "Time constant of the speed command", low=0.0, low_open=True)

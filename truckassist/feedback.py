@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .model import Model, quantity
+from .vehicle import steering_ratio_field
 
 __all__ = ["FeedbackParameters", "SteeringFeedback", "steering_wheel_torque"]
 
@@ -31,7 +32,7 @@ def steering_wheel_torque(mass: float, speed: float, yaw_rate: float, wheel_radi
 class FeedbackParameters:
     mass: float = quantity(40000.0, "kg", "Mass m_T of truck and load (EU 96/53/EC maximum)", low=0.0, low_open=True)
     wheel_radius: float = quantity(0.506, "m", "Wheel radius r_w (315/70 R22.5)", low=0.0, low_open=True)
-    steering_ratio: float = quantity(15.0, "1", "Steering ratio rd", low=1.0, high=40.0)
+    steering_ratio: float = steering_ratio_field()
     efficiency: float = quantity(0.85, "1", "Efficiency eta of the steering", low=0.0, high=1.0, low_open=True)
     device_max_torque: float = quantity(2.2, "N.m", "Largest torque of the wheel device (Logitech G920)", low=0.0, low_open=True)
     full_scale_lateral_acceleration: float = quantity(2.5, "m/s2", "Lateral acceleration at which the aligning torque reaches the device maximum", low=0.0, low_open=True)

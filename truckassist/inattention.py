@@ -33,7 +33,8 @@ import numpy as np
 
 from .model import Model, quantity
 from .path import Path
-from .tracks import resolve_track
+from .tracks import lane_width_field, resolve_track, track_field
+from .vehicle import eye_offset_field
 
 __all__ = ["sector_area", "SectorAreas", "InattentionParameters", "InattentionMonitor", "distraction_time_limit"]
 
@@ -166,12 +167,12 @@ def distraction_time_limit(speed: float, params: "InattentionParameters") -> flo
 
 @dataclass(frozen=True)
 class InattentionParameters:
-    track: str = quantity("day", None, "Built-in track name or CSV file of x,y points")
-    lane_width: float = quantity(3.5, "m", "Lane width", low=1.0, high=10.0)
+    track: str = track_field()
+    lane_width: float = lane_width_field()
     visibility: float = quantity(150.0, "m", "Visible length of road ahead (day 150 m, night 60 m)", low=1.0, high=1000.0)
     sector_half_angle: float = quantity(math.radians(30.0), "rad", "Half-angle of the vision sector", low=0.0, high=math.pi / 2, low_open=True)
     sector_range: float = quantity(200.0, "m", "Range of the vision sector", low=0.0, high=2000.0, low_open=True)
-    eye_offset: float = quantity(4.0, "m", "Driver's eye ahead of the rear axle (cab-over tractor)", low=-5.0, high=20.0)
+    eye_offset: float = eye_offset_field()
     off_road_threshold: float = quantity(0.5, "1", "i_p above which the eyes count as off the road", low=0.0, high=1.0, low_open=True, high_open=True)
     warn_time_fast: float = quantity(3.5, "s", "Eyes-off-road time that raises the warning above speed_fast", low=0.0, low_open=True)
     warn_time_slow: float = quantity(6.0, "s", "Eyes-off-road time that raises the warning between the speeds", low=0.0, low_open=True)

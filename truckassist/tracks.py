@@ -13,11 +13,21 @@ import os
 
 import numpy as np
 
+from .model import quantity
 from .path import Path
 
-__all__ = ["BUILTIN_TRACKS", "resolve_track", "track_from_curvature", "load_track_csv", "resample"]
+__all__ = ["BUILTIN_TRACKS", "resolve_track", "track_field", "lane_width_field", "track_from_curvature", "load_track_csv", "resample"]
 
 SPACING = 1.0  # m between the points of the built-in tracks
+
+
+def track_field():
+    """The ``track`` parameter every component on a path declares."""
+    return quantity("day", None, "Built-in track (day, night, straight, curve_r100, lane_change, circuit) or CSV file of x,y points")
+
+
+def lane_width_field():
+    return quantity(3.5, "m", "Lane width", low=1.0, high=10.0)
 
 
 def track_from_curvature(pieces, spacing: float = SPACING, substeps: int = 20) -> np.ndarray:

@@ -21,7 +21,8 @@ import numpy as np
 
 from .model import Model, quantity
 
-__all__ = ["TruckParameters", "Truck", "jacobian", "jacobian_inverse", "advance_on_arc"]
+__all__ = ["TruckParameters", "Truck", "jacobian", "jacobian_inverse", "advance_on_arc", "wheelbase_field",
+           "point_of_interest_field", "lock_angle_field", "steering_ratio_field", "eye_offset_field"]
 
 # Defaults of a 4x2 tractor unit with a loaded semi-trailer:
 # - wheelbase 3.70 m: Volvo FH 4x2 tractor (FH-42T), Mercedes-Benz Actros 1845 LS 4x2, both 3700 mm;
@@ -32,12 +33,33 @@ __all__ = ["TruckParameters", "Truck", "jacobian", "jacobian_inverse", "advance_
 # - top speed 25 m/s = 90 km/h: EU speed limiters for N3 vehicles (Directive 92/6/EEC).
 
 
+# Fields that several components declare, written once; each call makes a new field.
+def wheelbase_field():
+    return quantity(3.70, "m", "Wheelbase L", low=0.5, high=15.0)
+
+
+def point_of_interest_field():
+    return quantity(1.5, "m", "Distance a of the point of interest h ahead of the rear axle", low=0.0, high=15.0, low_open=True)
+
+
+def lock_angle_field():
+    return quantity(math.radians(30.0), "rad", "Road-wheel lock angle", low=0.0, high=math.radians(89.0), low_open=True)
+
+
+def steering_ratio_field():
+    return quantity(15.0, "1", "Steering ratio rd: steering-wheel angle per road-wheel angle", low=1.0, high=40.0)
+
+
+def eye_offset_field():
+    return quantity(4.0, "m", "Driver's eye ahead of the rear axle (cab-over tractor)", low=-5.0, high=20.0)
+
+
 @dataclass(frozen=True)
 class TruckParameters:
-    wheelbase: float = quantity(3.70, "m", "Wheelbase L", low=0.5, high=15.0)
-    a: float = quantity(1.5, "m", "Distance of the point of interest h ahead of the rear axle", low=0.0, high=15.0, low_open=True)
-    max_wheel_angle: float = quantity(math.radians(30.0), "rad", "Road-wheel lock angle", low=0.0, high=math.radians(89.0), low_open=True)
-    steering_ratio: float = quantity(15.0, "1", "Steering-wheel angle per road-wheel angle rd", low=1.0, high=40.0)
+    wheelbase: float = wheelbase_field()
+    a: float = point_of_interest_field()
+    max_wheel_angle: float = lock_angle_field()
+    steering_ratio: float = steering_ratio_field()
     max_speed: float = quantity(25.0, "m/s", "Largest speed the truck can reach", low=0.0, high=60.0, low_open=True)
     speed_time_constant: float = quantity(2.0, "s", "Time constant of the first-order speed response (0 = ideal)", low=0.0, high=60.0)
     euler: bool = quantity(False, None, "Integrate h by the Euler model of eq. 7 instead of the exact arc")
