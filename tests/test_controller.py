@@ -1,5 +1,4 @@
 """Desired speed (eq. 3) and shared control (eq. 8-10)."""
-import math
 
 import numpy as np
 import pytest

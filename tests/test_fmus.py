@@ -9,7 +9,7 @@ import pytest
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from fmus.build import FMUS, build_fmus, is_current
+from fmus.build import build_fmus, is_current
 from fmus.reference import REFERENCES, STEP, core_reference, input_signals, reference_files
 from orchestrator import OrchestratorError
 from orchestrator.results import read_csv
