@@ -15,9 +15,10 @@ Steering. The two-point visual control model of Salvucci & Gray (2004, Perceptio
     dphi = k_far dtheta_far + k_near dtheta_near + k_I theta_near dt
 
 with theta_near, theta_far the visual angles of a near point and a far point on
-the road, perceived after a reaction delay. While the eyes are off the road the
-wheel is held and no percept is taken; when they return, the model catches up
-with the change of the angles during the glance.
+the road, perceived after a reaction delay; the hands follow the model's angle
+at a limited rate. While the eyes are off the road the wheel is held and no
+percept is taken; when they return, the model catches up with the change of the
+angles during the glance.
 
 Speed. The driver's speed command moves toward a preferred speed (which may exceed
 the limit) and eases off in curves to a comfortable lateral acceleration.
@@ -81,8 +82,9 @@ class DriverParameters:
     far_time: float = quantity(2.0, "s", "Time headway of the far point", low=0.1)
     far_min_distance: float = quantity(20.0, "m", "Least distance of the far point", low=1.0)
     k_far: float = quantity(2.0, "1", "Gain of the far-point angle change", low=0.0)
-    k_near: float = quantity(1.5, "1", "Gain of the near-point angle change", low=0.0)
-    k_integral: float = quantity(1.0, "1/s", "Gain of the near-point angle", low=0.0)
+    k_near: float = quantity(0.8, "1", "Gain of the near-point angle change", low=0.0)
+    k_integral: float = quantity(0.5, "1/s", "Gain of the near-point angle", low=0.0)
+    max_wheel_rate: float = quantity(4.0, "rad/s", "Fastest the hands turn the steering wheel", low=0.0, low_open=True)
     gap_mean: float = quantity(6.0, "s", "Mean on-road time between glances (exponential)", low=0.0, low_open=True)
     gap_min: float = quantity(1.5, "s", "Least on-road time between glances", low=0.0)
     glance_median: float = quantity(1.1, "s", "Median off-road glance duration (log-normal)", low=0.0, low_open=True)
@@ -145,7 +147,8 @@ class DriverState:
     time: float                    # end of the last step
     s: float | None                # arc length of the eye's closest point
     head_yaw: float
-    wheel: float                   # steering-wheel angle
+    wheel: float                   # steering-wheel angle the hands hold
+    wheel_target: float            # the angle the two-point model asks for
     u_cmd: float
     eyes_on_road: bool
     glance_index: int              # the glance now under way, or the next one
@@ -186,7 +189,7 @@ class Driver(Model):
 
     def initial_state(self) -> DriverState:
         first = glance(self.params, 0)
-        return DriverState(0.0, None, 0.0, 0.0, self.params.initial_speed, True, 0, first.gap, (), None, None)
+        return DriverState(0.0, None, 0.0, 0.0, 0.0, self.params.initial_speed, True, 0, first.gap, (), None, None)
 
     # -- replay ------------------------------------------------------------------
     def _replay(self, time: float) -> tuple[float, float, float]:
@@ -226,21 +229,23 @@ class Driver(Model):
         percepts = state.percepts + ((t, near, far),)
         due = [q for q in percepts if q[0] <= t - p.reaction_time + 1e-9]
         percepts = tuple(q for q in percepts if q[0] > t - p.reaction_time + 1e-9)
-        wheel, last_near, last_far = state.wheel, state.last_near, state.last_far
+        wheel, target, last_near, last_far = state.wheel, state.wheel_target, state.last_near, state.last_far
         if due and state.eyes_on_road:
             _, seen_near, seen_far = due[-1]
             if last_near is not None:
-                wheel += (p.k_far * (seen_far - last_far) + p.k_near * (seen_near - last_near)
-                          + p.k_integral * seen_near * dt)
+                target += (p.k_far * (seen_far - last_far) + p.k_near * (seen_near - last_near)
+                           + p.k_integral * seen_near * dt)
             last_near, last_far = seen_near, seen_far
-        lock = p.steering_ratio * p.max_wheel_angle
-        wheel = min(max(wheel, -lock), lock)
+            lock = p.steering_ratio * p.max_wheel_angle
+            target = min(max(target, -lock), lock)
+            reach = p.max_wheel_rate * dt  # the hands follow the model at a limited rate
+            wheel = min(max(target, wheel - reach), wheel + reach)
 
         # speed: toward the preferred speed, eased in curves
-        target = p.preferred_speed
+        wanted = p.preferred_speed
         if abs(far_curvature) > 1e-9:
-            target = min(target, math.sqrt(p.comfort_lateral_acceleration / abs(far_curvature)))
-        u_cmd = target + (state.u_cmd - target) * math.exp(-dt / p.speed_time_constant)
+            wanted = min(wanted, math.sqrt(p.comfort_lateral_acceleration / abs(far_curvature)))
+        u_cmd = wanted + (state.u_cmd - wanted) * math.exp(-dt / p.speed_time_constant)
 
         # gaze: the glance schedule, and the head following it
         eyes_on, index, phase_end = state.eyes_on_road, state.glance_index, state.phase_end
@@ -252,5 +257,5 @@ class Driver(Model):
                 eyes_on, phase_end = True, phase_end + glance(p, index).gap
         gaze_target = far if eyes_on else glance(p, index).yaw
         head_yaw = gaze_target + (state.head_yaw - gaze_target) * math.exp(-dt / p.head_time_constant)
-        return DriverState(t_end, s_eye, head_yaw, wheel, u_cmd, eyes_on, index, phase_end,
+        return DriverState(t_end, s_eye, head_yaw, wheel, target, u_cmd, eyes_on, index, phase_end,
                            percepts, last_near, last_far)

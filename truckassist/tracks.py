@@ -103,22 +103,22 @@ def _clothoid_curve(radius: float, arc: float, transition: float):
 
 
 def _day() -> Path:
-    # rural road with sweeping curves (radii 250-450 m), about 2.9 km
+    # rural road with sweeping curves (radii 250-450 m), about 3.2 km
     pieces = [(150.0, 0.0, 0.0), *_clothoid_curve(400.0, 220.0, 70.0), (180.0, 0.0, 0.0),
               *_clothoid_curve(-300.0, 260.0, 70.0), (120.0, 0.0, 0.0),
               *_clothoid_curve(250.0, 230.0, 60.0), (200.0, 0.0, 0.0),
               *_clothoid_curve(-450.0, 300.0, 80.0), (160.0, 0.0, 0.0),
-              *_clothoid_curve(300.0, 200.0, 60.0), (250.0, 0.0, 0.0)]
+              *_clothoid_curve(300.0, 200.0, 60.0), (550.0, 0.0, 0.0)]
     return Path(track_from_curvature(pieces), name="day")
 
 
 def _night() -> Path:
-    # tighter road (radii 120-200 m) with short straights, about 2.1 km
+    # tighter road (radii 120-200 m) with short straights, about 2.2 km
     pieces = [(100.0, 0.0, 0.0), *_clothoid_curve(150.0, 160.0, 50.0), (80.0, 0.0, 0.0),
               *_clothoid_curve(-120.0, 180.0, 45.0), (60.0, 0.0, 0.0),
               *_clothoid_curve(200.0, 200.0, 50.0), (90.0, 0.0, 0.0),
               *_clothoid_curve(-140.0, 220.0, 45.0), (70.0, 0.0, 0.0),
-              *_clothoid_curve(160.0, 150.0, 50.0), (200.0, 0.0, 0.0)]
+              *_clothoid_curve(160.0, 150.0, 50.0), (400.0, 0.0, 0.0)]
     return Path(track_from_curvature(pieces), name="night")
 
 
