@@ -1,11 +1,12 @@
-"""The closed loop of Fig. 1 as a plain Python loop over the core models.
+"""The closed loop of Fig. 1: its wiring, its scenarios, and a plain Python loop over it.
 
-This is the reference the co-simulation is checked against: the same five models,
-wired as the SSP system wires the FMUs, stepped at T0 with every input of a
-communication point taken from the outputs of that same point (the outputs that
-react to inputs at once are evaluated in the order of their dependencies: truck
-and driver, then inattention, then controller and feedback), then all models
-stepped with those inputs held.
+:data:`CONNECTIONS` is the wiring of the five components, the one the SSP systems in
+``ssp_models/`` are written from. :data:`SCENARIOS` are the paper's runs (day and
+night, assistant on and off). :func:`simulate_system` is the reference the
+co-simulation is checked against: the same models stepped at T0, every input of a
+communication point taken from the outputs of that same point (the components are
+evaluated in :data:`EVALUATION_ORDER`, sources of direct feedthrough first), then all
+models stepped with those inputs held over the step.
 """
 from __future__ import annotations
 
@@ -14,15 +15,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .controller import AssistController, ControllerInputs, ControllerParameters
-from .driver import Driver, DriverInputs, DriverParameters
-from .feedback import FeedbackInputs, FeedbackParameters, SteeringFeedback
-from .inattention import InattentionInputs, InattentionMonitor, InattentionParameters
-from .vehicle import Truck, TruckInputs, TruckParameters
+from .controller import AssistController, ControllerParameters
+from .driver import Driver, DriverParameters
+from .feedback import FeedbackParameters, SteeringFeedback
+from .inattention import InattentionMonitor, InattentionParameters
+from .vehicle import Truck, TruckParameters
 
-__all__ = ["SystemConfig", "simulate_system", "COMPONENTS"]
+__all__ = ["COMPONENTS", "CONNECTIONS", "EVALUATION_ORDER", "SystemConfig", "Scenario", "SCENARIOS",
+           "simulate_system"]
 
-# component name in the SSP system -> model class
+# component name in the SSP systems (and FMU model name) -> core model
 COMPONENTS = {
     "Driver": Driver,
     "Inattention": InattentionMonitor,
@@ -30,6 +32,36 @@ COMPONENTS = {
     "SteeringFeedback": SteeringFeedback,
     "TruckKinematics": Truck,
 }
+
+# (source component, output, destination component, input): Fig. 1
+CONNECTIONS = (
+    ("TruckKinematics", "x_rear", "Driver", "x_rear"),
+    ("TruckKinematics", "y_rear", "Driver", "y_rear"),
+    ("TruckKinematics", "theta", "Driver", "theta"),
+    ("TruckKinematics", "u", "Driver", "u"),
+    ("Driver", "head_yaw", "Inattention", "head_yaw"),
+    ("TruckKinematics", "x_rear", "Inattention", "x_rear"),
+    ("TruckKinematics", "y_rear", "Inattention", "y_rear"),
+    ("TruckKinematics", "theta", "Inattention", "theta"),
+    ("TruckKinematics", "u", "Inattention", "u"),
+    ("TruckKinematics", "x", "AssistController", "x"),
+    ("TruckKinematics", "y", "AssistController", "y"),
+    ("TruckKinematics", "theta", "AssistController", "theta"),
+    ("Inattention", "i_p", "AssistController", "i_p"),
+    ("Driver", "u_h", "AssistController", "u_h"),
+    ("Driver", "omega_h", "AssistController", "omega_h"),
+    ("AssistController", "u_ref", "TruckKinematics", "u_cmd"),
+    ("AssistController", "omega_ref", "TruckKinematics", "omega_cmd"),
+    ("TruckKinematics", "u", "SteeringFeedback", "u"),
+    ("TruckKinematics", "omega", "SteeringFeedback", "omega"),
+    ("TruckKinematics", "steering_wheel_angle", "SteeringFeedback", "assisted_wheel_angle"),
+    ("Inattention", "i_p", "SteeringFeedback", "i_p"),
+    ("Inattention", "warning", "SteeringFeedback", "warning"),
+    ("Driver", "steering_wheel_angle", "SteeringFeedback", "driver_wheel_angle"),
+)
+
+# truck and driver react to no input at once; the others to the ones before them
+EVALUATION_ORDER = ("TruckKinematics", "Driver", "Inattention", "AssistController", "SteeringFeedback")
 
 
 @dataclass(frozen=True)
@@ -41,6 +73,38 @@ class SystemConfig:
     inattention: InattentionParameters = field(default_factory=InattentionParameters)
     controller: ControllerParameters = field(default_factory=ControllerParameters)
     feedback: FeedbackParameters = field(default_factory=FeedbackParameters)
+
+    def of(self, component: str):
+        """The parameters of a component by its name in the system."""
+        return {"TruckKinematics": self.truck, "Driver": self.driver, "Inattention": self.inattention,
+                "AssistController": self.controller, "SteeringFeedback": self.feedback}[component]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One run of the paper: a configuration and how long to drive."""
+
+    config: SystemConfig
+    stop_time: float
+    step: float = 0.02
+    description: str = ""
+
+
+def _scene(track: str, visibility: float, assist: bool) -> SystemConfig:
+    # the truck starts at the start of the road at the driver's initial speed
+    return SystemConfig(
+        truck=TruckParameters(u0=DriverParameters().initial_speed),
+        driver=DriverParameters(track=track),
+        inattention=InattentionParameters(track=track, visibility=visibility),
+        controller=ControllerParameters(track=track, assist_enabled=assist),
+    )
+
+
+SCENARIOS = {
+    "day_assisted": Scenario(_scene("day", 150.0, True), 120.0, description="Day scene, assistant on (Fig. 10b)"),
+    "day_unassisted": Scenario(_scene("day", 150.0, False), 120.0, description="Day scene, assistant off (Fig. 10a)"),
+    "night_assisted": Scenario(_scene("night", 60.0, True), 100.0, description="Night scene, assistant on"),
+}
 
 
 def _columns(prefix: str, outputs_type: type) -> list[tuple[str, str]]:
@@ -55,41 +119,34 @@ def simulate_system(config: SystemConfig, stop_time: float, step: float, start_t
     -------
     numpy structured array
         Column ``time`` and ``<Component>.<output>`` for every output of every
-        component, one row per communication point (t = start_time + k * step).
+        component, one row per communication point, t = start_time + k * step.
     """
-    truck, driver = Truck(config.truck), Driver(config.driver)
-    inattention, controller = InattentionMonitor(config.inattention), AssistController(config.controller)
-    feedback = SteeringFeedback(config.feedback)
-    models = {"Driver": driver, "Inattention": inattention, "AssistController": controller,
-              "SteeringFeedback": feedback, "TruckKinematics": truck}
+    models = {name: COMPONENTS[name](config.of(name)) for name in EVALUATION_ORDER}
     states = {name: m.initial_state() for name, m in models.items()}
+    inbound = {name: [(src, out, inp) for src, out, dst, inp in CONNECTIONS if dst == name] for name in models}
     n_steps = int(round((stop_time - start_time) / step))
     dtype = [("time", "f8")] + [c for name, m in models.items() for c in _columns(name, m.Outputs)]
     result = np.zeros(n_steps + 1, dtype=dtype)
 
+    def inputs_of(name, outputs):
+        return models[name].Inputs(**{inp: getattr(outputs[src], out) for src, out, inp in inbound[name]})
+
     for k in range(n_steps + 1):
         t = start_time + k * step
-        o_truck = truck.outputs(states["TruckKinematics"])
-        o_driver = driver.outputs(states["Driver"])
-        inputs = {"Driver": DriverInputs(o_truck.x_rear, o_truck.y_rear, o_truck.theta, o_truck.u)}
-        inputs["Inattention"] = InattentionInputs(o_driver.head_yaw, o_truck.x_rear, o_truck.y_rear, o_truck.theta, o_truck.u)
-        o_inattention = inattention.outputs(states["Inattention"], inputs["Inattention"])
-        inputs["AssistController"] = ControllerInputs(o_truck.x, o_truck.y, o_truck.theta, o_inattention.i_p,
-                                                      o_driver.u_h, o_driver.omega_h)
-        o_controller = controller.outputs(states["AssistController"], inputs["AssistController"])
-        inputs["TruckKinematics"] = TruckInputs(o_controller.u_ref, o_controller.omega_ref)
-        inputs["SteeringFeedback"] = FeedbackInputs(o_truck.u, o_truck.omega, o_inattention.i_p, o_inattention.warning,
-                                                    o_truck.steering_wheel_angle, o_driver.steering_wheel_angle)
-        o_feedback = feedback.outputs(states["SteeringFeedback"], inputs["SteeringFeedback"])
-
+        outputs = {}
+        for name in EVALUATION_ORDER:  # sources of feedthrough come first
+            if models[name].feedthrough:
+                outputs[name] = models[name].outputs(states[name], inputs_of(name, outputs))
+            else:
+                outputs[name] = models[name].outputs(states[name], None)
         row = result[k]
         row["time"] = t
-        for name, out in (("Driver", o_driver), ("Inattention", o_inattention), ("AssistController", o_controller),
-                          ("SteeringFeedback", o_feedback), ("TruckKinematics", o_truck)):
+        for name, out in outputs.items():
             for f in dataclasses.fields(out):
                 row[f"{name}.{f.name}"] = getattr(out, f.name)
         if k == n_steps:
             break
+        t_next = start_time + (k + 1) * step
         for name, m in models.items():
-            states[name] = m.step(states[name], inputs[name], t, step)
+            states[name] = m.step(states[name], inputs_of(name, outputs), t, t_next - t)
     return result

@@ -1,0 +1,104 @@
+"""The project's SSP systems: ``ssp_models/*.ssd`` and their ``parameters/*.ssv``.
+
+They are written from the core's description of the closed loop
+(``truckassist.system``: components, connections, scenarios), so the SSP files,
+the FMUs and the plain-Python reference cannot drift apart; a test fails while the
+files in ``ssp_models/`` differ from what ``python -m fmus.systems`` writes. The
+build also packs each system as ``build/ssp/<name>.ssp`` (SystemStructure.ssd at
+the root, FMUs and parameter files under ``resources/``).
+
+Every component has exactly one parameter binding (libcosim applies only the first
+binding of a component).
+"""
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+from orchestrator.ssp import (Component, Connection, Connector, DefaultExperiment, Parameter, ParameterBinding,
+                              ParameterSet, SystemStructure, pack_ssp, write_ssd, write_ssv)
+from truckassist.system import COMPONENTS, CONNECTIONS, SCENARIOS, Scenario
+
+from .build import DEFAULT_OUT, ROOT, build_fmus
+
+SSP_MODELS = ROOT / "ssp_models"
+SSP_OUT = ROOT / "build" / "ssp"
+
+_TYPES = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
+_SHORT = {"TruckKinematics": "truck", "Driver": "driver", "Inattention": "inattention",
+          "AssistController": "controller", "SteeringFeedback": "feedback"}
+
+__all__ = ["system_structure", "parameter_file", "write_systems", "pack_systems", "SSP_MODELS", "SSP_OUT"]
+
+
+def _scene(scenario: Scenario) -> str:
+    return scenario.config.inattention.track
+
+
+def parameter_file(component: str, scenario: Scenario) -> str:
+    """Name of the ``.ssv`` file of a component in a scenario (shared where they agree)."""
+    short = _SHORT[component]
+    if component in ("TruckKinematics", "SteeringFeedback"):
+        return f"{short}.ssv"
+    suffix = "" if component != "AssistController" or scenario.config.controller.assist_enabled else "_off"
+    return f"{short}_{_scene(scenario)}{suffix}.ssv"
+
+
+def _parameter_set(component: str, scenario: Scenario) -> ParameterSet:
+    params = scenario.config.of(component)
+    return ParameterSet(f"{_SHORT[component]}", tuple(
+        Parameter(f.name, _TYPES[type(f.default)], getattr(params, f.name), f.metadata.get("unit"))
+        for f in dataclasses.fields(params)))
+
+
+def _connectors(component: str) -> tuple[Connector, ...]:
+    model = COMPONENTS[component]
+    return tuple(Connector(f.name, kind, _TYPES[type(f.default)], f.metadata.get("unit"))
+                 for kind, fields_of in (("input", model.Inputs), ("output", model.Outputs))
+                 for f in dataclasses.fields(fields_of))
+
+
+def system_structure(name: str) -> SystemStructure:
+    """The SSD of one scenario; FMU sources point from ``ssp_models/`` to ``build/fmus/``."""
+    scenario = SCENARIOS[name]
+    fmu_dir = Path("..") / DEFAULT_OUT.relative_to(ROOT)
+    components = tuple(
+        Component(c, (fmu_dir / f"{c}.fmu").as_posix(), _connectors(c),
+                  (ParameterBinding(_parameter_set(c, scenario), f"parameters/{parameter_file(c, scenario)}"),))
+        for c in COMPONENTS)
+    connections = tuple(Connection(*c) for c in CONNECTIONS)
+    return SystemStructure(name, "TruckAssist", components, connections, (),
+                           DefaultExperiment(0.0, scenario.stop_time, scenario.step), None, scenario.description)
+
+
+def write_systems(target: Path = SSP_MODELS) -> list[Path]:
+    """Write every scenario's SSD and the parameter files they bind; returns the files written."""
+    written, contents = [], {}
+    for name in SCENARIOS:
+        structure = system_structure(name)
+        written.append(write_ssd(structure, Path(target) / f"{name}.ssd"))
+        for c in structure.components:
+            binding = c.bindings[0]
+            previous = contents.setdefault(binding.source, binding.parameter_set)
+            if previous != binding.parameter_set:
+                raise ValueError(f"{binding.source}: two scenarios need different values in one file")
+    for source, parameter_set in contents.items():
+        written.append(write_ssv(parameter_set, Path(target) / source))
+    return written
+
+
+def pack_systems(out_dir: Path = SSP_OUT) -> dict[str, Path]:
+    """Build the FMUs and pack every system of ``ssp_models/`` as an ``.ssp`` archive."""
+    build_fmus()
+    return {name: pack_ssp(SSP_MODELS / f"{name}.ssd", Path(out_dir) / f"{name}.ssp") for name in SCENARIOS}
+
+
+def main(argv=None) -> int:
+    for path in write_systems():
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

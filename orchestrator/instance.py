@@ -1,0 +1,224 @@
+"""FMU models and instances: an FMU file loaded once, and its instantiated slaves.
+
+:class:`FmuModel` unpacks an FMU and reads its model description once, however many
+instances use it. :class:`FmuInstance` is one instantiated co-simulation slave. Its
+values go in and out through value-reference and value arrays prepared once
+(:meth:`FmuInstance.prepare`), one raw fmi2Get/Set call per variable type per
+exchange, with no per-step allocation. Every failing FMI call raises
+:class:`SlaveError` naming the instance, the call, the time and what the FMU logged.
+"""
+from __future__ import annotations
+
+import shutil
+from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p
+from pathlib import Path
+
+import fmpy
+import numpy as np
+from fmpy import calloc, free
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, \
+    fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+from . import OrchestratorError
+from .messages import MessageLog
+
+__all__ = ["FmuModel", "FmuInstance", "SlaveError", "finite_problem"]
+
+_STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+_CTYPES = {"Real": (c_double, np.float64), "Integer": (c_int, np.int32), "Boolean": (c_int, np.int32)}
+
+
+class SlaveError(OrchestratorError):
+    """An FMU call failed, or an output is not finite."""
+
+    def __init__(self, message: str, fatal: bool = False):
+        super().__init__(message)
+        self.fatal = fatal
+
+
+class FmuModel:
+    """One FMU file: unpacked once, with its model description.
+
+    Raises
+    ------
+    OrchestratorError
+        When the file is missing, not an FMU, or not an FMI 2.0 co-simulation FMU.
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise OrchestratorError(f"{self.path}: FMU not found")
+        try:
+            self.description = fmpy.read_model_description(str(self.path))
+        except Exception as e:  # fmpy raises plain exceptions for broken archives
+            raise OrchestratorError(f"{self.path}: not a readable FMU ({e})") from None
+        if self.description.fmiVersion != "2.0" or self.description.coSimulation is None:
+            raise OrchestratorError(f"{self.path}: only FMI 2.0 co-simulation FMUs are supported")
+        self.variables = {v.name: v for v in self.description.modelVariables}
+        self.unzip_dir = fmpy.extract(str(self.path))
+        # outputs -> the inputs they depend on at once (None: on every input)
+        self.dependencies: dict[str, set[str] | None] = {}
+        inputs = {v.name for v in self.description.modelVariables if v.causality == "input"}
+        for unknown in self.description.outputs:
+            deps = unknown.dependencies
+            self.dependencies[unknown.variable.name] = None if deps is None else {d.name for d in deps} & inputs
+
+    def depends_on(self, input_name: str) -> bool:
+        """Whether some output reacts at once to this input."""
+        return any(d is None or input_name in d for d in self.dependencies.values())
+
+    @property
+    def default_step(self) -> float | None:
+        experiment = self.description.defaultExperiment
+        return float(experiment.stepSize) if experiment is not None and experiment.stepSize else None
+
+    def close(self) -> None:
+        shutil.rmtree(self.unzip_dir, ignore_errors=True)
+
+
+class FmuInstance:
+    """One instantiated co-simulation slave of an :class:`FmuModel`."""
+
+    def __init__(self, name: str, model: FmuModel):
+        self.name = name
+        self.model = model
+        self.log = MessageLog()
+        md = model.description
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=model.unzip_dir,
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self._callbacks = fmi2CallbackFunctions()  # kept alive as long as the instance
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self.log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.state = "created"
+        try:
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception:
+            raise SlaveError(f"{name}: fmi2Instantiate failed ({self.log.last_problem() or 'no message'})") from None
+        self.state = "instantiated"
+        self.time = None
+        self.input_names: list[str] = []
+        self.output_names: list[str] = []
+        self.in_values = np.zeros(0)
+        self.out_values = np.zeros(0)
+        self.feedthrough = False
+        dll = self.fmu.dll
+        self._component = self.fmu.component
+        self._do_step = dll.fmi2DoStep
+        self._do_step.argtypes = [c_void_p, c_double, c_double, c_int]
+        self._do_step.restype = c_int
+        self._in_groups: list = []
+        self._out_groups: list = []
+
+    # -- checks --------------------------------------------------------------------
+    def _check(self, status: int, call: str) -> None:
+        if status > 1:  # discard, error, fatal
+            when = f" at t = {self.time:g} s" if self.time is not None else ""
+            reason = self.log.last_problem() or "no message"
+            fatal = status == 4
+            if fatal:
+                self.state = "fatal"
+            raise SlaveError(f"{self.name}: {call} returned {_STATUS_NAMES.get(status, status)}{when} ({reason})", fatal)
+
+    def _call(self, call: str, *args):
+        """A lifecycle call through fmpy's wrapper, with our error message."""
+        try:
+            getattr(self.fmu, call)(*args)
+        except fmpy.fmi1.FMICallException as e:
+            self._check(e.status, e.function)
+
+    # -- values ----------------------------------------------------------------------
+    def _group(self, names: list[str], setter: bool) -> list:
+        groups = []
+        for kind, (ctype, dtype) in _CTYPES.items():
+            slots = [i for i, n in enumerate(names) if self.model.variables[n].type == kind]
+            if not slots:
+                continue
+            vrs = (c_uint * len(slots))(*(self.model.variables[names[i]].valueReference for i in slots))
+            buffer = np.zeros(len(slots), dtype=dtype)
+            function = getattr(self.fmu.dll, f"fmi2{'Set' if setter else 'Get'}{kind}")
+            function.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(ctype)]
+            function.restype = c_int
+            groups.append((function, vrs, len(slots), buffer, buffer.ctypes.data_as(POINTER(ctype)),
+                           np.array(slots), f"fmi2{'Set' if setter else 'Get'}{kind}", kind))
+        unsupported = [n for n in names if self.model.variables[n].type not in _CTYPES]
+        if unsupported:
+            raise OrchestratorError(f"{self.name}.{unsupported[0]}: String and Enumeration values cannot be exchanged")
+        return groups
+
+    def prepare(self, input_names: list[str], output_names: list[str], feedthrough: bool) -> None:
+        """Fix the variables exchanged every step: connected inputs, and outputs read."""
+        self.input_names, self.output_names = list(input_names), list(output_names)
+        self.in_values = np.zeros(len(self.input_names))
+        self.out_values = np.zeros(len(self.output_names))
+        self.feedthrough = feedthrough
+        self._in_groups = self._group(self.input_names, setter=True)
+        self._out_groups = self._group(self.output_names, setter=False)
+
+    def set_inputs(self) -> None:
+        for function, vrs, n, buffer, pointer, slots, call, _ in self._in_groups:
+            buffer[:] = self.in_values[slots]
+            self._check(function(self._component, vrs, n, pointer), call)
+
+    def get_outputs(self) -> None:
+        for function, vrs, n, buffer, pointer, slots, call, _ in self._out_groups:
+            self._check(function(self._component, vrs, n, pointer), call)
+            self.out_values[slots] = buffer
+
+    def set_start_values(self, values: dict[str, object]) -> None:
+        """Set parameters and start values (typed), before initialization."""
+        for name, value in values.items():
+            v = self.model.variables[name]
+            setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger,
+                      "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}[v.type]
+            try:
+                setter([v.valueReference], [value])
+            except fmpy.fmi1.FMICallException as e:
+                self._check(e.status, f"{e.function}({name})")
+
+    # -- lifecycle -------------------------------------------------------------------
+    def setup(self, start_time: float, stop_time: float) -> None:
+        self._call("setupExperiment", None, start_time, stop_time)
+        self.time = start_time
+
+    def enter_initialization(self) -> None:
+        self._call("enterInitializationMode")
+        self.state = "initializing"
+
+    def exit_initialization(self) -> None:
+        self._call("exitInitializationMode")
+        self.state = "stepping"
+
+    def do_step(self, t: float, h: float) -> None:
+        self.time = t
+        self._check(self._do_step(self._component, t, h, 1), "fmi2DoStep")
+
+    def reset(self) -> None:
+        self._call("reset")
+        self.state = "instantiated"
+
+    def free(self) -> None:
+        """Terminate (unless the FMU failed fatally) and free; never raises."""
+        if self.state in ("created", "freed"):
+            return
+        try:
+            if self.state in ("initializing", "stepping"):
+                self.fmu.terminate()
+        except Exception:
+            pass
+        try:
+            self.fmu.freeInstance()
+        except Exception:
+            pass
+        self.state = "freed"
+
+
+def finite_problem(instance: FmuInstance, t: float) -> str | None:
+    """A message when an output read from ``instance`` is NaN or infinite, else None."""
+    bad = ~np.isfinite(instance.out_values)
+    if not bad.any():
+        return None
+    name = instance.output_names[int(np.argmax(bad))]
+    return f"{instance.name}.{name} became {instance.out_values[bad][0]} at t = {t:g} s"
+
