@@ -1,15 +1,19 @@
 """The ``orchestrator`` command.
 
-    orchestrator build [--force] [--out DIR] [MODEL ...]
+    orchestrator run [SSP] [--stop-time T] [--step T0] [--set Component.variable=VALUE]...
+                     [--algorithm jacobi|gauss-seidel] [--record Component.variable]... [--out DIR]
+    orchestrator info SSP
+    orchestrator build [--force]
     orchestrator simulate FMU [--stop-time T] [--step T0] [--set NAME=VALUE]... [--input CSV] [--out CSV]
-    orchestrator main [--out DIR]
 
-``main`` is the project's main job: build the five FMUs, simulate each alone with
-fmpy on its reference inputs, and compare it with the core and with its reference
-result. This module is the only one that wires the generic master to the truck
-project (the FMU build and the reference results).
+``run`` without an SSP is the project's main job, the paper's experiment: the same
+driver and distraction schedule on the day road with the assistant off and on,
+results, figures (Fig. 10-15) and a KPI table. This module is the only one that
+wires the generic master to the truck project (the FMU build, the SSP systems of
+``ssp_models/``, the KPIs and the figures).
 
-Bad input ends with one line ``orchestrator: error: ...`` and exit status 2.
+Bad input ends with one line ``orchestrator: error: ...`` and exit status 2; a run
+that fails midway ends with one line and status 1, and keeps what it recorded.
 """
 from __future__ import annotations
 
@@ -18,21 +22,128 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from . import OrchestratorError
-from .crosscheck import compare_to_reference
+from .execution import Execution, RunConfig
+from .instance import SlaveError
+from .observer import Recorder
 from .results import read_csv, write_csv
 from .single import SingleRun, parse_assignments, simulate_single
+from .ssp import read_system
 
-EXIT_USAGE = 2
 EXIT_FAILED = 1
+EXIT_USAGE = 2
+
+PAPER_RUNS = ("day_unassisted", "day_assisted")
+
+
+def _run_config(args) -> RunConfig:
+    return RunConfig(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
+                     values=parse_assignments(args.set))
+
+
+def _run_one(ssp: Path, config: RunConfig, record, out_dir: Path):
+    """Run one system; returns (name, result, csv path, wall seconds)."""
+    system = read_system(ssp)
+    name = system.name or ssp.stem
+    csv = out_dir / f"{name}.csv"
+    recorder = Recorder(record or None, csv)
+    execution = Execution(system, config)
+    started = time.perf_counter()
+    try:
+        execution.run([recorder])
+    except SlaveError as e:
+        raise SlaveError(f"{e} (results up to then in {csv})", e.fatal) from None
+    finally:
+        execution.close()
+    return name, recorder.result, csv, time.perf_counter() - started
+
+
+def _kpi_rows(results: dict):
+    from truckassist.kpi import run_kpis
+
+    rows = {}
+    for name, result in results.items():
+        try:
+            rows[name] = run_kpis(result)
+        except ValueError:
+            return None  # not the truck system: no KPIs
+    return rows
+
+
+def _cmd_run(args) -> int:
+    out_dir = Path(args.out)
+    config = _run_config(args)
+    if args.ssp:
+        systems = [Path(args.ssp)]
+    else:
+        from fmus.build import build_fmus
+        from fmus.systems import SSP_MODELS
+
+        build_fmus()
+        systems = [SSP_MODELS / f"{name}.ssd" for name in PAPER_RUNS]
+    results = {}
+    for ssp in systems:
+        name, result, csv, wall = _run_one(ssp, config, args.record, out_dir)
+        results[name] = result
+        steps = len(result) - 1
+        print(f"{name}: {steps} steps to t = {result['time'][-1]:g} s in {wall:.1f} s "
+              f"({1e3 * wall / max(steps, 1):.2f} ms per step): {csv}")
+    rows = _kpi_rows(results)
+    if rows:
+        from truckassist.kpi import kpi_table
+
+        print()
+        print(kpi_table(rows))
+    if not args.ssp:
+        from truckassist.figures import write_figures
+        from truckassist.system import SCENARIOS
+
+        controller = SCENARIOS["day_assisted"].config.controller
+        margin = 0.5 * (controller.lane_width - controller.truck_width)
+        figures = write_figures(results["day_unassisted"], results["day_assisted"], controller.track,
+                                out_dir / "figures", margin)
+        print(f"\nfigures: {', '.join(str(f) for f in figures)}")
+    return 0
+
+
+def _cmd_info(args) -> int:
+    system = read_system(args.ssp)
+    execution = Execution(system, RunConfig(stop_time=system.default_experiment.stop_time or 1.0))
+    try:
+        d = system.default_experiment
+        print(f"system {system.name} ({system.path})")
+        print(f"  experiment: start {d.start_time:g} s, stop {execution.stop_time:g} s, step {execution.step:g} s")
+        print("components:")
+        for c in system.components:
+            model = execution.component_models[c.name]
+            sources = ", ".join(b.source or "inline" for b in c.bindings) or "none"
+            print(f"  {c.name}: {model.path} ({len(execution.start_values[c.name])} values set from {sources})")
+        print("connections:")
+        for k in system.connections:
+            t = k.transformation
+            scale = f"  (x {t.factor:g} + {t.offset:g})" if t else ""
+            print(f"  {k.start} -> {k.end}{scale}")
+        print("parameters:")
+        for c in system.components:
+            for name, value in execution.start_values[c.name].items():
+                print(f"  {c.name}.{name} = {value!r}")
+        print("unconnected inputs (at their start values):")
+        for c in system.components:
+            for v in execution.component_models[c.name].description.modelVariables:
+                if v.causality == "input" and (c.name, v.name) not in execution.links_by_name:
+                    print(f"  {c.name}.{v.name} = {execution.start_values[c.name].get(v.name, v.start)}")
+    finally:
+        execution.close()
+    return 0
 
 
 def _cmd_build(args) -> int:
     from fmus.build import build_fmus
+    from fmus.systems import pack_systems
 
-    for path in build_fmus(args.models or None, Path(args.out), args.force).values():
+    for path in build_fmus(force=args.force).values():
+        print(path)
+    for path in pack_systems().values():
         print(path)
     return 0
 
@@ -47,61 +158,49 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
-def _cmd_main(args) -> int:
-    from fmus.build import FMUS, build_fmus
-    from fmus.reference import REFERENCES, STEP, core_reference, reference_files
-
-    fmus = build_fmus()
-    out_dir = Path(args.out) / "fmus"
-    print(f"{'FMU':<18}{'steps':>7}{'wall s':>9}{'max |FMU-core|':>16}  cross-check vs reference result")
-    failed = 0
-    for model in FMUS:
-        in_csv, ref_csv, _ = reference_files(model)
-        inputs = read_csv(in_csv)
-        started = time.perf_counter()
-        result = simulate_single(fmus[model], SingleRun(stop_time=REFERENCES[model][0], step=STEP, inputs=inputs))
-        wall = time.perf_counter() - started
-        write_csv(out_dir / f"{model}.csv", result)
-        core = core_reference(model, inputs)
-        diff = max(float(np.max(np.abs(result[n].astype(float) - core[n]))) for n in core.dtype.names)
-        problems = compare_to_reference(result, read_csv(ref_csv))
-        failed += bool(problems) or diff > 1e-9
-        verdict = "pass" if not problems else "FAIL: " + "; ".join(problems)
-        print(f"{model:<18}{len(result) - 1:>7}{wall:>9.2f}{diff:>16.2e}  {verdict}")
-    print(f"results in {out_dir}/")
-    return EXIT_FAILED if failed else 0
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="orchestrator", description="FMI co-simulation of the inattention-aware truck assistant")
+    parser = argparse.ArgumentParser(prog="orchestrator",
+                                     description="FMI co-simulation of the inattention-aware truck assistant")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("build", help="build the project's FMUs into build/fmus (only those whose sources changed)")
-    p.add_argument("models", nargs="*", metavar="MODEL", help="models to build (default: all five)")
-    p.add_argument("--out", default="build/fmus", help="output folder (default build/fmus)")
-    p.add_argument("--force", action="store_true", help="rebuild even when up to date")
+    p = sub.add_parser("run", help="run an SSP system; without one, the paper's experiment (the main job)")
+    p.add_argument("ssp", nargs="?", metavar="SSP", help=".ssd or .ssp file (default: the paper's day runs)")
+    p.add_argument("--stop-time", type=float, help="stop time, s (default: the SSD's default experiment)")
+    p.add_argument("--step", type=float, help="macro step T0, s (default: the SSD's annotation, else the FMUs')")
+    p.add_argument("--set", action="append", default=[], metavar="Component.variable=VALUE",
+                   help="a parameter or start value, over the SSD's bindings (repeatable)")
+    p.add_argument("--algorithm", default="jacobi", choices=["jacobi", "gauss-seidel"], help="coupling (default jacobi)")
+    p.add_argument("--record", action="append", metavar="Component.variable",
+                   help="a variable to record (repeatable; default: every output)")
+    p.add_argument("--out", default="out", help="output folder (default out)")
+    p.set_defaults(run=_cmd_run)
+
+    p = sub.add_parser("info", help="components, connections, parameters and unconnected inputs of an SSP system")
+    p.add_argument("ssp", metavar="SSP", help=".ssd or .ssp file")
+    p.set_defaults(run=_cmd_info)
+
+    p = sub.add_parser("build", help="build the FMUs (those whose sources changed) and pack the SSP systems")
+    p.add_argument("--force", action="store_true", help="rebuild every FMU")
     p.set_defaults(run=_cmd_build)
 
     p = sub.add_parser("simulate", help="simulate one FMU alone with fmpy")
     p.add_argument("fmu", metavar="FMU", help="the .fmu file")
     p.add_argument("--stop-time", type=float, help="stop time, s (default: the FMU's default experiment)")
-    p.add_argument("--step", type=float, help="communication step T0, s (default: the FMU's default experiment)")
+    p.add_argument("--step", type=float, help="communication step, s (default: the FMU's default experiment)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a start value (repeatable)")
     p.add_argument("--input", metavar="CSV", help="input signals, a cross-check CSV file")
     p.add_argument("--out", metavar="CSV", help="result file (default out/<FMU>.csv)")
     p.set_defaults(run=_cmd_simulate)
-
-    p = sub.add_parser("main", help="the main job: build the FMUs and check each against the core")
-    p.add_argument("--out", default="out", help="output folder (default out)")
-    p.set_defaults(run=_cmd_main)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
     try:
         return args.run(args)
+    except SlaveError as e:
+        print(f"orchestrator: error: {e}", file=sys.stderr)
+        return EXIT_FAILED
     except (OrchestratorError, ValueError, RuntimeError) as e:
         print(f"orchestrator: error: {e}", file=sys.stderr)
         return EXIT_USAGE

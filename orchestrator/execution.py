@@ -249,18 +249,22 @@ class Execution:
         k = 0
         error = None
         started = []
+        errors = np.seterr(all="ignore")  # non-finite values are reported by name below, not as warnings
         try:
-            wiring = self._instantiate(recorded)
-            for instance in self.instances:
-                instance.setup(self.start_time, self.stop_time)
-                instance.set_start_values(self.start_values[instance.name])
-            for instance in self.instances:
-                instance.enter_initialization()
-            self.algorithm.initialize(wiring)
-            for instance in self.instances:
-                instance.exit_initialization()
-            wiring.exchange()
-            self._check_finite(self.times[0])
+            try:  # a failure before the first step is a problem of the input, not of the run
+                wiring = self._instantiate(recorded)
+                for instance in self.instances:
+                    instance.setup(self.start_time, self.stop_time)
+                    instance.set_start_values(self.start_values[instance.name])
+                for instance in self.instances:
+                    instance.enter_initialization()
+                self.algorithm.initialize(wiring)
+                for instance in self.instances:
+                    instance.exit_initialization()
+                wiring.exchange()
+                self._check_finite(self.times[0])
+            except SlaveError as e:
+                raise OrchestratorError(f"{self._where}: initialization failed: {e}") from None
             for o in observers:
                 o.started(self, self.times)
                 started.append(o)
@@ -276,6 +280,7 @@ class Execution:
             error = e
             raise
         finally:
+            np.seterr(**errors)
             for o in started:
                 o.finished(k, error)
             for instance in self.instances:

@@ -199,8 +199,13 @@ class FmuInstance:
         self.state = "instantiated"
 
     def free(self) -> None:
-        """Terminate (unless the FMU failed fatally) and free; never raises."""
-        if self.state in ("created", "freed"):
+        """Terminate and free; never raises.
+
+        After fmi2Fatal nothing may be called (FMI 2.0, 2.1.3): the instance is left
+        as it is. (pythonfmu has then already destroyed its Python object; freeing it
+        again corrupts the interpreter.)
+        """
+        if self.state in ("created", "freed", "fatal"):
             return
         try:
             if self.state in ("initializing", "stepping"):

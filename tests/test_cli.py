@@ -1,5 +1,8 @@
 """The orchestrator command: exit codes and one-line errors."""
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -14,10 +17,34 @@ def run(capsys, *argv):
     return code, captured.out, captured.err
 
 
-def test_build_lists_the_five_fmus(capsys, built_fmus):
+def test_build_lists_the_fmus_and_the_ssp_archives(capsys, built_fmus):
     code, out, _ = run(capsys, "build")
     assert code == 0
-    assert [line.rsplit("/", 1)[-1] for line in out.split()] == [f"{m}.fmu" for m in built_fmus]
+    files = [line.rsplit("/", 1)[-1] for line in out.split()]
+    assert files == [f"{m}.fmu" for m in built_fmus] + ["day_assisted.ssp", "day_unassisted.ssp", "night_assisted.ssp"]
+
+
+def test_run_an_ssp_records_what_is_asked(capsys, built_fmus, tmp_path):
+    code, out, _ = run(capsys, "run", "ssp_models/night_assisted.ssd", "--stop-time", "1", "--record",
+                       "TruckKinematics.x", "--record", "Inattention.i_p", "--out", str(tmp_path))
+    assert code == 0 and "night_assisted: 50 steps to t = 1 s" in out
+    assert (tmp_path / "night_assisted.csv").read_text().splitlines()[0] == '"time","TruckKinematics.x","Inattention.i_p"'
+
+
+def test_run_an_ssp_archive(capsys, built_fmus, tmp_path):
+    from fmus.systems import pack_systems
+
+    archive = pack_systems(tmp_path)["day_unassisted"]
+    code, out, _ = run(capsys, "run", str(archive), "--stop-time", "0.5", "--out", str(tmp_path))
+    assert code == 0 and "RMS path error" in out  # the truck system: a KPI table
+
+
+def test_info(capsys, built_fmus):
+    code, out, _ = run(capsys, "info", "ssp_models/day_unassisted.ssd")
+    assert code == 0
+    assert "AssistController.assist_enabled = False" in out
+    assert "TruckKinematics.u -> Driver.u" in out
+    assert "experiment: start 0 s, stop 120 s, step 0.02 s" in out
 
 
 def test_simulate_writes_the_result(capsys, built_fmus, tmp_path):
@@ -40,10 +67,19 @@ def test_simulate_writes_the_result(capsys, built_fmus, tmp_path):
     (["simulate", "{TruckKinematics}", "--step", "0"], "the step must be positive"),
     (["simulate", "{TruckKinematics}", "--stop-time", "-1"], "the stop time must be after the start time"),
     (["simulate", "{TruckKinematics}", "--set", "max_speed=-3"], "parameter 'max_speed' = -3 m/s is outside"),
+    (["run", "missing.ssd"], "missing.ssd: no such file"),
+    (["run", "ssp_models/day_assisted.ssd", "--set", "Driver.nope=1"], "has no variable 'nope'"),
+    (["run", "ssp_models/day_assisted.ssd", "--step", "0"], "the macro step must be positive"),
+    (["run", "ssp_models/day_assisted.ssd", "--stop-time", "-5"], "must be after the start time"),
+    (["run", "ssp_models/day_assisted.ssd", "--set", "AssistController.w_y=2", "--stop-time", "1"],
+     "initialization failed: AssistController: fmi2GetReal returned fatal at t = 0 s (parameter 'w_y' = 2 is outside"),
 ])
-def test_bad_input_is_one_line_and_exit_2(capsys, built_fmus, argv, message):
+def test_bad_input_is_one_line_and_exit_2(built_fmus, argv, message):
+    # in a child process: an FMU that refused its parameters failed fatally, and pythonfmu
+    # leaves a process that instantiates it again unsafe
     argv = [a.format(**{m: str(p) for m, p in built_fmus.items()}) for a in argv]
-    code, _, err = run(capsys, *argv)
-    assert code == 2
-    assert err.count("\n") == 1 and err.startswith("orchestrator: error: ")
-    assert message in err
+    child = subprocess.run([sys.executable, "-m", "orchestrator.cli", *argv], capture_output=True, text=True,
+                           cwd=Path(__file__).resolve().parent.parent)
+    assert child.returncode == 2, child.stderr
+    assert child.stderr.count("\n") == 1 and child.stderr.startswith("orchestrator: error: ")
+    assert message in child.stderr

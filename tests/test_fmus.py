@@ -1,6 +1,8 @@
 """The five FMUs: model description, agreement with the core, parameters, FMU state."""
 import math
 import shutil
+import subprocess
+import sys
 import zipfile
 
 import fmpy
@@ -11,9 +13,7 @@ from fmpy.validation import validate_fmu
 
 from fmus.build import build_fmus, is_current
 from fmus.reference import REFERENCES, STEP, core_reference, input_signals, reference_files
-from orchestrator import OrchestratorError
 from orchestrator.results import read_csv
-from orchestrator.single import SingleRun, simulate_single
 
 pytestmark = pytest.mark.fmu
 
@@ -73,9 +73,13 @@ def test_output_dependencies(built_fmus, model, output, expected):
     ("Driver", "glance_max", "0", "parameter 'glance_max' = 0 s is outside its valid range"),
 ])
 def test_invalid_parameter_refuses_initialization(built_fmus, model, name, value, message):
-    with pytest.raises(OrchestratorError, match="fmi2ExitInitializationMode failed") as info:
-        simulate_single(built_fmus[model], SingleRun(stop_time=0.1, start_values={name: value}))
-    assert message in str(info.value)
+    # in a child process: the refusal is an fmi2Fatal, after which pythonfmu leaves the process unsafe
+    child = subprocess.run([sys.executable, "-c", f"""
+from orchestrator.single import SingleRun, simulate_single
+simulate_single({str(built_fmus[model])!r}, SingleRun(stop_time=0.1, start_values={{{name!r}: {value!r}}}))
+"""], capture_output=True, text=True)
+    assert "OrchestratorError" in child.stderr and "fmi2ExitInitializationMode failed" in child.stderr
+    assert message in child.stderr
 
 
 def test_rebuild_only_when_sources_change(built_fmus, tmp_path):

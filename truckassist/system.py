@@ -21,7 +21,7 @@ from .feedback import FeedbackParameters, SteeringFeedback
 from .inattention import InattentionMonitor, InattentionParameters
 from .vehicle import Truck, TruckParameters
 
-__all__ = ["COMPONENTS", "CONNECTIONS", "EVALUATION_ORDER", "SystemConfig", "Scenario", "SCENARIOS",
+__all__ = ["COMPONENTS", "CONNECTIONS", "EVALUATION_ORDER", "SystemConfig", "Scenario", "SCENARIOS", "PAPER_SEED",
            "simulate_system"]
 
 # component name in the SSP systems (and FMU model name) -> core model
@@ -90,11 +90,17 @@ class Scenario:
     description: str = ""
 
 
+# The paper's runs use the glance schedule of seed 25: like most, its glances are short,
+# but one (4.2 s at t = 85 s) is long enough to raise the warning of Fig. 15. Studies
+# over many seeds are for sweeps.
+PAPER_SEED = 25
+
+
 def _scene(track: str, visibility: float, assist: bool) -> SystemConfig:
     # the truck starts at the start of the road at the driver's initial speed
     return SystemConfig(
         truck=TruckParameters(u0=DriverParameters().initial_speed),
-        driver=DriverParameters(track=track),
+        driver=DriverParameters(track=track, seed=PAPER_SEED),
         inattention=InattentionParameters(track=track, visibility=visibility),
         controller=ControllerParameters(track=track, assist_enabled=assist),
     )

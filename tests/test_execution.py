@@ -1,0 +1,120 @@
+"""Co-simulation of the project's SSP systems: against the plain loop, the main job's claims, failures."""
+import dataclasses
+import re
+
+import numpy as np
+import pytest
+
+from fmus.systems import SSP_MODELS
+from orchestrator import OrchestratorError
+from orchestrator.execution import Execution, RunConfig, simulate
+from orchestrator.instance import FmuInstance, SlaveError
+from orchestrator.observer import Recorder
+from orchestrator.results import read_csv
+from orchestrator.ssp import LinearTransformation, read_system
+from truckassist.kpi import run_kpis
+from truckassist.system import SCENARIOS, simulate_system
+
+pytestmark = pytest.mark.fmu
+
+
+def cosimulate(name, stop_time=None, **config):
+    recorder = Recorder()
+    simulate(read_system(SSP_MODELS / f"{name}.ssd"), RunConfig(stop_time=stop_time, **config), [recorder])
+    return recorder.result
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_cosimulation_equals_the_plain_loop(built_fmus, name):
+    result = cosimulate(name, stop_time=8.0)
+    reference = simulate_system(SCENARIOS[name].config, 8.0, SCENARIOS[name].step)
+    assert set(result.dtype.names) == set(reference.dtype.names)
+    for column in reference.dtype.names:
+        np.testing.assert_allclose(result[column].astype(float), reference[column].astype(float),
+                                   rtol=1e-9, atol=1e-9, err_msg=column)
+
+
+def test_set_values_override_the_bindings(built_fmus):
+    result = cosimulate("day_assisted", stop_time=2.0, values={"Driver.seed": "3", "AssistController.w_y": "0.2"})
+    scenario = SCENARIOS["day_assisted"]
+    config = dataclasses.replace(scenario.config, driver=dataclasses.replace(scenario.config.driver, seed=3),
+                                 controller=dataclasses.replace(scenario.config.controller, w_y=0.2))
+    reference = simulate_system(config, 2.0, scenario.step)
+    np.testing.assert_allclose(result["TruckKinematics.y"], reference["TruckKinematics.y"], atol=1e-9)
+
+
+def test_gauss_seidel_runs_and_stays_close(built_fmus):
+    jacobi = cosimulate("day_assisted", stop_time=5.0)
+    seidel = cosimulate("day_assisted", stop_time=5.0, algorithm="gauss-seidel")
+    difference = np.hypot(jacobi["TruckKinematics.x"] - seidel["TruckKinematics.x"],
+                          jacobi["TruckKinematics.y"] - seidel["TruckKinematics.y"])
+    assert 0.0 < difference.max() < 0.1  # the truck's command comes at other times, the motion hardly differs
+
+
+@pytest.fixture(scope="module")
+def paper_runs(built_fmus):
+    return {name: run_kpis(cosimulate(name)) for name in ("day_unassisted", "day_assisted")}
+
+
+def test_assistant_cuts_the_path_error_fivefold_and_keeps_the_lane(paper_runs):
+    off, on = paper_runs["day_unassisted"], paper_runs["day_assisted"]
+    assert off.rms_path_error >= 5.0 * on.rms_path_error
+    assert on.time_out_of_lane == 0.0 and off.time_out_of_lane > 0.0
+
+
+def test_assisted_lateral_acceleration_within_un_r79(paper_runs):
+    assert paper_runs["day_assisted"].max_lateral_acceleration <= 2.5
+
+
+def test_failure_midway_stops_the_run_and_keeps_the_results(built_fmus, tmp_path, monkeypatch):
+    original = FmuInstance.do_step
+
+    def failing(self, t, h):
+        if self.name == "Inattention" and t >= 0.1 - 1e-12:
+            self.time = t
+            raise SlaveError(f"{self.name}: fmi2DoStep returned error at t = {t:g} s (test)")
+        original(self, t, h)
+
+    monkeypatch.setattr(FmuInstance, "do_step", failing)
+    csv = tmp_path / "partial.csv"
+    recorder = Recorder(["TruckKinematics.x", "Inattention.i_p"], csv)
+    with pytest.raises(SlaveError, match=r"Inattention: fmi2DoStep returned error at t = 0.1 s"):
+        simulate(read_system(SSP_MODELS / "day_assisted.ssd"), RunConfig(stop_time=1.0), [recorder])
+    saved = read_csv(csv)
+    assert list(saved.dtype.names) == ["time", "TruckKinematics.x", "Inattention.i_p"]
+    assert saved["time"][-1] == pytest.approx(0.1)  # the point the failing step started from
+
+
+def test_non_finite_output_stops_the_run(built_fmus, tmp_path):
+    system = read_system(SSP_MODELS / "day_assisted.ssd")
+    huge = LinearTransformation(factor=1e308)  # x overflows to inf once the truck has moved
+    connections = tuple(dataclasses.replace(k, transformation=huge)
+                        if (k.start, k.end) == ("TruckKinematics.x", "AssistController.x") else k
+                        for k in system.connections)
+    system = dataclasses.replace(system, connections=connections)
+    recorder = Recorder(["AssistController.u_ref"], tmp_path / "nan.csv")
+    with pytest.raises(SlaveError, match=r"AssistController\.\w+ became (nan|inf|-inf) at t = 0.02 s"):
+        simulate(system, RunConfig(stop_time=1.0), [recorder])
+    assert len(read_csv(tmp_path / "nan.csv")) == 1
+
+
+@pytest.mark.parametrize("values, message", [
+    ({"Driver.nope": "1"}, "component 'Driver' (Driver.fmu) has no variable 'nope'"),
+    ({"Nobody.seed": "1"}, "no component 'Nobody'"),
+    ({"Driver.u_h": "1"}, "'Driver.u_h' is an output; only parameters and inputs can be set"),
+    ({"Driver.seed": "two"}, "'two' is not a valid Integer"),
+])
+def test_bad_set_values(built_fmus, values, message):
+    with pytest.raises(OrchestratorError, match=re.escape(message)):
+        Execution(read_system(SSP_MODELS / "day_assisted.ssd"), RunConfig(values=values)).close()
+
+
+@pytest.mark.parametrize("config, message", [
+    (RunConfig(step=0.0), "the macro step must be positive"),
+    (RunConfig(step=-0.02), "the macro step must be positive"),
+    (RunConfig(stop_time=-1.0), "must be after the start time"),
+    (RunConfig(algorithm="newton"), "unknown algorithm 'newton'"),
+])
+def test_bad_run_config(built_fmus, config, message):
+    with pytest.raises(OrchestratorError, match=message):
+        Execution(read_system(SSP_MODELS / "day_assisted.ssd"), config).close()
