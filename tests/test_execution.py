@@ -8,10 +8,10 @@ import pytest
 from fmus.systems import SSP_MODELS
 from orchestrator import OrchestratorError
 from orchestrator.execution import Execution, RunConfig, simulate
-from orchestrator.instance import FmuInstance, SlaveError
+from orchestrator.instance import FmuInstance, FmuModel, SlaveError
 from orchestrator.observer import Recorder
 from orchestrator.results import read_csv
-from orchestrator.ssp import LinearTransformation, read_system
+from orchestrator.ssp import LinearTransformation, Parameter, read_system
 from truckassist.kpi import run_kpis
 from truckassist.system import SCENARIOS, simulate_system
 
@@ -118,3 +118,60 @@ def test_bad_set_values(built_fmus, values, message):
 def test_bad_run_config(built_fmus, config, message):
     with pytest.raises(OrchestratorError, match=message):
         Execution(read_system(SSP_MODELS / "day_assisted.ssd"), config).close()
+
+
+def day_system():
+    return read_system(SSP_MODELS / "day_assisted.ssd")
+
+
+def with_connection(system, old_end, **changes):
+    return dataclasses.replace(system, connections=tuple(
+        dataclasses.replace(k, **changes) if k.end == old_end else k for k in system.connections))
+
+
+def test_missing_fmu(built_fmus):
+    system = day_system()
+    components = tuple(dataclasses.replace(c, source="../build/fmus/Gone.fmu") if c.name == "Driver" else c
+                       for c in system.components)
+    with pytest.raises(OrchestratorError, match=r"day_assisted.ssd: component 'Driver': FMU '../build/fmus/Gone.fmu' not found"):
+        Execution(dataclasses.replace(system, components=components))
+
+
+@pytest.mark.parametrize("end, changes, message", [
+    ("Driver.u", dict(start_connector="speed"), "connection TruckKinematics.speed -> Driver.u: component "
+                                                "'TruckKinematics' (TruckKinematics.fmu) has no variable 'speed'"),
+    ("SteeringFeedback.warning", dict(start_element="Inattention", start_connector="i_p"),
+     "connection Inattention.i_p -> SteeringFeedback.warning: connects a Real to a Boolean"),
+    ("Driver.u", dict(end_connector="u_h", end_element="Driver"), "'Driver.u_h' is an output, not an input"),
+])
+def test_bad_connections(built_fmus, end, changes, message):
+    with pytest.raises(OrchestratorError, match=re.escape(message)):
+        Execution(with_connection(day_system(), end, **changes))
+
+
+def test_unconnected_input_without_start_value(built_fmus, monkeypatch):
+    system = day_system()
+    system = dataclasses.replace(system, connections=tuple(k for k in system.connections if k.end != "Driver.u"))
+    original = FmuModel.__init__
+
+    def no_start(self, path):
+        original(self, path)
+        for v in self.description.modelVariables:
+            if v.name == "u" and self.description.modelName == "Driver":
+                v.start = None
+
+    monkeypatch.setattr(FmuModel, "__init__", no_start)
+    with pytest.raises(OrchestratorError, match=r"input 'Driver.u' is not connected and has no start value"):
+        Execution(system)
+
+
+def test_unknown_parameter_in_a_parameter_file(built_fmus, tmp_path):
+    system = day_system()
+    driver = system.component("Driver")
+    binding = driver.bindings[0]
+    bad = dataclasses.replace(binding, parameter_set=dataclasses.replace(
+        binding.parameter_set, parameters=binding.parameter_set.parameters + (Parameter("agility", "Real", 1.0),)))
+    components = tuple(dataclasses.replace(c, bindings=(bad,)) if c.name == "Driver" else c for c in system.components)
+    with pytest.raises(OrchestratorError, match=r"driver_day.ssv: parameter 'agility': component 'Driver' "
+                                                r"\(Driver.fmu\) has no variable 'agility'"):
+        Execution(dataclasses.replace(system, components=components))
