@@ -83,3 +83,50 @@ def test_bad_input_is_one_line_and_exit_2(built_fmus, argv, message):
     assert child.returncode == 2, child.stderr
     assert child.stderr.count("\n") == 1 and child.stderr.startswith("orchestrator: error: ")
     assert message in child.stderr
+
+
+def broken_ssd(tmp_path, change):
+    """ssp_models/day_assisted.ssd with one change, written next to a link to its parameter files."""
+    import dataclasses
+
+    from fmus.systems import SSP_MODELS
+    from orchestrator.ssp import LinearTransformation, read_system, write_ssd
+
+    system = read_system(SSP_MODELS / "day_assisted.ssd")
+    fmus = (SSP_MODELS.parent / "build" / "fmus").resolve()
+    components = tuple(dataclasses.replace(c, source=str(fmus / Path(c.source).name)) for c in system.components)
+    system = dataclasses.replace(system, components=components)
+    if change == "missing fmu":
+        system = dataclasses.replace(system, components=tuple(
+            dataclasses.replace(c, source=str(fmus / "Gone.fmu")) if c.name == "Driver" else c for c in components))
+    elif change == "type mismatch":
+        system = dataclasses.replace(system, connections=tuple(
+            dataclasses.replace(k, start_element="Inattention", start_connector="i_p")
+            if k.end == "SteeringFeedback.warning" else k for k in system.connections))
+    elif change == "overflow":
+        system = dataclasses.replace(system, connections=tuple(
+            dataclasses.replace(k, transformation=LinearTransformation(factor=1e308))
+            if k.end == "AssistController.x" else k for k in system.connections))
+    (tmp_path / "parameters").symlink_to(SSP_MODELS / "parameters")
+    return write_ssd(system, tmp_path / f"{change.replace(' ', '_')}.ssd")
+
+
+def child(*argv):
+    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *argv], capture_output=True, text=True,
+                          cwd=Path(__file__).resolve().parent.parent)
+
+
+@pytest.mark.parametrize("change, message", [
+    ("missing fmu", "component 'Driver': FMU"),
+    ("type mismatch", "connection Inattention.i_p -> SteeringFeedback.warning: connects a Real to a Boolean"),
+])
+def test_bad_system_is_one_line_and_exit_2(built_fmus, tmp_path, change, message):
+    result = child("run", str(broken_ssd(tmp_path, change)), "--stop-time", "1", "--out", str(tmp_path))
+    assert result.returncode == 2 and result.stderr.count("\n") == 1 and message in result.stderr
+
+
+def test_failing_run_is_one_line_exit_1_and_keeps_its_results(built_fmus, tmp_path):
+    result = child("run", str(broken_ssd(tmp_path, "overflow")), "--stop-time", "1", "--out", str(tmp_path))
+    assert result.returncode == 1 and result.stderr.count("\n") == 1
+    assert "became" in result.stderr and "at t = 0.02 s" in result.stderr
+    assert (tmp_path / "day_assisted.csv").read_text().count("\n") == 2  # header and t = 0
