@@ -1,5 +1,9 @@
 """Build the project's FMUs with pythonfmu, each bundling the core and the glue.
 
+Every FMU's linux64 binary is then the project's host shim (``fmus/host/``, compiled
+with the system C compiler) in front of pythonfmu's, so that hosts without Python
+can load it and calls in a wrong FMI state get an error status.
+
 ``build_fmus()`` writes ``build/fmus/<Model>.fmu`` for every model of :data:`FMUS`
 whose sources changed since its last build (the digest of its sources is stored in
 the FMU's ``resources/fingerprint.txt``). The builds run in a child process:
@@ -12,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import os
 import subprocess
 import sys
 import tempfile
@@ -22,6 +27,8 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 CORE = ROOT / "truckassist"
 GLUE = HERE / "truckfmu.py"
+HOST_SHIM = HERE / "host" / "fmu_host_shim.c"
+HOST_GUARD = HERE / "host" / "fmu_host_guard.c"
 DEFAULT_OUT = ROOT / "build" / "fmus"
 
 # model name (the FMU's file and modelIdentifier) -> folder under fmus/
@@ -59,7 +66,7 @@ def source_digest(model: str) -> str:
     """Digest of everything that goes into one FMU, and of the way it is built."""
     import pythonfmu
 
-    sources = [script_of(model), GLUE, Path(__file__).resolve(), *sorted(CORE.glob("*.py"))]
+    sources = [script_of(model), GLUE, HOST_SHIM, HOST_GUARD, Path(__file__).resolve(), *sorted(CORE.glob("*.py"))]
     return _digest(sources) + f" pythonfmu={pythonfmu.__version__}"
 
 
@@ -111,14 +118,53 @@ def build_fmus(models=None, out_dir: Path = DEFAULT_OUT, force: bool = False) ->
     return {m: out_dir / f"{m}.fmu" for m in models}
 
 
-def _build_in_this_process(model: str, out_dir: Path) -> Path:
+def python_host_text() -> str:
+    """``resources/python_host.txt``: the Python a host without one should load for the FMU."""
+    import sysconfig
+
+    import numpy
+
+    library = Path(sysconfig.get_config_var("LIBDIR") or "") / (sysconfig.get_config_var("INSTSONAME") or "")
+    packages = Path(numpy.__file__).resolve().parent.parent
+    return f"libpython={library}\nhome={sys.base_prefix}\npath={packages}\n"
+
+
+def compile_host_library(source: Path, target: Path) -> Path:
+    """Compile one of fmus/host/*.c into a shared library with the system C compiler."""
+    compiler = os.environ.get("CC", "cc")
+    run = subprocess.run([compiler, "-shared", "-fPIC", "-O2", "-Wall", "-o", str(target), str(source), "-ldl"],
+                         capture_output=True, text=True)
+    if run.returncode != 0:
+        raise RuntimeError(f"compiling {source} with {compiler} failed:\n{run.stderr.strip()}")
+    return target
+
+
+def _put_host_shim(fmu: Path, model: str, shim: Path, guard: Path) -> None:
+    """Put the shim in front of pythonfmu's linux64 binary, with its guard and the Python to load."""
+    real = f"binaries/linux64/{model}.so"
+    entries = []
+    with zipfile.ZipFile(fmu) as z:
+        for info in z.infolist():
+            entries.append((info, z.read(info)))
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+        for info, data in entries:
+            name = f"binaries/linux64/{model}_pythonfmu.so" if info.filename == real else info.filename
+            z.writestr(name, data)
+        z.write(shim, real)
+        z.write(guard, f"binaries/linux64/{model}_guard.so")
+        z.writestr("resources/python_host.txt", python_host_text())
+
+
+def _build_in_this_process(model: str, out_dir: Path, shim: Path, guard: Path) -> Path:
     from pythonfmu.builder import FmuBuilder
 
     with tempfile.TemporaryDirectory(prefix="fingerprint_") as tmp:
         fingerprint = Path(tmp) / "fingerprint.txt"
         fingerprint.write_text(fingerprint_text(model))
-        return FmuBuilder.build_FMU(script_of(model), dest=out_dir / f"{model}.fmu",
-                                    project_files=[CORE, GLUE, fingerprint], **BUILD_OPTIONS)
+        fmu = FmuBuilder.build_FMU(script_of(model), dest=out_dir / f"{model}.fmu",
+                                   project_files=[CORE, GLUE, fingerprint], **BUILD_OPTIONS)
+    _put_host_shim(Path(fmu), model, shim, guard)
+    return fmu
 
 
 def main(argv=None) -> int:
@@ -129,8 +175,11 @@ def main(argv=None) -> int:
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
-        for model in args.models:
-            _build_in_this_process(model, Path(args.out))
+        with tempfile.TemporaryDirectory(prefix="shim_") as tmp:
+            shim = compile_host_library(HOST_SHIM, Path(tmp) / "fmu_host_shim.so")
+            guard = compile_host_library(HOST_GUARD, Path(tmp) / "fmu_host_guard.so")
+            for model in args.models:
+                _build_in_this_process(model, Path(args.out), shim, guard)
         return 0
     for model, path in build_fmus(args.models or None, Path(args.out), args.force).items():
         print(path)
