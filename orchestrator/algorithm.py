@@ -9,6 +9,10 @@ slot per variable); a :class:`Link` copies one output slot into one input slot,
 - :class:`Jacobi` (default): at each communication point the outputs are read in the
   order of the direct-feedthrough graph, so that every input of that point comes
   from outputs of the same point, then all slaves step from t_k to t_k+1 together.
+- :class:`DelayedJacobi`: all slaves step together, then every output is read once
+  and copied to the inputs; an output with direct feedthrough is then the one
+  computed before its inputs changed, one step late. This is what libcosim's
+  fixed-step algorithm does, kept for comparing with it.
 - :class:`GaussSeidel`: the slaves step one after the other in the order of the
   connection graph (cycles cut where the graph is entered), each taking the newest
   outputs of the ones before it.
@@ -24,7 +28,7 @@ import numpy as np
 
 from . import OrchestratorError
 
-__all__ = ["Slave", "Link", "Wiring", "Jacobi", "GaussSeidel", "ALGORITHMS", "time_grid"]
+__all__ = ["Slave", "Link", "Wiring", "Jacobi", "DelayedJacobi", "GaussSeidel", "ALGORITHMS", "time_grid"]
 
 
 class Slave(Protocol):
@@ -153,6 +157,24 @@ class Jacobi:
         wiring.exchange()
 
 
+class DelayedJacobi:
+    """All slaves step together; outputs are read once after the step (libcosim's way)."""
+
+    name = "jacobi-delayed"
+
+    def initialize(self, wiring: Wiring) -> None:
+        wiring.exchange()
+
+    def step(self, wiring: Wiring, t: float, h: float) -> None:
+        for slave in wiring.slaves:
+            slave.do_step(t, h)
+        for slave in wiring.slaves:
+            slave.get_outputs()
+        for i, slave in enumerate(wiring.slaves):
+            wiring.pull_inputs(i)
+            slave.set_inputs()
+
+
 class GaussSeidel:
     """Slaves step one after another in the order of the connection graph."""
 
@@ -170,4 +192,4 @@ class GaussSeidel:
             slave.get_outputs()
 
 
-ALGORITHMS = {"jacobi": Jacobi, "gauss-seidel": GaussSeidel}
+ALGORITHMS = {"jacobi": Jacobi, "jacobi-delayed": DelayedJacobi, "gauss-seidel": GaussSeidel}

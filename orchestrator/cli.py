@@ -1,8 +1,9 @@
 """The ``orchestrator`` command.
 
     orchestrator run [SSP] [--stop-time T] [--step T0] [--set Component.variable=VALUE]...
-                     [--algorithm jacobi|gauss-seidel] [--record Component.variable]... [--out DIR]
+                     [--algorithm jacobi|jacobi-delayed|gauss-seidel] [--record Component.variable]... [--out DIR]
     orchestrator info SSP
+    orchestrator check [FMU ...] [--reference DIR]
     orchestrator build [--force]
     orchestrator simulate FMU [--stop-time T] [--step T0] [--set NAME=VALUE]... [--input CSV] [--out CSV]
 
@@ -137,6 +138,28 @@ def _cmd_info(args) -> int:
     return 0
 
 
+def _cmd_check(args) -> int:
+    from .compliance import check_fmu
+
+    if args.fmus:
+        targets = [(Path(f), Path(args.reference) if args.reference else Path(f).parent) for f in args.fmus]
+    else:
+        from fmus.build import FMUS, HERE, build_fmus
+
+        built = build_fmus()
+        targets = [(built[m], HERE / folder) for m, folder in FMUS.items()]
+    failed = 0
+    for fmu, reference in targets:
+        problems = check_fmu(fmu, reference)
+        failed += bool(problems)
+        for problem in problems:
+            print(f"{fmu}: {problem}")
+        if not problems:
+            print(f"{fmu}: ok")
+    print(f"{len(targets)} FMU(s) checked, {failed} with problems")
+    return EXIT_FAILED if failed else 0
+
+
 def _cmd_build(args) -> int:
     from fmus.build import build_fmus
     from fmus.systems import pack_systems
@@ -169,7 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=float, help="macro step T0, s (default: the SSD's annotation, else the FMUs')")
     p.add_argument("--set", action="append", default=[], metavar="Component.variable=VALUE",
                    help="a parameter or start value, over the SSD's bindings (repeatable)")
-    p.add_argument("--algorithm", default="jacobi", choices=["jacobi", "gauss-seidel"], help="coupling (default jacobi)")
+    p.add_argument("--algorithm", default="jacobi", choices=["jacobi", "jacobi-delayed", "gauss-seidel"],
+                   help="coupling (default jacobi; jacobi-delayed is libcosim's)")
     p.add_argument("--record", action="append", metavar="Component.variable",
                    help="a variable to record (repeatable; default: every output)")
     p.add_argument("--out", default="out", help="output folder (default out)")
@@ -178,6 +202,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="components, connections, parameters and unconnected inputs of an SSP system")
     p.add_argument("ssp", metavar="SSP", help=".ssd or .ssp file")
     p.set_defaults(run=_cmd_info)
+
+    p = sub.add_parser("check", help="FMI compliance checks (default: the project's FMUs); one line per problem")
+    p.add_argument("fmus", nargs="*", metavar="FMU", help="FMU files (default: the project's five)")
+    p.add_argument("--reference", metavar="DIR",
+                   help="folder of <Model>_ref.csv, _in.csv, _ref.opt (default: the FMU's folder)")
+    p.set_defaults(run=_cmd_check)
 
     p = sub.add_parser("build", help="build the FMUs (those whose sources changed) and pack the SSP systems")
     p.add_argument("--force", action="store_true", help="rebuild every FMU")

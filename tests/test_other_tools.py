@@ -1,0 +1,94 @@
+"""The FMUs in other FMI tools: libcosim from the same SSP files, and a plain C host."""
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+
+from fmus.systems import SSP_MODELS, pack_systems
+from orchestrator.execution import RunConfig, simulate
+from orchestrator.observer import Recorder
+from orchestrator.ssp import read_system
+from truckassist.system import SCENARIOS
+
+pytestmark = pytest.mark.fmu
+
+STEPS = 150
+
+
+def libcosim_run(ssp_path, steps):
+    """Output values of every component after each of ``steps`` steps, by libcosim."""
+    from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.WARNING)
+    execution = CosimExecution.from_ssp_file(ssp_path=str(ssp_path))
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    wanted = {}
+    for info in execution.slave_infos():
+        wanted[info.name.decode()] = (info.index, [
+            (v.name.decode(), v.reference) for v in execution.slave_variables(info.index)
+            if v.type == CosimVariableType.REAL.value and v.causality == CosimVariableCausality.OUTPUT.value])
+    columns = {f"{c}.{n}": [] for c, (_, variables) in wanted.items() for n, _ in variables}
+    for _ in range(steps):
+        execution.step(1)
+        for component, (index, variables) in wanted.items():
+            values = observer.last_real_values(index, [r for _, r in variables])
+            for (name, _), value in zip(variables, values):
+                columns[f"{component}.{name}"].append(value)
+    return {name: np.array(values) for name, values in columns.items()}
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_libcosim_gives_the_orchestrators_trajectories(built_fmus, name):
+    ssd = SSP_MODELS / f"{name}.ssd"
+    theirs = libcosim_run(ssd, STEPS)
+    recorder = Recorder()
+    simulate(read_system(ssd), RunConfig(stop_time=STEPS * 0.02, algorithm="jacobi-delayed"), [recorder])
+    ours = recorder.result
+    assert len(theirs) == 34
+    for column, values in theirs.items():
+        # areas of some 500 m2 agree to a few 1e-12 relative: rounding of the poses fed in
+        np.testing.assert_allclose(values, ours[column][1:].astype(float), rtol=1e-11, atol=1e-9, err_msg=column)
+
+
+def test_libcosim_runs_the_ssp_archive(built_fmus, tmp_path):
+    archive = pack_systems(tmp_path)["day_assisted"]
+    from_archive = libcosim_run(archive, 50)
+    from_ssd = libcosim_run(SSP_MODELS / "day_assisted.ssd", 50)
+    for column, values in from_ssd.items():
+        np.testing.assert_array_equal(from_archive[column], values, err_msg=column)
+
+
+@pytest.fixture(scope="module")
+def c_host(tmp_path_factory):
+    source = Path(__file__).parent / "c_host" / "fmi_host.c"
+    binary = tmp_path_factory.mktemp("c_host") / "fmi_host"
+    subprocess.run([os.environ.get("CC", "cc"), "-O2", "-o", str(binary), str(source), "-ldl"], check=True)
+    return binary
+
+
+def test_a_c_host_runs_the_fmu_without_any_set_up(c_host, fmu_path, tmp_path):
+    md = fmpy.read_model_description(str(fmu_path))
+    unzipped = fmpy.extract(str(fmu_path), str(tmp_path / "fmu"))
+    outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    steps = 100
+    run = subprocess.run([str(c_host), unzipped, md.coSimulation.modelIdentifier, md.guid, str(steps), "0.02",
+                          *(str(v.valueReference) for v in outputs)],
+                         capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})  # no Python, no LD_PRELOAD
+    assert run.returncode == 0, run.stderr
+    printed = np.array([[float(x) for x in line.split(",")] for line in run.stdout.splitlines()])
+    expected = fmpy.simulate_fmu(str(fmu_path), stop_time=steps * 0.02, step_size=0.02, output_interval=0.02)
+    np.testing.assert_array_equal(printed[:, 0], expected["time"])
+    for i, v in enumerate(outputs, start=1):
+        np.testing.assert_array_equal(printed[:, i], expected[v.name], err_msg=v.name)
+    # a call in a wrong state is refused with fmi2Error (3), with a message
+    assert "doStep after terminate: 0, 3" in run.stderr
+    assert "fmi2DoStep is not allowed in state 'terminated'" in run.stderr
+    shutil.rmtree(unzipped, ignore_errors=True)
