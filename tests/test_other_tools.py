@@ -11,6 +11,7 @@ import pytest
 from fmus.systems import SSP_MODELS, pack_systems
 from orchestrator.execution import RunConfig, simulate
 from orchestrator.observer import Recorder
+from orchestrator.single import SingleRun, simulate_single
 from orchestrator.ssp import read_system
 from truckassist.system import SCENARIOS
 
@@ -84,7 +85,7 @@ def test_a_c_host_runs_the_fmu_without_any_set_up(c_host, fmu_path, tmp_path):
                          capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})  # no Python, no LD_PRELOAD
     assert run.returncode == 0, run.stderr
     printed = np.array([[float(x) for x in line.split(",")] for line in run.stdout.splitlines()])
-    expected = fmpy.simulate_fmu(str(fmu_path), stop_time=steps * 0.02, step_size=0.02, output_interval=0.02)
+    expected = simulate_single(fmu_path, SingleRun(stop_time=steps * 0.02, step=0.02))  # the orchestrator's run
     np.testing.assert_array_equal(printed[:, 0], expected["time"])
     for i, v in enumerate(outputs, start=1):
         np.testing.assert_array_equal(printed[:, i], expected[v.name], err_msg=v.name)
