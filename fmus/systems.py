@@ -29,7 +29,7 @@ _TYPES = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
 _SHORT = {"TruckKinematics": "truck", "Driver": "driver", "Inattention": "inattention",
           "AssistController": "controller", "SteeringFeedback": "feedback"}
 
-__all__ = ["system_structure", "parameter_file", "write_systems", "pack_systems", "SSP_MODELS", "SSP_OUT"]
+__all__ = ["system_structure", "structure_for", "parameter_file", "write_systems", "pack_systems", "SSP_MODELS", "SSP_OUT"]
 
 
 def _scene(scenario: Scenario) -> str:
@@ -62,14 +62,30 @@ def _connectors(component: str) -> tuple[Connector, ...]:
 def system_structure(name: str) -> SystemStructure:
     """The SSD of one scenario; FMU sources point from ``ssp_models/`` to ``build/fmus/``."""
     scenario = SCENARIOS[name]
+    return _structure(name, scenario, lambda c: f"parameters/{parameter_file(c, scenario)}")
+
+
+def _structure(name: str, scenario: Scenario, source_of, forced: dict[str, float] | None = None) -> SystemStructure:
+    forced = forced or {}
     fmu_dir = Path("..") / DEFAULT_OUT.relative_to(ROOT)
-    components = tuple(
-        Component(c, (fmu_dir / f"{c}.fmu").as_posix(), _connectors(c),
-                  (ParameterBinding(_parameter_set(c, scenario), f"parameters/{parameter_file(c, scenario)}"),))
-        for c in COMPONENTS)
-    connections = tuple(Connection(*c) for c in CONNECTIONS)
-    return SystemStructure(name, "TruckAssist", components, connections, (),
+    components = []
+    for c in COMPONENTS:
+        parameter_set = _parameter_set(c, scenario)
+        extra = tuple(Parameter(k.split(".", 1)[1], "Real", float(v)) for k, v in forced.items() if k.startswith(c + "."))
+        if extra:
+            parameter_set = dataclasses.replace(parameter_set, parameters=parameter_set.parameters + extra)
+        components.append(Component(c, (fmu_dir / f"{c}.fmu").as_posix(), _connectors(c),
+                                    (ParameterBinding(parameter_set, source_of(c)),)))
+    connections = tuple(Connection(*k) for k in CONNECTIONS if f"{k[2]}.{k[3]}" not in forced)
+    return SystemStructure(name, "TruckAssist", tuple(components), connections, (),
                            DefaultExperiment(0.0, scenario.stop_time, scenario.step), None, scenario.description)
+
+
+def structure_for(name: str, scenario: Scenario, forced: dict[str, float] | None = None) -> SystemStructure:
+    """An SSP system of the closed loop for any scenario, held in memory with inline
+    parameter values; ``forced`` inputs are unconnected and set to constants."""
+    structure = _structure(name, scenario, lambda c: None, forced)
+    return dataclasses.replace(structure, path=SSP_MODELS / f"{name}.ssd")
 
 
 def write_systems(target: Path = SSP_MODELS) -> list[Path]:

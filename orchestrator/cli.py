@@ -4,6 +4,7 @@
                      [--algorithm jacobi|jacobi-delayed|gauss-seidel] [--record Component.variable]... [--out DIR]
     orchestrator info SSP
     orchestrator check [FMU ...] [--reference DIR]
+    orchestrator stability [--w W] [--step T0] [--speed U] [--limits] [--out DIR]
     orchestrator build [--force]
     orchestrator simulate FMU [--stop-time T] [--step T0] [--set NAME=VALUE]... [--input CSV] [--out CSV]
 
@@ -160,6 +161,45 @@ def _cmd_check(args) -> int:
     return EXIT_FAILED if failed else 0
 
 
+def _cmd_stability(args) -> int:
+    from truckassist.stability import LoopPoint, convergence_limits, error_dependent_pole, report, write_figure
+
+    if not 0.0 < args.w < 2.0 or args.step <= 0.0 or args.speed <= 0.0:
+        raise OrchestratorError("--w must lie in (0, 2), --step and --speed must be positive")
+    point = LoopPoint(w=args.w, step=args.step, speed=args.speed)
+    r = report(point)
+
+    def poles(values):
+        return ", ".join(f"{complex(p).real:.4f}" + (f"{complex(p).imag:+.4f}j" if abs(complex(p).imag) > 1e-12 else "")
+                         for p in values)
+
+    def inside(values):
+        return "inside the unit circle" if all(abs(p) < 1.0 for p in values) else "NOT inside the unit circle"
+
+    print(f"w = {args.w:g}, T0 = {args.step:g} s, U = {args.speed:g} m/s, a = {point.a:g} m")
+    print(f"paper, eq. 13 (z - 1)/(z + W - 1):      poles {poles(r.paper_poles)}  {inside(r.paper_poles)}")
+    print(f"full loop, exact arcs (y, theta):       poles {poles(r.full_poles)}  {inside(r.full_poles)}")
+    print(f"full loop, Euler truck of eq. 7:        poles {poles(r.euler_poles)}  {inside(r.euler_poles)}")
+    k, e = r.paper_step
+    print("eq. 13 step response e(k), k = 0..5:    " + ", ".join(f"{v:.4f}" for v in e[:6]))
+    k, e = r.paper_impulse
+    print("eq. 13 impulse response e(k), k = 0..5: " + ", ".join(f"{v:.4f}" for v in e[:6]))
+    errors = [0.0, 0.1, 0.5, 1.0, 2.0]
+    print("pole 1 - W(e), W(e) = w/(1 + |e|):      " + ", ".join(
+        f"e = {x:g} m: {error_dependent_pole(args.w, x):.4f}" for x in errors))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    figure = out / "stability.png"
+    write_figure(point, figure)
+    print(f"figure: {figure}")
+    if args.limits:
+        limits = convergence_limits(speed=args.speed)
+        print(f"with speed lag and steering lock, from 0.5 m at U = {args.speed:g} m/s: largest w at T0 = 0.02 s "
+              f"{limits['largest_w']:g}; smallest T0 at w = 0.5: {limits['smallest_step']:g} s; linear prediction "
+              f"within 2 % up to an offset of {limits['linear_up_to']:g} m (w = 0.5, T0 = 0.02 s)")
+    return 0
+
+
 def _cmd_build(args) -> int:
     from fmus.build import build_fmus
     from fmus.systems import pack_systems
@@ -208,6 +248,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reference", metavar="DIR",
                    help="folder of <Model>_ref.csv, _in.csv, _ref.opt (default: the FMU's folder)")
     p.set_defaults(run=_cmd_check)
+
+    p = sub.add_parser("stability", help="section g: poles of the paper's model and of the full loop, and a figure")
+    p.add_argument("--w", type=float, default=0.5, help="error weight w (default 0.5)")
+    p.add_argument("--step", type=float, default=0.02, help="sampling time T0, s (default 0.02)")
+    p.add_argument("--speed", type=float, default=20.0, help="speed U, m/s (default 20)")
+    p.add_argument("--limits", action="store_true", help="also measure the limits with speed lag and lock (slow)")
+    p.add_argument("--out", default="out", help="output folder of the figure (default out)")
+    p.set_defaults(run=_cmd_stability)
 
     p = sub.add_parser("build", help="build the FMUs (those whose sources changed) and pack the SSP systems")
     p.add_argument("--force", action="store_true", help="rebuild every FMU")

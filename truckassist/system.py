@@ -118,8 +118,12 @@ def _columns(prefix: str, outputs_type: type) -> list[tuple[str, str]]:
     return [(f"{prefix}.{f.name}", kinds.get(type(f.default), "f8")) for f in dataclasses.fields(outputs_type)]
 
 
-def simulate_system(config: SystemConfig, stop_time: float, step: float, start_time: float = 0.0) -> np.ndarray:
+def simulate_system(config: SystemConfig, stop_time: float, step: float, start_time: float = 0.0,
+                    forced: dict[str, float] | None = None) -> np.ndarray:
     """Run the closed loop from ``start_time`` to ``stop_time`` at macro step ``step``.
+
+    ``forced`` maps ``Component.input`` to a constant that replaces its connection (as an
+    unconnected input at a start value in the co-simulation).
 
     Returns
     -------
@@ -129,13 +133,18 @@ def simulate_system(config: SystemConfig, stop_time: float, step: float, start_t
     """
     models = {name: COMPONENTS[name](config.of(name)) for name in EVALUATION_ORDER}
     states = {name: m.initial_state() for name, m in models.items()}
-    inbound = {name: [(src, out, inp) for src, out, dst, inp in CONNECTIONS if dst == name] for name in models}
+    forced = forced or {}
+    inbound = {name: [(src, out, inp) for src, out, dst, inp in CONNECTIONS
+                      if dst == name and f"{dst}.{inp}" not in forced] for name in models}
+    constants = {name: {k.split(".", 1)[1]: v for k, v in forced.items() if k.split(".", 1)[0] == name}
+                 for name in models}
     n_steps = int(round((stop_time - start_time) / step))
     dtype = [("time", "f8")] + [c for name, m in models.items() for c in _columns(name, m.Outputs)]
     result = np.zeros(n_steps + 1, dtype=dtype)
 
     def inputs_of(name, outputs):
-        return models[name].Inputs(**{inp: getattr(outputs[src], out) for src, out, inp in inbound[name]})
+        return models[name].Inputs(**{inp: getattr(outputs[src], out) for src, out, inp in inbound[name]},
+                                   **constants[name])
 
     for k in range(n_steps + 1):
         t = start_time + k * step
