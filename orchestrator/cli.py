@@ -5,6 +5,9 @@
     orchestrator info SSP
     orchestrator check [FMU ...] [--reference DIR]
     orchestrator stability [--w W] [--step T0] [--speed U] [--limits] [--out DIR]
+    orchestrator sweep SSP --grid Component.param=v1,v2,... [--grid ...] [--seeds N] [--stat Component.variable]...
+                       [--workers N | --scheduler ADDRESS] [--out DIR]
+    orchestrator study [--seeds N] [--workers N | --scheduler ADDRESS] [--out DIR]
     orchestrator build [--force]
     orchestrator simulate FMU [--stop-time T] [--step T0] [--set NAME=VALUE]... [--input CSV] [--out CSV]
 
@@ -24,6 +27,8 @@ import sys
 import time
 from pathlib import Path
 
+import truckassist.kpi  # noqa: F401  first in sys.modules, so that FMUs bundling another copy are refused
+
 from . import OrchestratorError
 from .execution import Execution, RunConfig
 from .instance import SlaveError
@@ -41,6 +46,15 @@ PAPER_RUNS = ("day_unassisted", "day_assisted")
 def _run_config(args) -> RunConfig:
     return RunConfig(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
                      values=parse_assignments(args.set))
+
+
+def _build_if_ours(ssp: Path) -> None:
+    """Build the project's FMUs first when the system is one of ``ssp_models/``."""
+    from fmus.build import build_fmus
+    from fmus.systems import SSP_MODELS
+
+    if Path(ssp).resolve().parent == SSP_MODELS.resolve():
+        build_fmus()
 
 
 def _run_one(ssp: Path, config: RunConfig, record, out_dir: Path):
@@ -77,6 +91,7 @@ def _cmd_run(args) -> int:
     config = _run_config(args)
     if args.ssp:
         systems = [Path(args.ssp)]
+        _build_if_ours(systems[0])
     else:
         from fmus.build import build_fmus
         from fmus.systems import SSP_MODELS
@@ -200,6 +215,62 @@ def _cmd_stability(args) -> int:
     return 0
 
 
+KPI_METRICS = "truckassist.kpi:kpi_metrics"
+
+
+def _sweep(spec, out_dir: Path, args):
+    from .sweep import SweepStore, run_sweep
+
+    stem = Path(spec.ssp).stem
+    store = SweepStore(out_dir / f"{stem}.sweep.sqlite")
+    try:
+        summary = run_sweep(spec, store, workers=args.workers, scheduler=args.scheduler)
+        csv = store.export_csv(out_dir / f"{stem}.sweep.csv")
+        rows = store.rows()
+    finally:
+        store.close()
+    print(f"{stem}: {summary.total} runs, {summary.skipped} already done, {summary.ok} ran, {summary.failed} failed"
+          f" in {summary.wall:.1f} s: {csv}")
+    for error in summary.errors[:5]:
+        print(f"  failed: {error}")
+    return rows
+
+
+def _cmd_sweep(args) -> int:
+    from .sweep import SweepSpec, parse_grid
+
+    _build_if_ours(Path(args.ssp))
+    spec = SweepSpec(ssp=str(Path(args.ssp).resolve()), grid=parse_grid(args.grid), seeds=args.seeds,
+                     stats=tuple(args.stat), metrics=KPI_METRICS, stop_time=args.stop_time, step=args.step,
+                     fixed=tuple(parse_assignments(args.set).items()))
+    _sweep(spec, Path(args.out), args)
+    return 0
+
+
+def _cmd_study(args) -> int:
+    from fmus.build import build_fmus
+    from fmus.systems import SSP_MODELS
+    from truckassist.study import study_figure, study_table, summarize
+
+    from .sweep import SweepSpec
+
+    build_fmus()
+    out_dir = Path(args.out)
+    rows = []
+    for name in ("day_assisted", "night_assisted"):
+        spec = SweepSpec(ssp=str(SSP_MODELS / f"{name}.ssd"), grid=(("AssistController.assist_enabled", ("false", "true")),),
+                         seeds=args.seeds, metrics=KPI_METRICS)
+        rows += [r for r in _sweep(spec, out_dir, args) if int(r["Driver.seed"]) <= args.seeds]
+    results = summarize(rows)
+    table = study_table(results)
+    (out_dir / "study.md").write_text(table + "\n")
+    figure = study_figure(rows, results, out_dir / "study.png")
+    print()
+    print(table)
+    print(f"\ntable: {out_dir / 'study.md'}, figure: {figure}")
+    return 0
+
+
 def _cmd_build(args) -> int:
     from fmus.build import build_fmus
     from fmus.systems import pack_systems
@@ -256,6 +327,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limits", action="store_true", help="also measure the limits with speed lag and lock (slow)")
     p.add_argument("--out", default="out", help="output folder of the figure (default out)")
     p.set_defaults(run=_cmd_stability)
+
+    def parallel(p):
+        where = p.add_mutually_exclusive_group()
+        where.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+        where.add_argument("--scheduler", metavar="ADDRESS", help="address of a Dask distributed scheduler")
+        p.add_argument("--out", default="out", help="output folder for the store and the CSV (default out)")
+
+    p = sub.add_parser("sweep", help="grids of parameters times driver seeds, in parallel, into a resumable store")
+    p.add_argument("ssp", metavar="SSP", help=".ssd or .ssp file")
+    p.add_argument("--grid", action="append", default=[], metavar="Component.param=v1,v2,...", help="repeatable")
+    p.add_argument("--seeds", type=int, default=0, help="driver seeds 1..N per grid point (Driver.seed)")
+    p.add_argument("--stat", action="append", default=[], metavar="Component.variable",
+                   help="also report min, max, mean and RMS of this variable (repeatable)")
+    p.add_argument("--set", action="append", default=[], metavar="Component.variable=VALUE",
+                   help="a value for every run (repeatable)")
+    p.add_argument("--stop-time", type=float, help="stop time, s (default: the SSD's)")
+    p.add_argument("--step", type=float, help="macro step, s (default: the SSD's)")
+    parallel(p)
+    p.set_defaults(run=_cmd_sweep)
+
+    p = sub.add_parser("study", help="assistant off vs on, day and night, over many driver seeds")
+    p.add_argument("--seeds", type=int, default=100, help="driver seeds per configuration (default 100)")
+    parallel(p)
+    p.set_defaults(run=_cmd_study)
 
     p = sub.add_parser("build", help="build the FMUs (those whose sources changed) and pack the SSP systems")
     p.add_argument("--force", action="store_true", help="rebuild every FMU")

@@ -82,12 +82,12 @@ class Execution:
         self._where = where
         self.models: dict[Path, FmuModel] = {}
         self.component_models: dict[str, FmuModel] = {}
+        self.instances: list[FmuInstance] = []
         try:
             self._prepare(config)
         except Exception:
             self.close()
             raise
-        self.instances: list[FmuInstance] = []
 
     def _prepare(self, config: RunConfig) -> None:
         where = self._where
@@ -108,6 +108,8 @@ class Execution:
         self.n_steps, self.times = time_grid(self.start_time, self.stop_time, self.step)
         self.start_values = self._start_values()
         self.links_by_name = self._links()
+        self._recorded: list[str] = []
+        self._wiring = None
         self._check_unconnected_inputs()
 
     # -- preparation -----------------------------------------------------------------
@@ -137,7 +139,7 @@ class Execution:
                                     f"has no variable '{name}'")
         return component, v
 
-    def _start_values(self) -> dict[str, dict[str, object]]:
+    def _start_values(self, run_values: dict[str, str] | None = None) -> dict[str, dict[str, object]]:
         values: dict[str, dict[str, object]] = {c.name: {} for c in self.system.components}
 
         def put(qualified, value, where):
@@ -154,7 +156,7 @@ class Execution:
         for b in self.system.bindings:
             for p in b.parameter_set.parameters:
                 put(f"{b.prefix}{p.name}", p.value, f"{b.parameter_set.source or self._where}: parameter '{p.name}'")
-        for qualified, text in self.config.values.items():
+        for qualified, text in (self.config.values if run_values is None else run_values).items():
             put(qualified, text, f"--set {qualified}={text}")
         return values
 
@@ -236,8 +238,18 @@ class Execution:
         return Wiring(self.instances, links,
                       lambda dst, slot: self.instances[dst].model.depends_on(self.instances[dst].input_names[slot]))
 
-    def run(self, observers: list[Observer] = ()) -> int:
+    def run(self, observers: list[Observer] = (), values: dict[str, str] | None = None, keep: bool = False) -> int:
         """Run the system; returns the number of steps made.
+
+        Parameters
+        ----------
+        observers : list of Observer
+        values : dict, optional
+            ``Component.variable`` -> value for this run, over the SSD's bindings and the
+            config's values.
+        keep : bool
+            Keep the instances after a successful run: the next run resets them with
+            fmi2Reset instead of instantiating again (a sweep's worker does this).
 
         Raises
         ------
@@ -246,13 +258,22 @@ class Execution:
             or an output becomes NaN or infinite. Observers have been finished first.
         """
         recorded = [v for o in observers for v in o.wants(self)]
+        if values is not None:
+            self.start_values = self._start_values({**self.config.values, **values})
         k = 0
         error = None
         started = []
         errors = np.seterr(all="ignore")  # non-finite values are reported by name below, not as warnings
         try:
             try:  # a failure before the first step is a problem of the input, not of the run
-                wiring = self._instantiate(recorded)
+                if self.instances and self._recorded == recorded:
+                    for instance in self.instances:
+                        instance.reset()
+                    wiring = self._wiring
+                else:
+                    self._free_instances()
+                    wiring = self._wiring = self._instantiate(recorded)
+                    self._recorded = recorded
                 for instance in self.instances:
                     instance.setup(self.start_time, self.stop_time)
                     instance.set_start_values(self.start_values[instance.name])
@@ -283,10 +304,14 @@ class Execution:
             np.seterr(**errors)
             for o in started:
                 o.finished(k, error)
-            for instance in self.instances:
-                instance.free()
-            self.instances = []
+            if error is not None or not keep:
+                self._free_instances()
         return k
+
+    def _free_instances(self) -> None:
+        for instance in self.instances:
+            instance.free()
+        self.instances = []
 
     def _check_finite(self, t: float) -> None:
         for instance in self.instances:
@@ -295,6 +320,7 @@ class Execution:
                 raise SlaveError(problem)
 
     def close(self) -> None:
+        self._free_instances()
         for model in self.models.values():
             model.close()
 

@@ -195,8 +195,10 @@ class FmuInstance:
         self._check(self._do_step(self._component, t, h, 1), "fmi2DoStep")
 
     def reset(self) -> None:
+        """fmi2Reset: back to the instantiated state, for another run."""
         self._call("reset")
         self.state = "instantiated"
+        self.time = None
 
     def free(self) -> None:
         """Terminate and free; never raises.

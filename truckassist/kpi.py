@@ -10,7 +10,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-__all__ = ["RunKpis", "run_kpis", "kpi_table", "REQUIRED_COLUMNS"]
+__all__ = ["RunKpis", "run_kpis", "kpi_metrics", "kpi_table", "REQUIRED_COLUMNS"]
 
 REQUIRED_COLUMNS = ("AssistController.lateral_error", "AssistController.out_of_lane", "TruckKinematics.u",
                     "TruckKinematics.omega", "Inattention.i_p", "Inattention.warning")
@@ -68,3 +68,13 @@ def kpi_table(rows: dict[str, RunKpis]) -> str:
         cells = [_HEADERS[n][2].format(getattr(k, n)) for n in names]
         lines.append("  ".join([f"{run:<{width}}"] + [f"{c:>{max(len(h), 8)}}" for c, h in zip(cells, heads)]))
     return "\n".join(lines)
+
+
+def kpi_metrics(result: np.ndarray) -> dict:
+    """The KPIs of a run as a flat dict (for sweeps); empty when the result is not of the truck system."""
+    from dataclasses import asdict
+
+    try:
+        return asdict(run_kpis(result))
+    except ValueError:
+        return {}

@@ -1,0 +1,83 @@
+"""Benchmark: sweep throughput with 1 and 2 local workers, and reset against instantiate.
+
+Run with ``./dev python benchmarks/sweep_throughput.py [--runs 8] [--repeats 3]``.
+The 1- and 2-worker sweeps of the same runs alternate, and the medians of the repeats
+are compared, because the machine is shared and noisy: what matters is the ratio
+measured side by side in one run of this script, not the absolute numbers.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from fmus.build import build_fmus  # noqa: E402
+from fmus.systems import SSP_MODELS  # noqa: E402
+from orchestrator.execution import Execution, RunConfig  # noqa: E402
+from orchestrator.observer import Recorder  # noqa: E402
+from orchestrator.ssp import read_system  # noqa: E402
+from orchestrator.sweep import SweepSpec, SweepStore, parse_grid, run_sweep  # noqa: E402
+
+
+def sweep_rate(runs: int, workers: int, stop: float) -> float:
+    spec = SweepSpec(ssp=str(SSP_MODELS / "day_assisted.ssd"), grid=parse_grid(["AssistController.w_y=0.05"]),
+                     seeds=runs, stop_time=stop, metrics="truckassist.kpi:kpi_metrics")
+    with tempfile.TemporaryDirectory() as tmp:
+        store = SweepStore(Path(tmp) / "bench.sqlite")
+        started = time.perf_counter()
+        summary = run_sweep(spec, store, workers=workers, progress=False)
+        wall = time.perf_counter() - started
+        store.close()
+    assert summary.ok == runs, summary.errors
+    return 60.0 * runs / wall
+
+
+def reuse_cost(repeats: int) -> tuple[float, float]:
+    """Median seconds per run of 0.1 s simulated, instances reset vs instantiated anew."""
+    system = read_system(SSP_MODELS / "day_assisted.ssd")
+    execution = Execution(system, RunConfig(stop_time=0.1))
+    reset, fresh = [], []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        execution.run([Recorder()], keep=True)
+        reset.append(time.perf_counter() - started)
+        started = time.perf_counter()
+        execution.run([Recorder()], keep=False)  # frees; the next run instantiates
+        fresh.append(time.perf_counter() - started)
+    execution.close()
+    return statistics.median(reset[1:]), statistics.median(fresh[1:])
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=8, help="runs per sweep (default 8)")
+    parser.add_argument("--repeats", type=int, default=3, help="sweeps per worker count (default 3)")
+    parser.add_argument("--stop-time", type=float, default=20.0, help="simulated seconds per run (default 20)")
+    args = parser.parse_args()
+    build_fmus()
+    rates = {1: [], 2: []}
+    for _ in range(args.repeats):
+        for workers in (1, 2):
+            rates[workers].append(sweep_rate(args.runs, workers, args.stop_time))
+    one, two = statistics.median(rates[1]), statistics.median(rates[2])
+    print(f"sweep of {args.runs} runs x {args.stop_time:g} s simulated (day_assisted), {args.repeats} repeats each")
+    print(f"| workers | runs per minute (median) | all repeats |")
+    print(f"|---|---|---|")
+    for workers in (1, 2):
+        print(f"| {workers} | {statistics.median(rates[workers]):.1f} | "
+              f"{', '.join(f'{r:.1f}' for r in rates[workers])} |")
+    print(f"speed-up with 2 workers: {two / one:.2f} (target >= 1.7)")
+    reset, fresh = reuse_cost(7)
+    print(f"a run of 0.1 s simulated: {1e3 * reset:.1f} ms with instances reset, {1e3 * fresh:.1f} ms instantiated "
+          f"anew (median of 6): reset saves {1e3 * (fresh - reset):.1f} ms per run")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

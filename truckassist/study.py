@@ -1,0 +1,135 @@
+"""The study behind the paper's question: does the assistant keep distracted drivers in lane?
+
+Runs (from a sweep: one row per run) are grouped by scene (day, night) and assistant
+(off, on). For each group: the probability of leaving the lane (a run leaves it when
+its time out of lane is positive) with a 95 % Wilson score interval, and the
+distribution of the max path error (mean with a 95 % t interval, median, 95th
+percentile, max).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["GroupResult", "wilson_interval", "mean_interval", "summarize", "study_table", "study_figure"]
+
+_T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 10: 2.228, 20: 2.086, 30: 2.042, 60: 2.000, 120: 1.980}
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95 % Wilson score interval of a proportion."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _t95(dof: int) -> float:
+    keys = sorted(_T95)
+    for k in keys:
+        if dof <= k:
+            return _T95[k]
+    return 1.960
+
+
+def mean_interval(values: np.ndarray) -> tuple[float, float, float]:
+    """Mean and its 95 % t interval."""
+    n = len(values)
+    mean = float(np.mean(values))
+    if n < 2:
+        return mean, math.nan, math.nan
+    half = _t95(n - 1) * float(np.std(values, ddof=1)) / math.sqrt(n)
+    return mean, mean - half, mean + half
+
+
+@dataclass(frozen=True)
+class GroupResult:
+    scene: str
+    assistant: str
+    runs: int
+    failed: int
+    left_lane: int
+    p_leave: float
+    p_low: float
+    p_high: float
+    max_error_mean: float
+    max_error_low: float
+    max_error_high: float
+    max_error_median: float
+    max_error_p95: float
+    max_error_max: float
+
+
+def _scene(row: dict) -> str:
+    return "night" if "night" in Path(str(row["ssp"])).stem else "day"
+
+
+def _assistant(row: dict) -> str:
+    return "on" if str(row["AssistController.assist_enabled"]).lower() in ("true", "1") else "off"
+
+
+def summarize(rows: list[dict]) -> list[GroupResult]:
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for row in rows:
+        groups.setdefault((_scene(row), _assistant(row)), []).append(row)
+    results = []
+    for (scene, assistant) in sorted(groups, key=lambda g: (g[0] != "day", g[1] != "off")):
+        members = groups[(scene, assistant)]
+        ok = [r for r in members if r["status"] == "ok"]
+        left = sum(1 for r in ok if float(r["time_out_of_lane"]) > 0.0)
+        errors = np.array([float(r["max_path_error"]) for r in ok])
+        low, high = wilson_interval(left, len(ok))
+        mean, m_low, m_high = mean_interval(errors) if len(errors) else (math.nan,) * 3
+        results.append(GroupResult(scene, assistant, len(ok), len(members) - len(ok), left,
+                                   left / len(ok) if ok else math.nan, low, high, mean, m_low, m_high,
+                                   float(np.median(errors)) if len(errors) else math.nan,
+                                   float(np.percentile(errors, 95)) if len(errors) else math.nan,
+                                   float(errors.max()) if len(errors) else math.nan))
+    return results
+
+
+def study_table(results: list[GroupResult]) -> str:
+    lines = ["| scene | assistant | runs | left the lane | P(leave lane) [95 % CI] | max path error: mean [95 % CI] | median | p95 | max |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for g in results:
+        lines.append(f"| {g.scene} | {g.assistant} | {g.runs} | {g.left_lane} | {g.p_leave:.3f} [{g.p_low:.3f}, {g.p_high:.3f}] "
+                     f"| {g.max_error_mean:.3f} m [{g.max_error_low:.3f}, {g.max_error_high:.3f}] | "
+                     f"{g.max_error_median:.3f} m | {g.max_error_p95:.3f} m | {g.max_error_max:.3f} m |")
+    return "\n".join(lines)
+
+
+def study_figure(rows: list[dict], results: list[GroupResult], path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [f"{g.scene}\nassistant {g.assistant}" for g in results]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
+    x = np.arange(len(results))
+    p = np.array([g.p_leave for g in results])
+    err = np.array([[g.p_leave - g.p_low for g in results], [g.p_high - g.p_leave for g in results]])
+    left.bar(x, p, color=["C3" if g.assistant == "off" else "C0" for g in results])
+    left.errorbar(x, p, yerr=err, fmt="none", color="k", capsize=4)
+    left.set_xticks(x, labels, fontsize=8)
+    left.set_ylabel("P(leave the lane)")
+    left.set_ylim(0, 1)
+    left.set_title("probability of leaving the lane (95 % Wilson CI)", fontsize=10)
+    data = []
+    for g in results:
+        data.append([float(r["max_path_error"]) for r in rows if r["status"] == "ok"
+                     and _scene(r) == g.scene and _assistant(r) == g.assistant])
+    right.boxplot(data, tick_labels=labels, whis=(5, 95), showfliers=True)
+    right.set_yscale("log")
+    right.set_ylabel("max path error [m]")
+    right.set_title("distribution of the max path error (whiskers 5-95 %)", fontsize=10)
+    right.tick_params(axis="x", labelsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
