@@ -27,7 +27,7 @@ from orchestrator.sweep import SweepSpec, SweepStore, parse_grid, run_sweep  # n
 
 def sweep_rate(runs: int, workers: int, stop: float) -> float:
     spec = SweepSpec(ssp=str(SSP_MODELS / "day_assisted.ssd"), grid=parse_grid(["AssistController.w_y=0.05"]),
-                     seeds=runs, stop_time=stop, metrics="truckassist.kpi:kpi_metrics")
+                     seeds=runs, seed_variable="Driver.seed", stop_time=stop, metrics="truckassist.kpi:kpi_metrics")
     with tempfile.TemporaryDirectory() as tmp:
         store = SweepStore(Path(tmp) / "bench.sqlite")
         started = time.perf_counter()

@@ -216,6 +216,7 @@ def _cmd_stability(args) -> int:
 
 
 KPI_METRICS = "truckassist.kpi:kpi_metrics"
+SEED_VARIABLE = "Driver.seed"
 
 
 def _sweep(spec, out_dir: Path, args):
@@ -241,7 +242,7 @@ def _cmd_sweep(args) -> int:
 
     _build_if_ours(Path(args.ssp))
     spec = SweepSpec(ssp=str(Path(args.ssp).resolve()), grid=parse_grid(args.grid), seeds=args.seeds,
-                     stats=tuple(args.stat), metrics=KPI_METRICS, stop_time=args.stop_time, step=args.step,
+                     seed_variable=args.seed_variable, stats=tuple(args.stat), metrics=KPI_METRICS, stop_time=args.stop_time, step=args.step,
                      fixed=tuple(parse_assignments(args.set).items()))
     _sweep(spec, Path(args.out), args)
     return 0
@@ -259,7 +260,7 @@ def _cmd_study(args) -> int:
     rows = []
     for name in ("day_assisted", "night_assisted"):
         spec = SweepSpec(ssp=str(SSP_MODELS / f"{name}.ssd"), grid=(("AssistController.assist_enabled", ("false", "true")),),
-                         seeds=args.seeds, metrics=KPI_METRICS)
+                         seeds=args.seeds, seed_variable=SEED_VARIABLE, metrics=KPI_METRICS)
         rows += [r for r in _sweep(spec, out_dir, args) if int(r["Driver.seed"]) <= args.seeds]
     results = summarize(rows)
     table = study_table(results)
@@ -337,7 +338,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="grids of parameters times driver seeds, in parallel, into a resumable store")
     p.add_argument("ssp", metavar="SSP", help=".ssd or .ssp file")
     p.add_argument("--grid", action="append", default=[], metavar="Component.param=v1,v2,...", help="repeatable")
-    p.add_argument("--seeds", type=int, default=0, help="driver seeds 1..N per grid point (Driver.seed)")
+    p.add_argument("--seeds", type=int, default=0, help="seeds 1..N per grid point")
+    p.add_argument("--seed-variable", default=SEED_VARIABLE, metavar="Component.variable",
+                   help=f"the variable the seeds go to (default {SEED_VARIABLE})")
     p.add_argument("--stat", action="append", default=[], metavar="Component.variable",
                    help="also report min, max, mean and RMS of this variable (repeatable)")
     p.add_argument("--set", action="append", default=[], metavar="Component.variable=VALUE",

@@ -41,7 +41,7 @@ class SweepSpec:
     ssp: str
     grid: tuple[tuple[str, tuple[str, ...]], ...] = ()
     seeds: int = 0
-    seed_variable: str = "Driver.seed"
+    seed_variable: str | None = None           # the Integer variable the seeds 1..N go to
     stats: tuple[str, ...] = ()
     metrics: str | None = None
     stop_time: float | None = None
@@ -200,6 +200,8 @@ def run_sweep(spec: SweepSpec, store: SweepStore, workers: int | None = None, sc
     """
     if not Path(spec.ssp).exists():
         raise OrchestratorError(f"{spec.ssp}: no such file")
+    if spec.seeds and not spec.seed_variable:
+        raise OrchestratorError("--seeds needs the variable the seeds go to (--seed-variable)")
     _check_spec(spec)
     runs = runs_of(spec)
     done = store.done()

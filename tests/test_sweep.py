@@ -22,7 +22,8 @@ DAY = str(SSP_MODELS / "day_assisted.ssd")
 
 
 def spec(**kw):
-    base = dict(ssp=DAY, grid=parse_grid(["AssistController.w_y=0.05,0.1"]), seeds=2, stop_time=1.0,
+    base = dict(ssp=DAY, grid=parse_grid(["AssistController.w_y=0.05,0.1"]), seeds=2, seed_variable="Driver.seed",
+                stop_time=1.0,
                 metrics="truckassist.kpi:kpi_metrics", stats=("TruckKinematics.u",))
     base.update(kw)
     return SweepSpec(**base)
