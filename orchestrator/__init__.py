@@ -11,6 +11,7 @@
 - :mod:`orchestrator.results`     structured arrays and cross-check CSV files
 - :mod:`orchestrator.crosscheck`  the cross-check pass criterion
 - :mod:`orchestrator.messages`    what FMUs log, for one-line errors
+- :mod:`orchestrator.values`      typed values from text
 - :mod:`orchestrator.cli`         the ``orchestrator`` command: the one place that wires
                                   this generic master to the truck project
 

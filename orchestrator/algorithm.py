@@ -157,13 +157,10 @@ class Jacobi:
         wiring.exchange()
 
 
-class DelayedJacobi:
+class DelayedJacobi(Jacobi):
     """All slaves step together; outputs are read once after the step (libcosim's way)."""
 
     name = "jacobi-delayed"
-
-    def initialize(self, wiring: Wiring) -> None:
-        wiring.exchange()
 
     def step(self, wiring: Wiring, t: float, h: float) -> None:
         for slave in wiring.slaves:
@@ -175,13 +172,10 @@ class DelayedJacobi:
             slave.set_inputs()
 
 
-class GaussSeidel:
+class GaussSeidel(Jacobi):
     """Slaves step one after another in the order of the connection graph."""
 
     name = "gauss-seidel"
-
-    def initialize(self, wiring: Wiring) -> None:
-        wiring.exchange()
 
     def step(self, wiring: Wiring, t: float, h: float) -> None:
         for i in wiring.connection_order:

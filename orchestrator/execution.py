@@ -22,6 +22,7 @@ from .algorithm import ALGORITHMS, Link, Wiring, time_grid
 from .instance import FmuInstance, FmuModel, SlaveError, finite_problem
 from .observer import Observer
 from .ssp import SystemStructure
+from .values import convert_value
 
 __all__ = ["RunConfig", "Execution", "simulate"]
 
@@ -36,31 +37,6 @@ class RunConfig:
     step: float | None = None
     algorithm: str = "jacobi"
     values: dict[str, str] = field(default_factory=dict)   # "Component.variable" -> value, applied last
-
-
-def _convert(kind: str, value, where: str):
-    if isinstance(value, str):
-        try:
-            if kind == "Real":
-                return float(value)
-            if kind in ("Integer", "Enumeration"):
-                return int(value)
-            if kind == "Boolean":
-                if value.lower() not in ("true", "false", "1", "0"):
-                    raise ValueError
-                return value.lower() in ("true", "1")
-            return value
-        except ValueError:
-            raise OrchestratorError(f"{where}: '{value}' is not a valid {kind}") from None
-    if kind == "Real" and isinstance(value, (int, float)) and not isinstance(value, bool):
-        return float(value)
-    if kind == "Integer" and isinstance(value, int) and not isinstance(value, bool):
-        return value
-    if kind == "Boolean" and isinstance(value, bool):
-        return value
-    if kind == "String" and isinstance(value, str):
-        return value
-    raise OrchestratorError(f"{where}: a {type(value).__name__} value cannot set a {kind} variable")
 
 
 class Execution:
@@ -146,7 +122,7 @@ class Execution:
             component, v = self.variable(qualified, where)
             if v.causality not in _SETTABLE:
                 raise OrchestratorError(f"{where}: '{qualified}' is an {v.causality}; only parameters and inputs can be set")
-            values[component][v.name] = _convert(v.type, value, f"{where}: '{qualified}'")
+            values[component][v.name] = convert_value(v.type, value, f"{where}: '{qualified}'")
 
         for c in self.system.components:
             for b in c.bindings:

@@ -11,6 +11,7 @@ from fmpy.model_description import ModelDescription
 
 from . import OrchestratorError
 from .messages import MessageLog
+from .values import convert_value
 
 __all__ = ["SingleRun", "simulate_single", "parse_assignments", "convert_start_values"]
 
@@ -50,19 +51,7 @@ def convert_start_values(md: ModelDescription, values: dict[str, str], where: st
             raise OrchestratorError(f"{where}: no variable '{name}'")
         if v.causality not in ("parameter", "input"):
             raise OrchestratorError(f"{where}: variable '{name}' is an {v.causality}, only parameters and inputs can be set")
-        try:
-            if v.type == "Real":
-                converted[name] = float(text)
-            elif v.type in ("Integer", "Enumeration"):
-                converted[name] = int(text)
-            elif v.type == "Boolean":
-                if text.lower() not in ("true", "false", "1", "0"):
-                    raise ValueError
-                converted[name] = text.lower() in ("true", "1")
-            else:
-                converted[name] = text
-        except ValueError:
-            raise OrchestratorError(f"{where}: '{text}' is not a valid {v.type} for '{name}'") from None
+        converted[name] = convert_value(v.type, text, f"{where}: '{name}'")
     return converted
 
 

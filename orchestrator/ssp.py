@@ -24,6 +24,7 @@ from pathlib import Path
 from lxml import etree
 
 from . import OrchestratorError
+from .values import convert_value
 
 __all__ = [
     "Connector", "Parameter", "ParameterSet", "ParameterBinding", "Component", "LinearTransformation",
@@ -190,19 +191,10 @@ def _typed(path: Path, node: etree._Element, what: str) -> tuple[str, etree._Ele
     raise OrchestratorError(f"{_where(path, node)}: {what} has no type")
 
 
-def _value(kind: str, text: str, where: str):
-    try:
-        if kind == "Real":
-            return float(text)
-        if kind == "Integer":
-            return int(text)
-        if kind == "Boolean":
-            if text not in ("true", "false", "1", "0"):
-                raise ValueError
-            return text in ("true", "1")
-        return text
-    except ValueError:
-        raise OrchestratorError(f"{where}: '{text}' is not a {kind}") from None
+def _value(kind: str, text: str | None, where: str):
+    if text is None:
+        raise OrchestratorError(f"{where}: no value")
+    return convert_value(kind, text, where)
 
 
 def _parameter_set(path: Path, node: etree._Element) -> ParameterSet:

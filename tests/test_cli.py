@@ -63,7 +63,7 @@ def test_simulate_writes_the_result(capsys, built_fmus, tmp_path):
     (["simulate", "{TruckKinematics}", "--set", "nope=1"], "no variable 'nope'"),
     (["simulate", "{TruckKinematics}", "--set", "x=1"], "variable 'x' is an output"),
     (["simulate", "{TruckKinematics}", "--set", "u0"], "--set 'u0': expected NAME=VALUE"),
-    (["simulate", "{TruckKinematics}", "--set", "u0=fast"], "'fast' is not a valid Real for 'u0'"),
+    (["simulate", "{TruckKinematics}", "--set", "u0=fast"], "'u0': 'fast' is not a valid Real"),
     (["simulate", "{TruckKinematics}", "--step", "0"], "the step must be positive"),
     (["simulate", "{TruckKinematics}", "--stop-time", "-1"], "the stop time must be after the start time"),
     (["simulate", "{TruckKinematics}", "--set", "max_speed=-3"], "parameter 'max_speed' = -3 m/s is outside"),
