@@ -1,0 +1,40 @@
+"""The study's statistics: Wilson intervals, t intervals and the grouping of sweep rows."""
+import math
+
+import numpy as np
+import pytest
+
+from truckassist.study import mean_interval, study_table, summarize, wilson_interval
+
+
+@pytest.mark.parametrize("k, n, low, high", [
+    (0, 100, 0.0, 0.0370),      # the rule of three's neighbour: 3.7 % at 95 %
+    (50, 100, 0.4038, 0.5962),
+    (10, 20, 0.2993, 0.7007),
+])
+def test_wilson_interval(k, n, low, high):
+    assert wilson_interval(k, n) == pytest.approx((low, high), abs=1e-4)
+
+
+def test_mean_interval_of_a_known_sample():
+    values = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    mean, low, high = mean_interval(values)
+    half = 2.776 * math.sqrt(2.5) / math.sqrt(5)  # t(0.975, 4) * s / sqrt(n)
+    assert (mean, low, high) == pytest.approx((3.0, 3.0 - half, 3.0 + half))
+
+
+def test_summarize_groups_by_scene_and_assistant():
+    rows = []
+    for seed in range(1, 11):
+        for assist in ("false", "true"):
+            rows.append({"ssp": "/x/ssp_models/day_assisted.ssd", "AssistController.assist_enabled": assist,
+                         "Driver.seed": str(seed), "status": "ok", "time_out_of_lane": 1.0 if assist == "false" and seed <= 4 else 0.0,
+                         "max_path_error": 0.5 if assist == "false" else 0.05})
+    rows.append({"ssp": "/x/ssp_models/night_assisted.ssd", "AssistController.assist_enabled": "true",
+                 "Driver.seed": "1", "status": "failed", "error": "x"})
+    groups = {(g.scene, g.assistant): g for g in summarize(rows)}
+    off, on, night = groups[("day", "off")], groups[("day", "on")], groups[("night", "on")]
+    assert (off.runs, off.left_lane, off.p_leave) == (10, 4, 0.4)
+    assert (on.left_lane, on.max_error_mean, on.max_error_max) == (0, 0.05, 0.05)
+    assert (night.runs, night.failed) == (0, 1)
+    assert "| day | off | 10 | 4 | 0.400" in study_table([off])
