@@ -39,16 +39,17 @@ def sweep_rate(runs: int, workers: int, stop: float) -> float:
 
 
 def reuse_cost(repeats: int) -> tuple[float, float]:
-    """Median seconds per run of 0.1 s simulated, instances reset vs instantiated anew."""
+    """Median seconds per run of 0.1 s simulated: instances reset, against instantiated anew."""
     system = read_system(SSP_MODELS / "day_assisted.ssd")
     execution = Execution(system, RunConfig(stop_time=0.1))
     reset, fresh = [], []
-    for _ in range(repeats):
+    for _ in range(repeats):  # every run after the first resets the kept instances
         started = time.perf_counter()
         execution.run([Recorder()], keep=True)
         reset.append(time.perf_counter() - started)
+    for _ in range(repeats):  # the first frees the kept instances; each run instantiates anew
         started = time.perf_counter()
-        execution.run([Recorder()], keep=False)  # frees; the next run instantiates
+        execution.run([Recorder()], keep=False)
         fresh.append(time.perf_counter() - started)
     execution.close()
     return statistics.median(reset[1:]), statistics.median(fresh[1:])
