@@ -16,6 +16,7 @@ variable asked for.
 """
 from __future__ import annotations
 
+import atexit
 import concurrent.futures
 import hashlib
 import importlib
@@ -136,11 +137,22 @@ def _execution(spec: SweepSpec):
     from .execution import Execution, RunConfig
     from .ssp import read_system
 
-    key = (spec.ssp, spec.stop_time, spec.step, spec.algorithm)
+    key = _key(spec)
+    if not _executions:
+        atexit.register(_close_all)  # remove the FMUs this worker unpacked
     if key not in _executions:
         _executions[key] = Execution(read_system(spec.ssp), RunConfig(stop_time=spec.stop_time, step=spec.step,
                                                                       algorithm=spec.algorithm))
     return _executions[key]
+
+
+def _key(spec: SweepSpec) -> tuple:
+    return (spec.ssp, spec.stop_time, spec.step, spec.algorithm)
+
+
+def _close_all() -> None:
+    while _executions:
+        _executions.popitem()[1].close()
 
 
 def _statistics(result: np.ndarray, names) -> dict:
@@ -170,7 +182,9 @@ def run_one(spec: SweepSpec, run_id: str, values: dict[str, str]) -> tuple[str, 
             metrics.update(metrics_function(recorder.result))
         return run_id, "ok", None, metrics, time.perf_counter() - started
     except Exception as e:  # a failed run is a result of the sweep, not its end
-        _executions.pop((spec.ssp, spec.stop_time, spec.step, spec.algorithm), None)
+        failed = _executions.pop(_key(spec), None)  # start the next run of this worker afresh
+        if failed is not None:
+            failed.close()
         return run_id, "failed", f"{type(e).__name__}: {e}" if not isinstance(e, OrchestratorError) else str(e), \
             {}, time.perf_counter() - started
 
