@@ -68,8 +68,8 @@ def main() -> int:
             rates[workers].append(sweep_rate(args.runs, workers, args.stop_time))
     one, two = statistics.median(rates[1]), statistics.median(rates[2])
     print(f"sweep of {args.runs} runs x {args.stop_time:g} s simulated (day_assisted), {args.repeats} repeats each")
-    print(f"| workers | runs per minute (median) | all repeats |")
-    print(f"|---|---|---|")
+    print("| workers | runs per minute (median) | all repeats |")
+    print("|---|---|---|")
     for workers in (1, 2):
         print(f"| {workers} | {statistics.median(rates[workers]):.1f} | "
               f"{', '.join(f'{r:.1f}' for r in rates[workers])} |")

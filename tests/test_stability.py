@@ -10,7 +10,7 @@ from orchestrator.execution import RunConfig, simulate
 from orchestrator.observer import Recorder
 from truckassist.controller import AssistController, ControllerInputs
 from truckassist.stability import (FULL_INATTENTION, LoopPoint, converges, error_dependent_pole, full_loop,
-                                   linear_prediction, paper_model, report, verification_config)
+                                   linear_prediction, report, verification_config)
 from truckassist.system import Scenario
 from truckassist.vehicle import Truck, TruckInputs
 
