@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from orchestrator.ssp import (Component, Connection, Connector, DefaultExperiment, Parameter, ParameterBinding,
-                              ParameterSet, SystemStructure, pack_ssp, write_ssd, write_ssv)
+                              ParameterSet, SystemStructure, Unit, pack_ssp, write_ssd, write_ssv)
 from truckassist.system import COMPONENTS, CONNECTIONS, SCENARIOS, Scenario
 
 from .build import DEFAULT_OUT, ROOT, build_fmus
@@ -45,11 +45,19 @@ def parameter_file(component: str, scenario: Scenario) -> str:
     return f"{short}_{_scene(scenario)}{suffix}.ssv"
 
 
+def _unit_definitions(names) -> tuple[Unit, ...]:
+    """SSP definitions of the units used, from the table the FMUs' model descriptions use."""
+    from .truckfmu import UNITS
+
+    return tuple(Unit(n, tuple(sorted(UNITS[n][0].items()))) for n in sorted(set(names)) if n)
+
+
 def _parameter_set(component: str, scenario: Scenario) -> ParameterSet:
     params = scenario.config.of(component)
-    return ParameterSet(f"{_SHORT[component]}", tuple(
-        Parameter(f.name, _TYPES[type(f.default)], getattr(params, f.name), f.metadata.get("unit"))
-        for f in dataclasses.fields(params)))
+    parameters = tuple(Parameter(f.name, _TYPES[type(f.default)], getattr(params, f.name), f.metadata.get("unit"))
+                       for f in dataclasses.fields(params))
+    return ParameterSet(f"{_SHORT[component]}", parameters, units=_unit_definitions(
+        p.unit for p in parameters if p.type == "Real"))
 
 
 def _connectors(component: str) -> tuple[Connector, ...]:
@@ -77,8 +85,9 @@ def _structure(name: str, scenario: Scenario, source_of, forced: dict[str, float
         components.append(Component(c, (fmu_dir / f"{c}.fmu").as_posix(), _connectors(c),
                                     (ParameterBinding(parameter_set, source_of(c)),)))
     connections = tuple(Connection(*k) for k in CONNECTIONS if f"{k[2]}.{k[3]}" not in forced)
+    units = _unit_definitions(k.unit for c in components for k in c.connectors if k.type == "Real")
     return SystemStructure(name, "TruckAssist", tuple(components), connections, (),
-                           DefaultExperiment(0.0, scenario.stop_time, scenario.step), None, scenario.description)
+                           DefaultExperiment(0.0, scenario.stop_time, scenario.step), None, scenario.description, units)
 
 
 def structure_for(name: str, scenario: Scenario, forced: dict[str, float] | None = None) -> SystemStructure:

@@ -27,7 +27,7 @@ from . import OrchestratorError
 from .values import convert_value
 
 __all__ = [
-    "Connector", "Parameter", "ParameterSet", "ParameterBinding", "Component", "LinearTransformation",
+    "Unit", "Connector", "Parameter", "ParameterSet", "ParameterBinding", "Component", "LinearTransformation",
     "Connection", "DefaultExperiment", "SystemStructure", "read_system", "read_ssv", "write_ssd", "write_ssv",
     "pack_ssp",
 ]
@@ -42,6 +42,14 @@ NS = {
 OSP_ANNOTATION = "com.opensimulationplatform"
 TYPES = ("Real", "Integer", "Boolean", "String")
 FMU_TYPE = "application/x-fmu-sharedlibrary"
+
+
+@dataclass(frozen=True)
+class Unit:
+    """A unit definition: its name and SI base-unit exponents, e.g. ("m/s", (("m", 1), ("s", -1)))."""
+
+    name: str
+    base: tuple[tuple[str, int], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -65,6 +73,7 @@ class ParameterSet:
     name: str
     parameters: tuple[Parameter, ...]
     source: str = ""             # the file it was read from, for messages
+    units: tuple[Unit, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -124,6 +133,7 @@ class SystemStructure:
     default_experiment: DefaultExperiment = field(default_factory=DefaultExperiment)
     path: Path | None = None                       # the .ssd file; sources resolve against its folder
     description: str | None = None
+    units: tuple[Unit, ...] = ()
 
     def component(self, name: str) -> Component:
         for c in self.components:
@@ -197,6 +207,18 @@ def _value(kind: str, text: str | None, where: str):
     return convert_value(kind, text, where)
 
 
+def _units(node: etree._Element | None) -> tuple[Unit, ...]:
+    if node is None:
+        return ()
+    units = []
+    for u in node.findall("ssc:Unit", NS):
+        base = u.find("ssc:BaseUnit", NS)
+        exponents = tuple((k, int(v)) for k, v in sorted(base.attrib.items()) if k not in ("factor", "offset")) \
+            if base is not None else ()
+        units.append(Unit(u.get("name"), exponents))
+    return tuple(units)
+
+
 def _parameter_set(path: Path, node: etree._Element) -> ParameterSet:
     parameters = []
     seen = set()
@@ -208,7 +230,7 @@ def _parameter_set(path: Path, node: etree._Element) -> ParameterSet:
         seen.add(name)
         parameters.append(Parameter(name, kind, _value(kind, typed.get("value"), f"{_where(path, typed)}: parameter '{name}'"),
                                     typed.get("unit")))
-    return ParameterSet(node.get("name"), tuple(parameters), str(path))
+    return ParameterSet(node.get("name"), tuple(parameters), str(path), _units(node.find("ssv:Units", NS)))
 
 
 def read_ssv(path: str | os.PathLike) -> ParameterSet:
@@ -313,7 +335,8 @@ def read_ssd(path: str | os.PathLike) -> SystemStructure:
         default = DefaultExperiment(float(experiment.get("startTime", "0")), float(stop) if stop is not None else None,
                                     _step_size(path, experiment))
     return SystemStructure(root.get("name"), system.get("name"), tuple(components), tuple(connections),
-                           _bindings(path, system), default, path, system.get("description"))
+                           _bindings(path, system), default, path, system.get("description"),
+                           _units(root.find("ssd:Units", NS)))
 
 
 def read_system(path: str | os.PathLike, work_dir: str | os.PathLike | None = None) -> SystemStructure:
@@ -352,10 +375,20 @@ def _text(value) -> str:
     return str(value)
 
 
+def _write_units(parent, prefix: str, units: tuple[Unit, ...]) -> None:
+    if not units:
+        return
+    node = etree.SubElement(parent, _q(prefix, "Units"))
+    for u in units:
+        unit = etree.SubElement(node, _q("ssc", "Unit"), name=u.name)
+        etree.SubElement(unit, _q("ssc", "BaseUnit"), {k: str(v) for k, v in u.base})
+
+
 def _write_parameter_set(parent, parameter_set: ParameterSet):
     """The ssv:ParameterSet element, under ``parent`` (or as a root when it is None)."""
     if parent is None:
-        node = etree.Element(_q("ssv", "ParameterSet"), nsmap={"ssv": NS["ssv"]}, version="1.0", name=parameter_set.name)
+        node = etree.Element(_q("ssv", "ParameterSet"), nsmap={"ssv": NS["ssv"], "ssc": NS["ssc"]}, version="1.0",
+                             name=parameter_set.name)
     else:
         node = etree.SubElement(parent, _q("ssv", "ParameterSet"), version="1.0", name=parameter_set.name)
     params = etree.SubElement(node, _q("ssv", "Parameters"))
@@ -365,6 +398,7 @@ def _write_parameter_set(parent, parameter_set: ParameterSet):
         if p.unit and p.type == "Real":
             attrs["unit"] = p.unit
         etree.SubElement(item, _q("ssv", p.type), attrs)
+    _write_units(node, "ssv", parameter_set.units)
     return node
 
 
@@ -417,6 +451,7 @@ def write_ssd(structure: SystemStructure, path: str | os.PathLike) -> Path:
                 etree.SubElement(node, _q("ssc", "LinearTransformation"), factor=repr(k.transformation.factor),
                                  offset=repr(k.transformation.offset))
     _write_bindings(system, structure.bindings)
+    _write_units(root, "ssd", structure.units)
     d = structure.default_experiment
     attrs = {"startTime": repr(d.start_time)}
     if d.stop_time is not None:
@@ -457,7 +492,8 @@ def pack_ssp(ssd: str | os.PathLike, target: str | os.PathLike) -> Path:
     system_bindings = tuple(ParameterBinding(b.parameter_set, relocate(b.source, "") if b.source else None, b.prefix)
                             for b in structure.bindings)
     packed = SystemStructure(structure.name, structure.system_name, components, structure.connections,
-                             system_bindings, structure.default_experiment, None, structure.description)
+                             system_bindings, structure.default_experiment, None, structure.description,
+                             structure.units)
     with tempfile.TemporaryDirectory() as tmp:
         ssd_file = write_ssd(packed, Path(tmp) / "SystemStructure.ssd")
         target.parent.mkdir(parents=True, exist_ok=True)

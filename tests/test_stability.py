@@ -2,6 +2,7 @@
 import dataclasses
 import math
 
+import control
 import numpy as np
 import pytest
 
@@ -13,8 +14,6 @@ from truckassist.stability import (FULL_INATTENTION, LoopPoint, converges, error
                                    linear_prediction, report, verification_config)
 from truckassist.system import Scenario
 from truckassist.vehicle import Truck, TruckInputs
-
-import control
 
 
 @pytest.mark.parametrize("w", [0.1, 0.5, 0.9, 1.5])
