@@ -125,6 +125,8 @@ class CoreModelSlave(Fmi2Slave):
                     raise TypeError(f"{m.__name__}: variable name '{f.name}' is used twice")
                 self._fields[f.name] = (kind, f.default, dict(f.metadata))
                 self._register(kind, f.name, f.default, f.metadata)
+        self._input_names = [n for n, (k, _, _) in self._fields.items() if k == "input"]
+        self._parameter_names = [n for n, (k, _, _) in self._fields.items() if k == "parameter"]
 
     # -- variables ---------------------------------------------------------------
     def _register(self, kind: str, name: str, default: Any, meta) -> None:
@@ -159,11 +161,11 @@ class CoreModelSlave(Fmi2Slave):
         self._out = None
 
     def _inputs(self):
-        return self.model_class.Inputs(**{n: self._values[n] for n, (k, _, _) in self._fields.items() if k == "input"})
+        values = self._values
+        return self.model_class.Inputs(**{n: values[n] for n in self._input_names})
 
     def _configure(self) -> None:
-        params = self.model_class.Parameters(
-            **{n: self._values[n] for n, (k, _, _) in self._fields.items() if k == "parameter"})
+        params = self.model_class.Parameters(**{n: self._values[n] for n in self._parameter_names})
         self._model = self.model_class(params)  # raises ValueError naming every invalid parameter
         if not self._initialized:
             self._state = self._model.initial_state()
