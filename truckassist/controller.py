@@ -20,7 +20,7 @@ import numpy as np
 from .model import Model, quantity
 from .path import Path, TrackingErrors, tracking_errors
 from .tracks import lane_width_field, resolve_track, track_field
-from .vehicle import point_of_interest_field
+from .vehicle import jacobian_inverse, point_of_interest_field
 
 __all__ = ["ControllerParameters", "AssistController", "desired_speed", "shared_control"]
 
@@ -55,9 +55,7 @@ def shared_control(theta: float, a: float, i_p: float, v_d: np.ndarray, error: n
     """
     w = np.array([weights[0] / (1.0 + abs(error[0])), weights[1] / (1.0 + abs(error[1]))])
     b = i_p * v_d + w * error / sample_time
-    c, s = math.cos(theta), math.sin(theta)
-    v1 = np.array([c * b[0] + s * b[1], (-s * b[0] + c * b[1]) / a])  # J(theta)^-1 b
-    return v1 + (1.0 - i_p) * np.asarray(v_h)
+    return jacobian_inverse(theta, a) @ b + (1.0 - i_p) * np.asarray(v_h)
 
 
 @dataclass(frozen=True)

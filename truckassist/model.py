@@ -25,7 +25,6 @@ from typing import Any, ClassVar, Mapping
 __all__ = [
     "Model",
     "quantity",
-    "field_info",
     "validate_parameters",
     "state_to_plain",
     "state_from_plain",
@@ -54,11 +53,6 @@ def quantity(default: Any, unit: str | None = None, description: str = "", *,
     return dataclasses.field(default=default, metadata=dict(
         unit=unit, description=description, low=low, high=high,
         low_open=low_open, high_open=high_open))
-
-
-def field_info(cls: type) -> list[tuple[str, Any, Mapping[str, Any]]]:
-    """(name, default, metadata) of every field of a dataclass made with :func:`quantity`."""
-    return [(f.name, f.default, f.metadata) for f in dataclasses.fields(cls)]
 
 
 def _range_text(meta: Mapping[str, Any]) -> str:
