@@ -47,6 +47,15 @@ def test_info(capsys, built_fmus):
     assert "experiment: start 0 s, stop 120 s, step 0.02 s" in out
 
 
+def test_info_into_a_closed_pipe_is_no_error(built_fmus):
+    # `orchestrator info SSP | head -1`: the reader leaves before the listing is written
+    child = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "info", "ssp_models/day_unassisted.ssd"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    child.stdout.close()
+    assert child.wait(timeout=60) == 0
+    assert child.stderr.read() == b""
+
+
 def test_simulate_writes_the_result(capsys, built_fmus, tmp_path):
     out_csv = tmp_path / "truck.csv"
     code, out, _ = run(capsys, "simulate", str(built_fmus["TruckKinematics"]), "--set", "u0=10",
