@@ -221,14 +221,15 @@ SEED_VARIABLE = "Driver.seed"
 
 
 def _sweep(spec, out_dir: Path, args):
-    from .sweep import SweepStore, run_sweep
+    from .sweep import SweepStore, run_sweep, runs_of
 
     stem = Path(spec.ssp).stem
     store = SweepStore(out_dir / f"{stem}.sweep.sqlite")
+    order = [run_id for run_id, _ in runs_of(spec)]  # the table in the sweep's order, not as runs finished
     try:
         summary = run_sweep(spec, store, workers=args.workers, scheduler=args.scheduler)
-        csv = store.export_csv(out_dir / f"{stem}.sweep.csv")
-        rows = store.rows()
+        csv = store.export_csv(out_dir / f"{stem}.sweep.csv", order)
+        rows = store.rows(order)
     finally:
         store.close()
     print(f"{stem}: {summary.total} runs, {summary.skipped} already done, {summary.ok} ran, {summary.failed} failed"

@@ -101,19 +101,21 @@ class SweepStore:
             self.db.execute("INSERT OR REPLACE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
                             (run_id, ssp, json.dumps(params), status, error, json.dumps(metrics), wall, time.time()))
 
-    def rows(self) -> list[dict]:
-        rows = []
-        for run_id, ssp, params, status, error, metrics, wall, _ in self.db.execute(
-                "SELECT * FROM runs ORDER BY finished"):
-            rows.append({"id": run_id, "ssp": ssp, **json.loads(params), "status": status, "error": error or "",
-                         **json.loads(metrics), "wall_s": wall})
-        return rows
+    def rows(self, order: list[str] | None = None) -> list[dict]:
+        """The stored runs, in the order of the run ids ``order`` (others last), else as they finished."""
+        position = {run_id: k for k, run_id in enumerate(order or ())}
+        stored = sorted(self.db.execute("SELECT * FROM runs ORDER BY finished"),
+                        key=lambda row: position.get(row[0], len(position)))
+        return [{"id": run_id, "ssp": ssp, **json.loads(params), "status": status, "error": error or "",
+                 **json.loads(metrics), "wall_s": wall}
+                for run_id, ssp, params, status, error, metrics, wall, _ in stored]
 
-    def export_csv(self, path: str | Path) -> Path:
-        """All stored runs as CSV: id, system, parameters, status, error, metrics, wall time."""
+    def export_csv(self, path: str | Path, order: list[str] | None = None) -> Path:
+        """All stored runs as CSV (ordered as :meth:`rows`): id, system, parameters, status, error, metrics,
+        wall time."""
         import csv
 
-        rows = self.rows()
+        rows = self.rows(order)
         columns = []
         for row in rows:
             columns += [c for c in row if c not in columns]

@@ -54,8 +54,10 @@ def test_local_sweep_stores_every_run_and_resumes(built_fmus, tmp_path):
     assert all("rms_path_error" in r for r in rows)
     again = run_sweep(spec(), store, workers=2, progress=False)
     assert (again.skipped, again.ok) == (4, 0)
-    csv = store.export_csv(tmp_path / "s.csv").read_text().splitlines()
+    order = [run_id for run_id, _ in runs_of(spec())]
+    csv = store.export_csv(tmp_path / "s.csv", order).read_text().splitlines()
     assert len(csv) == 5 and csv[0].startswith("id,ssp,AssistController.w_y,Driver.seed,status,error")
+    assert [line.split(",")[0] for line in csv[1:]] == order  # the sweep's order, whichever run finished first
     store.close()
 
 
