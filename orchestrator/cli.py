@@ -44,9 +44,22 @@ EXIT_USAGE = 2
 PAPER_RUNS = ("day_unassisted", "day_assisted")
 
 
+def _set_values(args) -> dict[str, str]:
+    """``--track`` (the project's system on another road), then ``--set``, which wins."""
+    values = {}
+    if args.track:
+        from truckassist.system import track_values
+
+        try:
+            values = track_values(args.track)
+        except ValueError as e:
+            raise OrchestratorError(f"--track: {e}") from None
+    values.update(parse_assignments(args.set))
+    return values
+
+
 def _run_config(args) -> RunConfig:
-    return RunConfig(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
-                     values=parse_assignments(args.set))
+    return RunConfig(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, values=_set_values(args))
 
 
 def _build_if_ours(ssp: Path) -> None:
@@ -118,7 +131,7 @@ def _cmd_run(args) -> int:
 
         controller = SCENARIOS["day_assisted"].config.controller
         margin = 0.5 * (controller.lane_width - controller.truck_width)
-        figures = write_figures(results["day_unassisted"], results["day_assisted"], controller.track,
+        figures = write_figures(results["day_unassisted"], results["day_assisted"], args.track or controller.track,
                                 out_dir / "figures", margin)
         print(f"\nfigures: {', '.join(str(f) for f in figures)}")
     return 0
@@ -245,7 +258,7 @@ def _cmd_sweep(args) -> int:
     _build_if_ours(Path(args.ssp))
     spec = SweepSpec(ssp=str(Path(args.ssp).resolve()), grid=parse_grid(args.grid), seeds=args.seeds,
                      seed_variable=args.seed_variable, stats=tuple(args.stat), metrics=KPI_METRICS, stop_time=args.stop_time, step=args.step,
-                     fixed=tuple(parse_assignments(args.set).items()))
+                     fixed=tuple(_set_values(args).items()))
     _sweep(spec, Path(args.out), args)
     return 0
 
@@ -300,12 +313,18 @@ def build_parser() -> argparse.ArgumentParser:
                                      description="FMI co-simulation of the inattention-aware truck assistant")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
+    def track(p):
+        p.add_argument("--track", metavar="NAME|CSV",
+                       help="the project's systems on another road: a built-in track or a CSV of x,y points; sets "
+                            "every component's track and the truck's start on the road's first point")
+
     p = sub.add_parser("run", help="run an SSP system; without one, the paper's experiment (the main job)")
     p.add_argument("ssp", nargs="?", metavar="SSP", help=".ssd or .ssp file (default: the paper's day runs)")
     p.add_argument("--stop-time", type=float, help="stop time, s (default: the SSD's default experiment)")
     p.add_argument("--step", type=float, help="macro step T0, s (default: the SSD's annotation, else the FMUs')")
     p.add_argument("--set", action="append", default=[], metavar="Component.variable=VALUE",
                    help="a parameter or start value, over the SSD's bindings (repeatable)")
+    track(p)
     p.add_argument("--algorithm", default="jacobi", choices=["jacobi", "jacobi-delayed", "gauss-seidel"],
                    help="coupling (default jacobi; jacobi-delayed is libcosim's)")
     p.add_argument("--record", action="append", metavar="Component.variable",
@@ -347,6 +366,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also report min, max, mean and RMS of this variable (repeatable)")
     p.add_argument("--set", action="append", default=[], metavar="Component.variable=VALUE",
                    help="a value for every run (repeatable)")
+    track(p)
     p.add_argument("--stop-time", type=float, help="stop time, s (default: the SSD's)")
     p.add_argument("--step", type=float, help="macro step, s (default: the SSD's)")
     parallel(p)

@@ -4,9 +4,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from orchestrator.cli import main
+from orchestrator.results import read_csv
 
 pytestmark = pytest.mark.fmu
 
@@ -67,6 +69,23 @@ def test_simulate_writes_the_result(capsys, built_fmus, tmp_path):
     assert float(second.split(",")[1]) == pytest.approx(x_after_one_step, rel=1e-12)
 
 
+def test_run_on_a_track_of_ones_own(capsys, built_fmus, tmp_path):
+    # a straight road that starts far from the origin, heading 30 deg: the truck starts on it and stays
+    heading = math.radians(30.0)
+    points = [(100.0 + s * math.cos(heading), -40.0 + s * math.sin(heading)) for s in range(0, 600, 2)]
+    road = tmp_path / "road.csv"
+    road.write_text("x,y\n" + "".join(f"{x!r},{y!r}\n" for x, y in points))
+    code, out, _ = run(capsys, "run", "ssp_models/day_assisted.ssd", "--track", str(road), "--stop-time", "5",
+                       "--out", str(tmp_path))
+    assert code == 0
+    result = read_csv(tmp_path / "day_assisted.csv")
+    assert (result["TruckKinematics.x_rear"][0], result["TruckKinematics.y_rear"][0]) == pytest.approx((100.0, -40.0))
+    assert result["TruckKinematics.theta"][0] == pytest.approx(heading, abs=1e-12)
+    assert np.max(np.abs(result["AssistController.lateral_error"])) < 1e-9
+    driven = np.trapezoid(result["TruckKinematics.u"], result["time"])
+    assert result["AssistController.progress"][-1] == pytest.approx(1.5 + driven, rel=1e-4)  # h is 1.5 m ahead
+
+
 @pytest.mark.parametrize("argv, message", [
     (["simulate", "missing.fmu"], "missing.fmu: no such FMU file"),
     (["simulate", "{TruckKinematics}", "--set", "nope=1"], "no variable 'nope'"),
@@ -79,6 +98,7 @@ def test_simulate_writes_the_result(capsys, built_fmus, tmp_path):
     (["run", "missing.ssd"], "missing.ssd: no such file"),
     (["run", "ssp_models/day_assisted.ssd", "--set", "Driver.nope=1"], "has no variable 'nope'"),
     (["run", "ssp_models/day_assisted.ssd", "--step", "0"], "the macro step must be positive"),
+    (["run", "ssp_models/day_assisted.ssd", "--track", "nope.csv"], "--track: track 'nope.csv' is neither a built-in"),
     (["run", "ssp_models/day_assisted.ssd", "--stop-time", "-5"], "must be after the start time"),
     (["run", "ssp_models/day_assisted.ssd", "--set", "AssistController.w_y=2", "--stop-time", "1"],
      "initialization failed: AssistController: fmi2GetReal returned fatal at t = 0 s (parameter 'w_y' = 2 is outside"),

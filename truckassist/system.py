@@ -11,6 +11,7 @@ models stepped with those inputs held over the step.
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,10 +20,11 @@ from .controller import AssistController, ControllerParameters
 from .driver import Driver, DriverParameters
 from .feedback import FeedbackParameters, SteeringFeedback
 from .inattention import InattentionMonitor, InattentionParameters
+from .tracks import BUILTIN_TRACKS, resolve_track
 from .vehicle import Truck, TruckParameters
 
 __all__ = ["COMPONENTS", "CONNECTIONS", "EVALUATION_ORDER", "SystemConfig", "Scenario", "SCENARIOS", "PAPER_SEED",
-           "simulate_system"]
+           "track_values", "simulate_system"]
 
 # component name in the SSP systems (and FMU model name) -> core model
 COMPONENTS = {
@@ -111,6 +113,28 @@ SCENARIOS = {
     "day_unassisted": Scenario(_scene("day", 150.0, False), 120.0, description="Day scene, assistant off (Fig. 10a)"),
     "night_assisted": Scenario(_scene("night", 60.0, True), 100.0, description="Night scene, assistant on"),
 }
+
+
+def track_values(track: str) -> dict[str, str]:
+    """The ``Component.variable`` values that put the closed loop on another road.
+
+    Every component that reads the path gets ``track`` (a CSV file as an absolute
+    path, so that workers elsewhere find it too), and the truck starts with its rear
+    axle on the road's first point, heading along it, as on the built-in roads.
+
+    Raises
+    ------
+    ValueError
+        When ``track`` is neither a built-in track nor a readable CSV track file.
+    """
+    path = resolve_track(track)
+    spec = track if track in BUILTIN_TRACKS else os.path.abspath(track)
+    start = path.point_at(0.0)
+    values = {f"{component}.track": spec for component, model in COMPONENTS.items()
+              if "track" in {f.name for f in dataclasses.fields(model.Parameters)}}
+    values.update({"TruckKinematics.x0": repr(start.x), "TruckKinematics.y0": repr(start.y),
+                   "TruckKinematics.theta0": repr(start.heading)})
+    return values
 
 
 def _columns(prefix: str, outputs_type: type) -> list[tuple[str, str]]:
