@@ -1,6 +1,6 @@
 """Benchmark: sweep throughput with 1 and 2 local workers, and reset against instantiate.
 
-Run with ``./dev python benchmarks/sweep_throughput.py [--runs 8] [--repeats 3]``.
+Run with ``./dev python benchmarks/sweep_throughput.py [--runs 16] [--repeats 3]``.
 The 1- and 2-worker sweeps of the same runs alternate, and the medians of the repeats
 are compared, because the machine is shared and noisy: what matters is the ratio
 measured side by side in one run of this script, not the absolute numbers.
@@ -57,7 +57,7 @@ def reuse_cost(repeats: int) -> tuple[float, float]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=8, help="runs per sweep (default 8)")
+    parser.add_argument("--runs", type=int, default=16, help="runs per sweep (default 16)")
     parser.add_argument("--repeats", type=int, default=3, help="sweeps per worker count (default 3)")
     parser.add_argument("--stop-time", type=float, default=20.0, help="simulated seconds per run (default 20)")
     args = parser.parse_args()
