@@ -20,15 +20,16 @@ pytestmark = pytest.mark.fmu
 STEPS = 150
 
 
-def libcosim_run(ssp_path, steps):
-    """Output values of every component after each of ``steps`` steps, by libcosim."""
+def libcosim_run(ssp_path, steps, step_ns=None):
+    """Output values of every component after each of ``steps`` steps, by libcosim (at the SSD's step, or
+    ``step_ns`` nanoseconds)."""
     from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.WARNING)
-    execution = CosimExecution.from_ssp_file(ssp_path=str(ssp_path))
+    execution = CosimExecution.from_ssp_file(ssp_path=str(ssp_path), step_size=step_ns)
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     wanted = {}
@@ -55,8 +56,22 @@ def test_libcosim_gives_the_orchestrators_trajectories(built_fmus, name):
     ours = recorder.result
     assert len(theirs) == 34
     for column, values in theirs.items():
-        # areas of some 500 m2 agree to a few 1e-12 relative: rounding of the poses fed in
+        # libcosim counts time in integer nanoseconds and passes each step as the difference of two
+        # times in double, e.g. 0.70 - 0.68 = 0.020000000000000018 s: last-bit differences, which the
+        # maximum over head yaw of the areas (some 500 m2) turns into a few 1e-9 m2 (1e-11 relative)
         np.testing.assert_allclose(values, ours[column][1:].astype(float), rtol=1e-11, atol=1e-9, err_msg=column)
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_libcosim_equals_the_orchestrator_bit_for_bit_on_a_binary_step(built_fmus, name):
+    # at T0 = 1/64 s, exact in binary and in nanoseconds, libcosim passes the same step sizes as we do
+    ssd = SSP_MODELS / f"{name}.ssd"
+    theirs = libcosim_run(ssd, 192, step_ns=15_625_000)
+    recorder = Recorder()
+    simulate(read_system(ssd), RunConfig(stop_time=3.0, step=1 / 64, algorithm="jacobi-delayed"), [recorder])
+    ours = recorder.result
+    for column, values in theirs.items():
+        np.testing.assert_array_equal(values, ours[column][1:].astype(float), err_msg=column)
 
 
 def test_libcosim_runs_the_ssp_archive(built_fmus, tmp_path):
