@@ -1,4 +1,5 @@
 """The synthetic driver: glance schedule, two-point steering, replay."""
+import dataclasses
 import math
 
 import numpy as np
@@ -95,3 +96,22 @@ def test_replay_file_without_the_columns(tmp_path):
     trace.write_text("time,yaw\n0,0\n")
     with pytest.raises(ValueError, match="missing column"):
         Driver(DriverParameters(replay_file=str(trace)))
+
+
+@pytest.mark.parametrize("speed", [10.0, 25.0])
+def test_corrections_stay_within_the_lateral_acceleration_the_truck_holds(speed):
+    # eyes always on the road, truck held 3 m right of a straight road: the model keeps steering left
+    p = DriverParameters(track="straight", gap_min=1e4, gap_mean=1e4)
+    inputs = DriverInputs(x_rear=0.0, y_rear=-3.0, theta=0.0, u=speed)
+
+    def lateral_accelerations(params):
+        driver, state, out = Driver(params), Driver(params).initial_state(), []
+        for k in range(1500):
+            state = driver.step(state, dataclasses.replace(inputs, x_rear=speed * k * 0.02), k * 0.02, 0.02)
+            wheel = driver.outputs(state).steering_wheel_angle
+            out.append(speed ** 2 * math.tan(wheel / params.steering_ratio) / params.wheelbase)
+        return np.array(out)
+
+    capped = lateral_accelerations(p)
+    assert capped.max() == pytest.approx(3.5, rel=1e-12) and capped.min() >= 0.0
+    assert lateral_accelerations(dataclasses.replace(p, max_lateral_acceleration=100.0)).max() > 4.0

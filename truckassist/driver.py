@@ -18,7 +18,10 @@ with theta_near, theta_far the visual angles of a near point and a far point on
 the road, perceived after a reaction delay; the hands follow the model's angle
 at a limited rate. While the eyes are off the road the wheel is held and no
 percept is taken; when they return, the model catches up with the change of the
-angles during the glance.
+angles during the glance. The model's angle is kept within the lock and within the
+angle that, at the present speed, turns the truck at ``max_lateral_acceleration``: a
+driver does not correct beyond what the truck holds (the static rollover threshold
+of a loaded tractor semi-trailer is 0.3-0.4 g).
 
 Speed. The driver's speed command moves toward a preferred speed (which may exceed
 the limit) and eases off in curves to a comfortable lateral acceleration.
@@ -85,6 +88,8 @@ class DriverParameters:
     k_near: float = quantity(0.8, "1", "Gain of the near-point angle change", low=0.0)
     k_integral: float = quantity(0.5, "1/s", "Gain of the near-point angle", low=0.0)
     max_wheel_rate: float = quantity(4.0, "rad/s", "Fastest the hands turn the steering wheel", low=0.0, low_open=True)
+    max_lateral_acceleration: float = quantity(3.5, "m/s2", "Largest lateral acceleration the steering commands",
+                                               low=0.0, low_open=True)
     gap_mean: float = quantity(6.0, "s", "Mean on-road time between glances (exponential)", low=0.0, low_open=True)
     gap_min: float = quantity(1.5, "s", "Least on-road time between glances", low=0.0)
     glance_median: float = quantity(1.1, "s", "Median off-road glance duration (log-normal)", low=0.0, low_open=True)
@@ -236,8 +241,10 @@ class Driver(Model):
                 target += (p.k_far * (seen_far - last_far) + p.k_near * (seen_near - last_near)
                            + p.k_integral * seen_near * dt)
             last_near, last_far = seen_near, seen_far
-            lock = p.steering_ratio * p.max_wheel_angle
-            target = min(max(target, -lock), lock)
+            # the lock, or the wheel angle that turns the truck at max_lateral_acceleration
+            road_wheel = math.atan(p.max_lateral_acceleration * p.wheelbase / max(inputs.u, 1e-6) ** 2)
+            limit = p.steering_ratio * min(p.max_wheel_angle, road_wheel)
+            target = min(max(target, -limit), limit)
             reach = p.max_wheel_rate * dt  # the hands follow the model at a limited rate
             wheel = min(max(target, wheel - reach), wheel + reach)
 
