@@ -1,11 +1,12 @@
 """The ``orchestrator`` command.
 
-    orchestrator run [SSP] [--stop-time T] [--step T0] [--set Component.variable=VALUE]...
+    orchestrator run [SSP] [--stop-time T] [--step T0] [--set Component.variable=VALUE]... [--track NAME|CSV]
                      [--algorithm jacobi|jacobi-delayed|gauss-seidel] [--record Component.variable]... [--out DIR]
     orchestrator info SSP
     orchestrator check [FMU ...] [--reference DIR]
     orchestrator stability [--w W] [--step T0] [--speed U] [--limits] [--out DIR]
     orchestrator sweep SSP --grid Component.param=v1,v2,... [--grid ...] [--seeds N] [--stat Component.variable]...
+                       [--set Component.variable=VALUE]... [--track NAME|CSV]
                        [--workers N | --scheduler ADDRESS] [--out DIR]
     orchestrator study [--seeds N] [--workers N | --scheduler ADDRESS] [--out DIR]
     orchestrator build [--force]
