@@ -159,3 +159,78 @@ def test_failing_run_is_one_line_exit_1_and_keeps_its_results(built_fmus, tmp_pa
     assert result.returncode == 1 and result.stderr.count("\n") == 1
     assert "became" in result.stderr and "at t = 0.02 s" in result.stderr
     assert (tmp_path / "day_assisted.csv").read_text().count("\n") == 2  # header and t = 0
+
+
+SOURCE_SLAVE = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+
+class Clock(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.y = 0.0
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def do_step(self, t, dt):
+        self.y = t + dt
+        return True
+'''
+
+GAIN_SLAVE = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+
+class Doubler(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.u = 0.0
+        self.y = 0.0
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def do_step(self, t, dt):
+        self.y = 2.0 * self.u
+        return True
+'''
+
+FOREIGN_SSD = '''<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="foreign">
+  <ssd:System name="Chain">
+    <ssd:Elements>
+      <ssd:Component name="clock" source="Clock.fmu">
+        <ssd:Connectors><ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector></ssd:Connectors>
+      </ssd:Component>
+      <ssd:Component name="gain" source="Doubler.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="u" kind="input"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+      </ssd:Component>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="clock" startConnector="y" endElement="gain" endConnector="u"/>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="1"/>
+</ssd:SystemStructureDescription>
+'''
+
+
+def test_run_a_system_of_someone_elses_fmus(tmp_path):
+    # plain pythonfmu builds, none of this project's glue: the master is generic
+    for script, text in (("clock.py", SOURCE_SLAVE), ("doubler.py", GAIN_SLAVE)):
+        (tmp_path / script).write_text(text)
+        subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", script, "-d", "."], check=True,
+                       capture_output=True, cwd=tmp_path)
+    (tmp_path / "chain.ssd").write_text(FOREIGN_SSD)
+    result = child("run", str(tmp_path / "chain.ssd"), "--step", "0.125", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    assert "foreign: 8 steps to t = 1 s" in result.stdout and "RMS path error" not in result.stdout
+    run_result = read_csv(tmp_path / "foreign.csv")
+    t = np.arange(9) * 0.125
+    np.testing.assert_array_equal(run_result["time"], t)
+    np.testing.assert_array_equal(run_result["clock.y"], t)
+    # the FMU declares no output dependencies, so y may depend on u: the master reads clock first,
+    # and the doubler's y (computed in do_step) is 2 u of the step before
+    np.testing.assert_array_equal(run_result["gain.y"], np.concatenate([[0.0], 2.0 * t[:-1]]))
