@@ -108,3 +108,42 @@ def test_a_c_host_runs_the_fmu_without_any_set_up(c_host, fmu_path, tmp_path):
     assert "doStep after terminate: 0, 3" in run.stderr
     assert "fmi2DoStep is not allowed in state 'terminated'" in run.stderr
     shutil.rmtree(unzipped, ignore_errors=True)
+
+
+def _on_the_loader_path(soname: str) -> bool:
+    listing = subprocess.run(["/sbin/ldconfig", "-p"], capture_output=True, text=True).stdout
+    return any(line.strip().startswith(soname + " ") for line in listing.splitlines())
+
+
+def test_a_c_host_on_a_machine_without_the_builds_python(c_host, built_fmus, tmp_path):
+    # python_host.txt names a libpython that is not here: the shim takes the same version from the
+    # loader's path (this machine's system Python) and the build's packages for numpy
+    fmu_path = built_fmus["TruckKinematics"]
+    unzipped = Path(fmpy.extract(str(fmu_path), str(tmp_path / "fmu")))
+    host_file = unzipped / "resources" / "python_host.txt"
+    recorded = dict(line.split("=", 1) for line in host_file.read_text().splitlines())
+    soname = Path(recorded["libpython"]).name
+    if not _on_the_loader_path(soname):
+        pytest.skip(f"no {soname} on this machine's loader path")
+    host_file.write_text(f"libpython=/nowhere/lib/{soname}\nhome=/nowhere\npath={recorded['path']}\n")
+    md = fmpy.read_model_description(str(fmu_path))
+    outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    run = subprocess.run([str(c_host), str(unzipped), md.coSimulation.modelIdentifier, md.guid, "50", "0.02",
+                          *(str(v.valueReference) for v in outputs)],
+                         capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})
+    assert run.returncode == 0, run.stderr
+    printed = np.array([[float(x) for x in line.split(",")] for line in run.stdout.splitlines()])
+    expected = simulate_single(fmu_path, SingleRun(stop_time=1.0, step=0.02))
+    for i, v in enumerate(outputs, start=1):
+        np.testing.assert_array_equal(printed[:, i], expected[v.name], err_msg=v.name)
+
+
+def test_a_c_host_without_any_python_gets_the_reason(c_host, built_fmus, tmp_path):
+    fmu_path = built_fmus["TruckKinematics"]
+    unzipped = Path(fmpy.extract(str(fmu_path), str(tmp_path / "fmu")))
+    (unzipped / "resources" / "python_host.txt").write_text("libpython=/nowhere/libpython9.99.so\nhome=/nowhere\n")
+    md = fmpy.read_model_description(str(fmu_path))
+    run = subprocess.run([str(c_host), str(unzipped), md.coSimulation.modelIdentifier, md.guid, "5", "0.02", "0"],
+                         capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})
+    assert run.returncode != 0
+    assert "cannot load libpython: neither /nowhere/libpython9.99.so nor libpython9.99.so" in run.stderr

@@ -9,7 +9,8 @@
  *
  *  1. when the process has no Python yet, loads the libpython the FMU was built with
  *     (RTLD_GLOBAL) and starts it on that installation and its site-packages
- *     (resources/python_host.txt); in a Python host it uses the host's;
+ *     (resources/python_host.txt), or else the same version from the loader's path;
+ *     in a Python host it uses the host's;
  *  2. then loads pythonfmu's library (binaries/linux64/<id>_pythonfmu.so), after
  *     <id>_guard.so (fmu_host_guard.c) in the global scope, and forwards every FMI 2.0
  *     co-simulation call to it, never unloading it;
@@ -26,6 +27,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 /* ---- the FMI 2.0 types this file needs, written out ---------------------------- */
 typedef void* fmi2Component;
@@ -80,6 +82,12 @@ static char* resource_path(fmi2String location, char* out, size_t size)
     return out;
 }
 
+static int is_directory(const char* path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISDIR(st.st_mode);
+}
+
 /* Reads "key=value" lines of resources/python_host.txt into the buffers given. */
 static void read_host_file(const char* resources, char* lib, char* home, char* path, size_t size)
 {
@@ -118,17 +126,23 @@ static int load(fmi2String resourceLocation, char* why, size_t why_size)
         char resources[4096], lib[4096], home[4096], path[4096];
         resource_path(resourceLocation, resources, sizeof resources);
         read_host_file(resources, lib, home, path, sizeof lib);
+        /* the build's libpython; on another machine the same version where the loader finds it */
         void* python = lib[0] ? dlopen(lib, RTLD_NOW | RTLD_GLOBAL) : NULL;
-        if (!python) python = dlopen("libpython3.so", RTLD_NOW | RTLD_GLOBAL);
+        int builds_own = python != NULL;
+        const char* soname = strrchr(lib, '/') ? strrchr(lib, '/') + 1 : lib;
+        if (!python && soname[0]) python = dlopen(soname, RTLD_NOW | RTLD_GLOBAL);
         if (!python) {
-            snprintf(why, why_size, "cannot load libpython (%s): %s", lib[0] ? lib : "libpython3.so", dlerror());
+            snprintf(why, why_size, "cannot load libpython: neither %s nor %s on the loader's path (edit "
+                     "resources/python_host.txt, or build the FMU on this machine)", lib[0] ? lib : "(none)",
+                     soname[0] ? soname : "(none)");
             return 0;
         }
-        /* start the interpreter here, on that installation with the packages of the build,
-           and release its lock; pythonfmu then uses it and, having not started it, never
-           finalizes it (its finalization at exit is not safe with numpy loaded) */
-        if (home[0] && !getenv("PYTHONHOME")) setenv("PYTHONHOME", home, 0);
-        if (path[0] && !getenv("PYTHONPATH")) setenv("PYTHONPATH", path, 0);
+        /* start the interpreter here, on that installation (the build's home only with the
+           build's library) and with the build's packages if they are here, and release its
+           lock; pythonfmu then uses it and, having not started it, never finalizes it (its
+           finalization at exit is not safe with numpy loaded) */
+        if (builds_own && home[0] && !getenv("PYTHONHOME")) setenv("PYTHONHOME", home, 0);
+        if (path[0] && is_directory(path) && !getenv("PYTHONPATH")) setenv("PYTHONPATH", path, 0);
         void (*initialize)(int) = (void (*)(int))dlsym(python, "Py_InitializeEx");
         void* (*release_lock)(void) = (void* (*)(void))dlsym(python, "PyEval_SaveThread");
         if (!initialize || !release_lock) {
