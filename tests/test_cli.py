@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import build_plain_fmu
 from orchestrator.cli import main
 from orchestrator.results import read_csv
 
@@ -219,10 +220,8 @@ FOREIGN_SSD = '''<?xml version="1.0" encoding="UTF-8"?>
 
 def test_run_a_system_of_someone_elses_fmus(tmp_path):
     # plain pythonfmu builds, none of this project's glue: the master is generic
-    for script, text in (("clock.py", SOURCE_SLAVE), ("doubler.py", GAIN_SLAVE)):
-        (tmp_path / script).write_text(text)
-        subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", script, "-d", "."], check=True,
-                       capture_output=True, cwd=tmp_path)
+    for script, source in (("clock.py", SOURCE_SLAVE), ("doubler.py", GAIN_SLAVE)):
+        build_plain_fmu(tmp_path, script, source)
     (tmp_path / "chain.ssd").write_text(FOREIGN_SSD)
     result = child("run", str(tmp_path / "chain.ssd"), "--step", "0.125", "--out", str(tmp_path))
     assert result.returncode == 0, result.stderr

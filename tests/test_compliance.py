@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import build_plain_fmu
 from fmus.build import FMUS, HERE
 from orchestrator.compliance import check_fmu, check_package
 
@@ -35,11 +36,7 @@ class PlainSlave(Fmi2Slave):
 @pytest.fixture(scope="module")
 def plain_pythonfmu_fmu(tmp_path_factory):
     """An FMU as pythonfmu builds it by default, without this project's glue and shim."""
-    folder = tmp_path_factory.mktemp("plain")
-    (folder / "plain_slave.py").write_text(PLAIN_SLAVE)
-    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(folder / "plain_slave.py"), "-d",
-                    str(folder)], check=True, capture_output=True, cwd=folder)
-    return folder / "PlainSlave.fmu"
+    return build_plain_fmu(tmp_path_factory.mktemp("plain"), "plain_slave.py", PLAIN_SLAVE) / "PlainSlave.fmu"
 
 
 def test_finds_the_problems_of_a_default_pythonfmu_build(plain_pythonfmu_fmu):

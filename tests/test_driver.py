@@ -105,7 +105,8 @@ def test_corrections_stay_within_the_lateral_acceleration_the_truck_holds(speed)
     inputs = DriverInputs(x_rear=0.0, y_rear=-3.0, theta=0.0, u=speed)
 
     def lateral_accelerations(params):
-        driver, state, out = Driver(params), Driver(params).initial_state(), []
+        driver = Driver(params)
+        state, out = driver.initial_state(), []
         for k in range(1500):
             state = driver.step(state, dataclasses.replace(inputs, x_rear=speed * k * 0.02), k * 0.02, 0.02)
             wheel = driver.outputs(state).steering_wheel_angle

@@ -90,20 +90,34 @@ def c_host(tmp_path_factory):
     return binary
 
 
-def test_a_c_host_runs_the_fmu_without_any_set_up(c_host, fmu_path, tmp_path):
+def unzip(fmu_path, tmp_path) -> Path:
+    return Path(fmpy.extract(str(fmu_path), str(tmp_path / "fmu")))
+
+
+def run_in_c_host(c_host, fmu_path, unzipped, steps):
+    """The C host on an unzipped FMU for ``steps`` steps of 0.02 s, printing every Real output;
+    returns (the finished process, those outputs)."""
     md = fmpy.read_model_description(str(fmu_path))
-    unzipped = fmpy.extract(str(fmu_path), str(tmp_path / "fmu"))
     outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-    steps = 100
-    run = subprocess.run([str(c_host), unzipped, md.coSimulation.modelIdentifier, md.guid, str(steps), "0.02",
+    run = subprocess.run([str(c_host), str(unzipped), md.coSimulation.modelIdentifier, md.guid, str(steps), "0.02",
                           *(str(v.valueReference) for v in outputs)],
                          capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})  # no Python, no LD_PRELOAD
+    return run, outputs
+
+
+def assert_c_host_equals_the_orchestrator(run, outputs, fmu_path, steps):
     assert run.returncode == 0, run.stderr
     printed = np.array([[float(x) for x in line.split(",")] for line in run.stdout.splitlines()])
     expected = simulate_single(fmu_path, SingleRun(stop_time=steps * 0.02, step=0.02))  # the orchestrator's run
     np.testing.assert_array_equal(printed[:, 0], expected["time"])
     for i, v in enumerate(outputs, start=1):
         np.testing.assert_array_equal(printed[:, i], expected[v.name], err_msg=v.name)
+
+
+def test_a_c_host_runs_the_fmu_without_any_set_up(c_host, fmu_path, tmp_path):
+    unzipped = unzip(fmu_path, tmp_path)
+    run, outputs = run_in_c_host(c_host, fmu_path, unzipped, 100)
+    assert_c_host_equals_the_orchestrator(run, outputs, fmu_path, 100)
     # a call in a wrong state is refused with fmi2Error (3), with a message
     assert "doStep after terminate: 0, 3" in run.stderr
     assert "fmi2DoStep is not allowed in state 'terminated'" in run.stderr
@@ -119,31 +133,21 @@ def test_a_c_host_on_a_machine_without_the_builds_python(c_host, built_fmus, tmp
     # python_host.txt names a libpython that is not here: the shim takes the same version from the
     # loader's path (this machine's system Python) and the build's packages for numpy
     fmu_path = built_fmus["TruckKinematics"]
-    unzipped = Path(fmpy.extract(str(fmu_path), str(tmp_path / "fmu")))
+    unzipped = unzip(fmu_path, tmp_path)
     host_file = unzipped / "resources" / "python_host.txt"
     recorded = dict(line.split("=", 1) for line in host_file.read_text().splitlines())
     soname = Path(recorded["libpython"]).name
     if not _on_the_loader_path(soname):
         pytest.skip(f"no {soname} on this machine's loader path")
     host_file.write_text(f"libpython=/nowhere/lib/{soname}\nhome=/nowhere\npath={recorded['path']}\n")
-    md = fmpy.read_model_description(str(fmu_path))
-    outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-    run = subprocess.run([str(c_host), str(unzipped), md.coSimulation.modelIdentifier, md.guid, "50", "0.02",
-                          *(str(v.valueReference) for v in outputs)],
-                         capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})
-    assert run.returncode == 0, run.stderr
-    printed = np.array([[float(x) for x in line.split(",")] for line in run.stdout.splitlines()])
-    expected = simulate_single(fmu_path, SingleRun(stop_time=1.0, step=0.02))
-    for i, v in enumerate(outputs, start=1):
-        np.testing.assert_array_equal(printed[:, i], expected[v.name], err_msg=v.name)
+    run, outputs = run_in_c_host(c_host, fmu_path, unzipped, 50)
+    assert_c_host_equals_the_orchestrator(run, outputs, fmu_path, 50)
 
 
 def test_a_c_host_without_any_python_gets_the_reason(c_host, built_fmus, tmp_path):
     fmu_path = built_fmus["TruckKinematics"]
-    unzipped = Path(fmpy.extract(str(fmu_path), str(tmp_path / "fmu")))
+    unzipped = unzip(fmu_path, tmp_path)
     (unzipped / "resources" / "python_host.txt").write_text("libpython=/nowhere/libpython9.99.so\nhome=/nowhere\n")
-    md = fmpy.read_model_description(str(fmu_path))
-    run = subprocess.run([str(c_host), str(unzipped), md.coSimulation.modelIdentifier, md.guid, "5", "0.02", "0"],
-                         capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})
+    run, _ = run_in_c_host(c_host, fmu_path, unzipped, 5)
     assert run.returncode != 0
     assert "cannot load libpython: neither /nowhere/libpython9.99.so nor libpython9.99.so" in run.stderr
