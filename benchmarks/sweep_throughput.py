@@ -17,17 +17,18 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from fmus.build import build_fmus  # noqa: E402
-from fmus.systems import SSP_MODELS  # noqa: E402
+from truckapp.build import build_fmus  # noqa: E402
+from truckapp.systems import SSP_MODELS  # noqa: E402
 from orchestrator.execution import Execution, RunConfig  # noqa: E402
 from orchestrator.observer import Recorder  # noqa: E402
 from orchestrator.ssp import read_system  # noqa: E402
-from orchestrator.sweep import SweepSpec, SweepStore, parse_grid, run_sweep  # noqa: E402
+from orchestrator.cli import parse_grid  # noqa: E402
+from orchestrator.sweep import SweepSpec, SweepStore, run_sweep  # noqa: E402
 
 
 def sweep_rate(runs: int, workers: int, stop: float) -> float:
     spec = SweepSpec(ssp=str(SSP_MODELS / "day_assisted.ssd"), grid=parse_grid(["AssistController.w_y=0.05"]),
-                     seeds=runs, seed_variable="Driver.seed", stop_time=stop, metrics="truckassist.kpi:kpi_metrics")
+                     seeds=runs, seed_variable="Driver.seed", stop_time=stop, metrics="truckapp.kpi:kpi_metrics")
     with tempfile.TemporaryDirectory() as tmp:
         store = SweepStore(Path(tmp) / "bench.sqlite")
         started = time.perf_counter()

@@ -10,11 +10,12 @@ its three methods into the FMI calls:
 - outputs are evaluated lazily from the state and the current inputs, so outputs
   with direct feedthrough (``Model.feedthrough``) are right when an importer reads
   them after setting inputs, and others cost nothing extra;
-- ``do_step`` calls ``Model.step`` once;
+- ``do_step`` calls ``Model.step`` once; at the first step it logs, as an FMI warning,
+  what ``Model.step_warning`` finds wrong with the step's size;
 - the FMU state holds every variable and the model's whole state (pythonfmu alone
   would save only the registered variables);
-- ``to_xml`` adds units, display units, output dependencies and InitialUnknowns to
-  the model description that pythonfmu writes.
+- ``to_xml`` adds units, display units, output dependencies and InitialUnknowns with
+  their dependencies to the model description that pythonfmu writes.
 
 This file is bundled into every FMU as the top-level module ``truckfmu``, next to
 the ``truckassist`` package; ``fingerprint.txt`` records the digests of both so that
@@ -24,42 +25,28 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import math
 import os
 import sys
 from typing import Any
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu import (Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer,
+                       Real, String)
+from pythonfmu.enums import Fmi2Status
 
 import truckassist
-from truckassist.model import state_from_plain, state_to_plain
+from truckassist.model import DEFAULT_STEP, UNITS, state_from_plain, state_to_plain, value_kind
 
-__all__ = ["CoreModelSlave", "UNITS", "GLUE_DIGEST", "FINGERPRINT_FILE"]
+__all__ = ["CoreModelSlave", "GLUE_DIGEST", "FINGERPRINT_FILE"]
 
 with open(__file__, "rb") as _source:
     GLUE_DIGEST = hashlib.sha256(_source.read()).hexdigest()
 
 FINGERPRINT_FILE = "fingerprint.txt"
 
-# unit symbol -> (SI base-unit exponents, display units {name: factor})
-UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
-    "1": ({}, {}),
-    "m": ({"m": 1}, {}),
-    "m2": ({"m": 2}, {}),
-    "1/m": ({"m": -1}, {}),
-    "s": ({"s": 1}, {}),
-    "1/s": ({"s": -1}, {}),
-    "m/s": ({"m": 1, "s": -1}, {"km/h": 3.6}),
-    "m/s2": ({"m": 1, "s": -2}, {}),
-    "rad": ({"rad": 1}, {"deg": 180.0 / math.pi}),
-    "rad/s": ({"rad": 1, "s": -1}, {"deg/s": 180.0 / math.pi}),
-    "kg": ({"kg": 1}, {}),
-    "N.m": ({"kg": 1, "m": 2, "s": -2}, {}),
-    "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, {}),
-}
+# the unit tools show by default, where another than the unit itself
 _DISPLAY = {"rad": "deg", "rad/s": "deg/s", "m/s": "km/h"}
-_TYPES = {bool: Boolean, int: Integer, float: Real, str: String}
+_TYPES = {"Boolean": Boolean, "Integer": Integer, "Real": Real, "String": String}
 
 _checked_fingerprints: set[str] = set()
 
@@ -100,7 +87,7 @@ class CoreModelSlave(Fmi2Slave):
     """An FMI 2.0 co-simulation slave around one core model class (set ``model_class``)."""
 
     model_class: type
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=0.02)
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=DEFAULT_STEP)
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -119,6 +106,7 @@ class CoreModelSlave(Fmi2Slave):
         self._state = None
         self._out = None
         self._initialized = False
+        self._stepped = False
         for kind, cls in (("parameter", m.Parameters), ("input", m.Inputs), ("output", m.Outputs)):
             for f in dataclasses.fields(cls):
                 if f.name in self._fields:
@@ -130,7 +118,7 @@ class CoreModelSlave(Fmi2Slave):
 
     # -- variables ---------------------------------------------------------------
     def _register(self, kind: str, name: str, default: Any, meta) -> None:
-        vtype = _TYPES[type(default)]
+        vtype = _TYPES[value_kind(default)]
         description = meta.get("description") or None
         if kind == "output":
             variability = Fmi2Variability.continuous if vtype is Real else Fmi2Variability.discrete
@@ -186,12 +174,17 @@ class CoreModelSlave(Fmi2Slave):
         self._out = None
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        if not self._stepped:
+            warning = self._model.step_warning(self._state, step_size)
+            if warning:
+                self.log(warning, Fmi2Status.warning)
+            self._stepped = True
         self._state = self._model.step(self._state, self._inputs(), current_time, step_size)
         self._out = None
         return True
 
     def _get_fmu_state(self) -> dict:
-        return {"values": dict(self._values), "initialized": self._initialized,
+        return {"values": dict(self._values), "initialized": self._initialized, "stepped": self._stepped,
                 "state": None if self._state is None else state_to_plain(self._state)}
 
     def _set_fmu_state(self, state: dict) -> None:
@@ -202,6 +195,7 @@ class CoreModelSlave(Fmi2Slave):
         if self._model is None:
             self._configure()
         self._initialized = state["initialized"]
+        self._stepped = state["stepped"]
         if state["state"] is not None:
             self._state = state_from_plain(self.model_class.State, state["state"])
         self._out = None
@@ -220,8 +214,6 @@ class CoreModelSlave(Fmi2Slave):
             if real is not None and real.get("start") is not None:
                 real.set("start", repr(float(self._values[name])))  # 17 digits: the exact double
             if real is not None and unit is not None:
-                if unit not in UNITS:
-                    raise ValueError(f"{self.model_class.__name__}.{name}: unit '{unit}' is not in truckfmu.UNITS")
                 real.set("unit", unit)
                 if unit in _DISPLAY:
                     real.set("displayUnit", _DISPLAY[unit])
@@ -241,10 +233,13 @@ class CoreModelSlave(Fmi2Slave):
         outputs = SubElement(structure, "Outputs")
         initial = SubElement(structure, "InitialUnknowns")
         feedthrough = self.model_class.feedthrough
+        # at initialization the outputs also depend on the parameters (initial="exact"), which are known then
+        parameters = [index[n] for n, (kind, _, _) in self._fields.items() if kind == "parameter"]
         for name, (kind, _, _) in self._fields.items():
             if kind != "output":
                 continue
-            depends = " ".join(str(index[i]) for i in feedthrough.get(name, ()))
-            SubElement(outputs, "Unknown", index=str(index[name]), dependencies=depends)
-            SubElement(initial, "Unknown", index=str(index[name]))
+            inputs = [index[i] for i in feedthrough.get(name, ())]
+            SubElement(outputs, "Unknown", index=str(index[name]), dependencies=" ".join(map(str, inputs)))
+            SubElement(initial, "Unknown", index=str(index[name]),
+                       dependencies=" ".join(map(str, sorted(inputs + parameters))))
         return root

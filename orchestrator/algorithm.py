@@ -28,7 +28,8 @@ import numpy as np
 
 from . import OrchestratorError
 
-__all__ = ["Slave", "Link", "Wiring", "Jacobi", "DelayedJacobi", "GaussSeidel", "ALGORITHMS", "time_grid"]
+__all__ = ["Slave", "Link", "Wiring", "Jacobi", "DelayedJacobi", "GaussSeidel", "ALGORITHMS", "time_grid",
+           "topological_order"]
 
 
 class Slave(Protocol):
@@ -89,15 +90,15 @@ class Wiring:
             self._into[dst].append((src, np.array([g.src_slot for g in group]), np.array([g.dst_slot for g in group]),
                                     np.array([g.factor for g in group]), np.array([g.offset for g in group])))
         feed_edges = {(l.src, l.dst) for l in self.links if depends(l.dst, l.dst_slot)}
-        self.feedthrough_order = _topological(n, feed_edges, cycles_allowed=False, names=[s.name for s in self.slaves])
+        self.feedthrough_order = topological_order(n, feed_edges, [s.name for s in self.slaves])
         position = {s: i for i, s in enumerate(self.feedthrough_order)}
         # set before reading outputs: slaves whose outputs react to their inputs
         self.set_early = [any(depends(i, l.dst_slot) for l in self.links if l.dst == i) for i in range(n)]
         # set (again) after all outputs are read: the others, and those fed by a later slave
         self.set_late = [not self.set_early[i] or any(position[l.src] > position[i] for l in self.links if l.dst == i)
                          for i in range(n)]
-        self.connection_order = _topological(n, {(l.src, l.dst) for l in self.links}, cycles_allowed=True,
-                                             names=[s.name for s in self.slaves])
+        self.connection_order = topological_order(n, {(l.src, l.dst) for l in self.links},
+                                                  [s.name for s in self.slaves], cycles_allowed=True)
 
     def pull_inputs(self, dst: int) -> None:
         """Copy the connected outputs into ``in_values`` of slave ``dst``."""
@@ -119,8 +120,12 @@ class Wiring:
                 slave.set_inputs()
 
 
-def _topological(n: int, edges: set[tuple[int, int]], cycles_allowed: bool, names: list[str]) -> list[int]:
-    """Kahn's order of 0..n-1 (ties by index); a cycle is cut at its lowest index, or is an error."""
+def topological_order(n: int, edges: set[tuple[int, int]], names: list[str], cycles_allowed: bool = False) -> list[int]:
+    """Kahn's order of 0..n-1 by the edges (a, b): a before b, ties by index.
+
+    A cycle is cut at its lowest index, or, without ``cycles_allowed``, is an error naming
+    the ``names`` of the nodes left.
+    """
     indegree = [0] * n
     successors: list[list[int]] = [[] for _ in range(n)]
     for a, b in sorted(edges):

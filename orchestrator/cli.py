@@ -1,150 +1,187 @@
-"""The ``orchestrator`` command.
+"""The engine's command line, ``python -m orchestrator``: generic commands for anyone's FMUs and SSP files.
 
-    orchestrator run [SSP] [--stop-time T] [--step T0] [--set Component.variable=VALUE]... [--track NAME|CSV]
-                     [--algorithm jacobi|jacobi-delayed|gauss-seidel] [--record Component.variable]... [--out DIR]
-    orchestrator info SSP
-    orchestrator check [FMU ...] [--reference DIR]
-    orchestrator stability [--w W] [--step T0] [--speed U] [--limits] [--out DIR]
-    orchestrator sweep SSP --grid Component.param=v1,v2,... [--grid ...] [--seeds N] [--stat Component.variable]...
-                       [--set Component.variable=VALUE]... [--track NAME|CSV]
-                       [--workers N | --scheduler ADDRESS] [--out DIR]
-    orchestrator study [--seeds N] [--workers N | --scheduler ADDRESS] [--out DIR]
-    orchestrator build [--force]
-    orchestrator simulate FMU [--stop-time T] [--step T0] [--set NAME=VALUE]... [--input CSV] [--out CSV]
+    python -m orchestrator run SSP [--stop-time T] [--step T0] [--set NAME=VALUE]... [--algorithm A]
+                                   [--record NAME]... [--out DIR]
+    python -m orchestrator info SSP [--stop-time T] [--step T0]
+    python -m orchestrator check FMU... [--reference DIR]
+    python -m orchestrator simulate FMU [--stop-time T] [--step T0] [--set NAME=VALUE]... [--input CSV] [--out CSV]
+    python -m orchestrator sweep SSP --grid NAME=v1,v2,... [--seeds N --seed-variable NAME] [--stat NAME]...
+                                     [--metrics MODULE:FUNCTION] [--set NAME=VALUE]... [--workers N | --scheduler ADDRESS]
 
-``run`` without an SSP is the project's main job, the paper's experiment: the same
-driver and distraction schedule on the day road with the assistant off and on,
-results, figures (Fig. 10-15) and a KPI table. This module is the only one that
-wires the generic master to the truck project (the FMU build, the SSP systems of
-``ssp_models/``, the KPIs and the figures).
+Each command is a :class:`Command`: its arguments and what it does. An application
+extends the command line by passing its own list of commands to :func:`main` (the
+project's ``orchestrator`` command is :mod:`truckapp.cli`); the pieces a command is made
+of (:func:`add_run_arguments`, :func:`run_config`, :func:`run_system`, ...) are public
+for that.
 
-Bad input ends with one line ``orchestrator: error: ...`` and exit status 2; a run
-that fails midway ends with one line and status 1, and keeps what it recorded.
+Exit status: 0 done; 1 a run failed midway (its results are kept); 2 bad input, one line
+``orchestrator: error: ...`` naming the file, element or value; 3 an internal error (a
+bug: one line, the traceback in a log file or on screen with ``--debug``); 130
+interrupted.
 """
 from __future__ import annotations
 
 import argparse
 import os
 import sys
+import tempfile
 import time
+import traceback
+from dataclasses import dataclass
 from pathlib import Path
-
-import truckassist.kpi  # noqa: F401  first in sys.modules, so that FMUs bundling another copy are refused
+from typing import Callable, Sequence
 
 from . import OrchestratorError
 from .execution import Execution, RunConfig
 from .instance import SlaveError
 from .observer import Recorder
 from .results import read_csv, write_csv
-from .single import SingleRun, parse_assignments, simulate_single
+from .single import SingleRun, simulate_single
 from .ssp import read_system
+
+__all__ = ["Command", "ENGINE_COMMANDS", "engine_command", "main", "exit_with", "build_parser", "parse_assignments", "parse_grid",
+           "add_run_arguments", "run_config", "run_system", "RunReport", "print_warnings", "add_parallel_arguments",
+           "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_INTERRUPTED"]
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
+EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = 130
 
-PAPER_RUNS = ("day_unassisted", "day_assisted")
+
+@dataclass(frozen=True)
+class Command:
+    """One subcommand: its name, one line of help, its arguments and what it does (returns the exit status)."""
+
+    name: str
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
 
 
-def _set_values(args) -> dict[str, str]:
-    """``--track`` (the project's system on another road), then ``--set``, which wins."""
+# -- the syntax of values on the command line ---------------------------------------------
+
+def parse_assignments(assignments: Sequence[str], option: str = "--set") -> dict[str, str]:
+    """``["name=value", ...]`` as a dict; a malformed item raises OrchestratorError naming it."""
     values = {}
-    if args.track:
-        from truckassist.system import track_values
-
-        try:
-            values = track_values(args.track)
-        except ValueError as e:
-            raise OrchestratorError(f"--track: {e}") from None
-    values.update(parse_assignments(args.set))
+    for item in assignments:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise OrchestratorError(f"{option} '{item}': expected NAME=VALUE")
+        values[name.strip()] = value.strip()
     return values
 
 
-def _run_config(args) -> RunConfig:
-    return RunConfig(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, values=_set_values(args))
+def parse_grid(items: Sequence[str]) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """``["C.p=1,2,3", ...]`` as ((name, values), ...); a malformed item raises OrchestratorError."""
+    grid = []
+    for item in items:
+        name, sep, values = item.partition("=")
+        if not sep or not name.strip() or not values.strip() or any(not v.strip() for v in values.split(",")):
+            raise OrchestratorError(f"--grid '{item}': expected NAME=v1,v2,...")
+        grid.append((name.strip(), tuple(v.strip() for v in values.split(","))))
+    return tuple(grid)
 
 
-def _build_if_ours(ssp: Path) -> None:
-    """Build the project's FMUs first when the system is one of ``ssp_models/``."""
-    from fmus.build import build_fmus
-    from fmus.systems import SSP_MODELS
+# -- run ------------------------------------------------------------------------------------
 
-    if Path(ssp).resolve().parent == SSP_MODELS.resolve():
-        build_fmus()
+def add_run_arguments(p: argparse.ArgumentParser, ssp_required: bool = True) -> None:
+    """The arguments of ``run``: the system, its times, values, algorithm, what to record, where."""
+    p.add_argument("ssp", nargs=None if ssp_required else "?", metavar="SSP", help=".ssd or .ssp file")
+    add_time_arguments(p)
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="a parameter or start value (Component.variable, or a system parameter), over the SSD's "
+                        "bindings (repeatable)")
+    p.add_argument("--algorithm", default="jacobi", choices=["jacobi", "jacobi-delayed", "gauss-seidel"],
+                   help="coupling (default jacobi; jacobi-delayed is libcosim's)")
+    p.add_argument("--record", action="append", metavar="NAME", help="a variable to record (repeatable; default: "
+                                                                     "every output)")
+    p.add_argument("--out", default="out", help="output folder (default out)")
 
 
-def _run_one(ssp: Path, config: RunConfig, record, out_dir: Path):
-    """Run one system; returns (name, result, csv path, wall seconds)."""
+def add_time_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--stop-time", type=float, help="stop time, s (default: the SSD's, else the FMUs' default experiment)")
+    p.add_argument("--step", type=float, help="macro step T0, s (default: the SSD's, else the FMUs' default experiment)")
+
+
+def run_config(args: argparse.Namespace, values: dict[str, str] | None = None) -> RunConfig:
+    """The RunConfig of ``run``'s arguments; ``values`` are applied before those of ``--set``, which win."""
+    merged = dict(values or {})
+    merged.update(parse_assignments(args.set))
+    return RunConfig(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, values=merged)
+
+
+@dataclass(frozen=True)
+class RunReport:
+    """What one run of a system gave: its name, the recorded result, the CSV, wall time and FMU warnings."""
+
+    name: str
+    result: object
+    csv: Path
+    wall: float
+    warnings: list[tuple[str, str]]
+
+    @property
+    def steps(self) -> int:
+        return len(self.result) - 1
+
+    def summary(self) -> str:
+        return (f"{self.name}: {self.steps} steps to t = {self.result['time'][-1]:g} s in {self.wall:.1f} s "
+                f"({1e3 * self.wall / max(self.steps, 1):.2f} ms per step): {self.csv}")
+
+
+def run_system(ssp: Path, config: RunConfig, record: list[str] | None, out_dir: Path) -> RunReport:
+    """Run one system, recording ``record`` (default every output) into ``out_dir/<name>.csv``."""
     system = read_system(ssp)
-    name = system.name or ssp.stem
-    csv = out_dir / f"{name}.csv"
+    name = system.name or Path(ssp).stem
+    csv = Path(out_dir) / f"{name}.csv"
     recorder = Recorder(record or None, csv)
     execution = Execution(system, config)
     started = time.perf_counter()
     try:
         execution.run([recorder])
     except SlaveError as e:
+        print_warnings(execution.warnings())
         raise SlaveError(f"{e} (results up to then in {csv})", e.fatal) from None
     finally:
         execution.close()
-    return name, recorder.result, csv, time.perf_counter() - started
+    return RunReport(name, recorder.result, csv, time.perf_counter() - started, execution.warnings())
 
 
-def _kpi_rows(results: dict):
-    from truckassist.kpi import run_kpis
-
-    rows = {}
-    for name, result in results.items():
-        try:
-            rows[name] = run_kpis(result)
-        except ValueError:
-            return None  # not the truck system: no KPIs
-    return rows
+def print_warnings(warnings: list[tuple[str, str]]) -> None:
+    """What FMUs logged as warnings, each once, on standard error."""
+    for instance, text in dict.fromkeys(warnings):
+        print(f"orchestrator: warning: {instance}: {text}", file=sys.stderr)
 
 
 def _cmd_run(args) -> int:
-    out_dir = Path(args.out)
-    config = _run_config(args)
-    if args.ssp:
-        systems = [Path(args.ssp)]
-        _build_if_ours(systems[0])
-    else:
-        from fmus.build import build_fmus
-        from fmus.systems import SSP_MODELS
-
-        build_fmus()
-        systems = [SSP_MODELS / f"{name}.ssd" for name in PAPER_RUNS]
-    results = {}
-    for ssp in systems:
-        name, result, csv, wall = _run_one(ssp, config, args.record, out_dir)
-        results[name] = result
-        steps = len(result) - 1
-        print(f"{name}: {steps} steps to t = {result['time'][-1]:g} s in {wall:.1f} s "
-              f"({1e3 * wall / max(steps, 1):.2f} ms per step): {csv}")
-    rows = _kpi_rows(results)
-    if rows:
-        from truckassist.kpi import kpi_table
-
-        print()
-        print(kpi_table(rows))
-    if not args.ssp:
-        from truckassist.figures import write_figures
-        from truckassist.system import SCENARIOS
-
-        controller = SCENARIOS["day_assisted"].config.controller
-        margin = 0.5 * (controller.lane_width - controller.truck_width)
-        figures = write_figures(results["day_unassisted"], results["day_assisted"], args.track or controller.track,
-                                out_dir / "figures", margin)
-        print(f"\nfigures: {', '.join(str(f) for f in figures)}")
+    report = run_system(Path(args.ssp), run_config(args), args.record, Path(args.out))
+    print_warnings(report.warnings)
+    print(report.summary())
     return 0
+
+
+# -- info -----------------------------------------------------------------------------------
+
+def _info_arguments(p):
+    p.add_argument("ssp", metavar="SSP", help=".ssd or .ssp file")
+    add_time_arguments(p)
 
 
 def _cmd_info(args) -> int:
     system = read_system(args.ssp)
-    execution = Execution(system, RunConfig(stop_time=system.default_experiment.stop_time or 1.0))
+    execution = Execution(system, RunConfig(stop_time=args.stop_time, step=args.step), times_required=False)
     try:
-        d = system.default_experiment
+        e = execution.experiment
+
+        def shown(value):
+            return f"{value:g} s" if value is not None else "none"
+
         print(f"system {system.name} ({system.path})")
-        print(f"  experiment: start {d.start_time:g} s, stop {execution.stop_time:g} s, step {execution.step:g} s")
+        print(f"  experiment: start {shown(e.start)}, stop {shown(e.stop)}, step {shown(e.step)}")
+        print(f"    from: start {e.origin['start']}, stop {e.origin['stop']}, step {e.origin['step']}")
+        for problem in e.problems:
+            print(f"  a run needs: {problem}")
         print("components:")
         for c in system.components:
             model = execution.component_models[c.name]
@@ -169,16 +206,18 @@ def _cmd_info(args) -> int:
     return 0
 
 
-def _cmd_check(args) -> int:
+# -- check ----------------------------------------------------------------------------------
+
+def _check_arguments(p, fmus_required: bool = True):
+    p.add_argument("fmus", nargs="+" if fmus_required else "*", metavar="FMU", help="FMU files")
+    p.add_argument("--reference", metavar="DIR",
+                   help="folder of <Model>_ref.csv, _in.csv, _ref.opt (default: the FMU's folder)")
+
+
+def check_fmus(targets: list[tuple[Path, Path | None]]) -> int:
+    """Check each (FMU, reference folder); print one line per problem; the exit status."""
     from .compliance import check_fmu
 
-    if args.fmus:
-        targets = [(Path(f), Path(args.reference) if args.reference else Path(f).parent) for f in args.fmus]
-    else:
-        from fmus.build import FMUS, HERE, build_fmus
-
-        built = build_fmus()
-        targets = [(built[m], HERE / folder) for m, folder in FMUS.items()]
     failed = 0
     for fmu, reference in targets:
         problems = check_fmu(fmu, reference)
@@ -191,50 +230,77 @@ def _cmd_check(args) -> int:
     return EXIT_FAILED if failed else 0
 
 
-def _cmd_stability(args) -> int:
-    from truckassist.stability import LoopPoint, convergence_limits, error_dependent_pole, report, write_figure
+def _cmd_check(args) -> int:
+    return check_fmus([(Path(f), Path(args.reference) if args.reference else Path(f).parent) for f in args.fmus])
 
-    if not 0.0 < args.w < 2.0 or args.step <= 0.0 or args.speed <= 0.0:
-        raise OrchestratorError("--w must lie in (0, 2), --step and --speed must be positive")
-    point = LoopPoint(w=args.w, step=args.step, speed=args.speed)
-    r = report(point)
 
-    def poles(values):
-        return ", ".join(f"{complex(p).real:.4f}" + (f"{complex(p).imag:+.4f}j" if abs(complex(p).imag) > 1e-12 else "")
-                         for p in values)
+# -- simulate -------------------------------------------------------------------------------
 
-    def inside(values):
-        return "inside the unit circle" if all(abs(p) < 1.0 for p in values) else "NOT inside the unit circle"
+def _simulate_arguments(p):
+    p.add_argument("fmu", metavar="FMU", help="the .fmu file")
+    p.add_argument("--stop-time", type=float, help="stop time, s (default: the FMU's default experiment)")
+    p.add_argument("--step", type=float, help="communication step, s (default: the FMU's default experiment)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a start value (repeatable)")
+    p.add_argument("--input", metavar="CSV", help="input signals, a cross-check CSV file")
+    p.add_argument("--out", metavar="CSV", help="result file (default out/<FMU>.csv)")
 
-    print(f"w = {args.w:g}, T0 = {args.step:g} s, U = {args.speed:g} m/s, a = {point.a:g} m")
-    print(f"paper, eq. 13 (z - 1)/(z + W - 1):      poles {poles(r.paper_poles)}  {inside(r.paper_poles)}")
-    print(f"full loop, exact arcs (y, theta):       poles {poles(r.full_poles)}  {inside(r.full_poles)}")
-    print(f"full loop, Euler truck of eq. 7:        poles {poles(r.euler_poles)}  {inside(r.euler_poles)}")
-    k, e = r.paper_step
-    print("eq. 13 step response e(k), k = 0..5:    " + ", ".join(f"{v:.4f}" for v in e[:6]))
-    k, e = r.paper_impulse
-    print("eq. 13 impulse response e(k), k = 0..5: " + ", ".join(f"{v:.4f}" for v in e[:6]))
-    errors = [0.0, 0.1, 0.5, 1.0, 2.0]
-    print("pole 1 - W(e), W(e) = w/(1 + |e|):      " + ", ".join(
-        f"e = {x:g} m: {error_dependent_pole(args.w, x):.4f}" for x in errors))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    figure = out / "stability.png"
-    write_figure(point, figure)
-    print(f"figure: {figure}")
-    if args.limits:
-        limits = convergence_limits(speed=args.speed)
-        print(f"with speed lag and steering lock, from 0.5 m at U = {args.speed:g} m/s: largest w at T0 = 0.02 s "
-              f"{limits['largest_w']:g}; smallest T0 at w = 0.5: {limits['smallest_step']:g} s; linear prediction "
-              f"within 2 % up to an offset of {limits['linear_up_to']:g} m (w = 0.5, T0 = 0.02 s)")
+
+def _cmd_simulate(args) -> int:
+    try:
+        inputs = read_csv(args.input) if args.input else None
+    except ValueError as e:
+        raise OrchestratorError(f"--input: {e}") from None
+    run = SingleRun(stop_time=args.stop_time, step=args.step, start_values=parse_assignments(args.set), inputs=inputs)
+    result = simulate_single(args.fmu, run)
+    out = Path(args.out) if args.out else Path("out") / f"{Path(args.fmu).stem}.csv"
+    write_csv(out, result)
+    print(f"{len(result) - 1} steps to t = {result['time'][-1]:g} s: {out}")
     return 0
 
 
-KPI_METRICS = "truckassist.kpi:kpi_metrics"
-SEED_VARIABLE = "Driver.seed"
+# -- sweep ----------------------------------------------------------------------------------
+
+def add_parallel_arguments(p: argparse.ArgumentParser) -> None:
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="address of a Dask distributed scheduler")
+    p.add_argument("--out", default="out", help="output folder for the store and the CSV (default out)")
 
 
-def _sweep(spec, out_dir: Path, args):
+def add_sweep_arguments(p: argparse.ArgumentParser, seed_variable: str | None = None,
+                        metrics: str | None = None) -> None:
+    p.add_argument("ssp", metavar="SSP", help=".ssd or .ssp file")
+    p.add_argument("--grid", action="append", default=[], metavar="NAME=v1,v2,...", help="repeatable")
+    p.add_argument("--seeds", type=int, default=0, help="seeds 1..N per grid point")
+    p.add_argument("--seed-variable", default=seed_variable, metavar="NAME",
+                   help="the Integer variable the seeds go to" + (f" (default {seed_variable})" if seed_variable else ""))
+    p.add_argument("--stat", action="append", default=[], metavar="NAME",
+                   help="also report min, max, mean and RMS of this variable (repeatable)")
+    p.add_argument("--metrics", default=metrics, metavar="MODULE:FUNCTION",
+                   help="a function of the recorded result returning a dict of metrics per run"
+                        + (f" (default {metrics})" if metrics else ""))
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a value for every run (repeatable)")
+    add_time_arguments(p)
+    add_parallel_arguments(p)
+
+
+def sweep_spec(args: argparse.Namespace, values: dict[str, str] | None = None):
+    """The SweepSpec of ``sweep``'s arguments; ``values`` go before those of ``--set``."""
+    from .sweep import SweepSpec
+
+    fixed = dict(values or {})
+    fixed.update(parse_assignments(args.set))
+    if args.seeds < 0:
+        raise OrchestratorError(f"--seeds {args.seeds}: must not be negative")
+    if args.seeds and not args.seed_variable:
+        raise OrchestratorError("--seeds needs --seed-variable (the Integer variable the seeds go to)")
+    return SweepSpec(ssp=str(Path(args.ssp).resolve()), grid=parse_grid(args.grid), seeds=args.seeds,
+                     seed_variable=args.seed_variable, stats=tuple(args.stat), metrics=args.metrics,
+                     stop_time=args.stop_time, step=args.step, fixed=tuple(fixed.items()))
+
+
+def run_sweep_command(spec, out_dir: Path, args) -> list[dict]:
+    """Run a sweep into ``out_dir/<system>.sweep.sqlite`` and its CSV; print a summary; the stored rows."""
     from .sweep import SweepStore, run_sweep, runs_of
 
     stem = Path(spec.ssp).stem
@@ -254,164 +320,93 @@ def _sweep(spec, out_dir: Path, args):
 
 
 def _cmd_sweep(args) -> int:
-    from .sweep import SweepSpec, parse_grid
-
-    _build_if_ours(Path(args.ssp))
-    spec = SweepSpec(ssp=str(Path(args.ssp).resolve()), grid=parse_grid(args.grid), seeds=args.seeds,
-                     seed_variable=args.seed_variable, stats=tuple(args.stat), metrics=KPI_METRICS, stop_time=args.stop_time, step=args.step,
-                     fixed=tuple(_set_values(args).items()))
-    _sweep(spec, Path(args.out), args)
+    run_sweep_command(sweep_spec(args), Path(args.out), args)
     return 0
 
 
-def _cmd_study(args) -> int:
-    from fmus.build import build_fmus
-    from fmus.systems import SSP_MODELS
-    from truckassist.study import study_figure, study_table, summarize
-
-    from .sweep import SweepSpec
-
-    build_fmus()
-    out_dir = Path(args.out)
-    rows = []
-    for name in ("day_assisted", "night_assisted"):
-        spec = SweepSpec(ssp=str(SSP_MODELS / f"{name}.ssd"), grid=(("AssistController.assist_enabled", ("false", "true")),),
-                         seeds=args.seeds, seed_variable=SEED_VARIABLE, metrics=KPI_METRICS)
-        rows += [r for r in _sweep(spec, out_dir, args) if int(r["Driver.seed"]) <= args.seeds]
-    results = summarize(rows)
-    table = study_table(results)
-    (out_dir / "study.md").write_text(table + "\n")
-    figure = study_figure(rows, results, out_dir / "study.png")
-    print()
-    print(table)
-    print(f"\ntable: {out_dir / 'study.md'}, figure: {figure}")
-    return 0
+ENGINE_COMMANDS: tuple[Command, ...] = (
+    Command("run", "run an SSP system", add_run_arguments, _cmd_run),
+    Command("info", "components, connections, parameters, unconnected inputs and experiment of an SSP system",
+            _info_arguments, _cmd_info),
+    Command("check", "FMI compliance checks of FMUs, one line per problem", _check_arguments, _cmd_check),
+    Command("simulate", "simulate one FMU alone with fmpy", _simulate_arguments, _cmd_simulate),
+    Command("sweep", "grids of values times seeds, in parallel, into a resumable store", add_sweep_arguments,
+            _cmd_sweep),
+)
 
 
-def _cmd_build(args) -> int:
-    from fmus.build import build_fmus
-    from fmus.systems import pack_systems
-
-    for path in build_fmus(force=args.force).values():
-        print(path)
-    for path in pack_systems().values():
-        print(path)
-    return 0
+def engine_command(name: str) -> Command:
+    """One of :data:`ENGINE_COMMANDS` by name, for an application that extends or reuses it."""
+    return next(c for c in ENGINE_COMMANDS if c.name == name)
 
 
-def _cmd_simulate(args) -> int:
-    inputs = read_csv(args.input) if args.input else None
-    run = SingleRun(stop_time=args.stop_time, step=args.step, start_values=parse_assignments(args.set), inputs=inputs)
-    result = simulate_single(args.fmu, run)
-    out = Path(args.out) if args.out else Path("out") / f"{Path(args.fmu).stem}.csv"
-    write_csv(out, result)
-    print(f"{len(result) - 1} steps to t = {result['time'][-1]:g} s: {out}")
-    return 0
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="orchestrator",
-                                     description="FMI co-simulation of the inattention-aware truck assistant")
+def build_parser(commands: Sequence[Command] = ENGINE_COMMANDS, prog: str = "python -m orchestrator",
+                 description: str = "A generic SSP/FMI co-simulation master on fmpy") -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    def track(p):
-        p.add_argument("--track", metavar="NAME|CSV",
-                       help="the project's systems on another road: a built-in track or a CSV of x,y points; sets "
-                            "every component's track and the truck's start on the road's first point")
-
-    p = sub.add_parser("run", help="run an SSP system; without one, the paper's experiment (the main job)")
-    p.add_argument("ssp", nargs="?", metavar="SSP", help=".ssd or .ssp file (default: the paper's day runs)")
-    p.add_argument("--stop-time", type=float, help="stop time, s (default: the SSD's default experiment)")
-    p.add_argument("--step", type=float, help="macro step T0, s (default: the SSD's annotation, else the FMUs')")
-    p.add_argument("--set", action="append", default=[], metavar="Component.variable=VALUE",
-                   help="a parameter or start value, over the SSD's bindings (repeatable)")
-    track(p)
-    p.add_argument("--algorithm", default="jacobi", choices=["jacobi", "jacobi-delayed", "gauss-seidel"],
-                   help="coupling (default jacobi; jacobi-delayed is libcosim's)")
-    p.add_argument("--record", action="append", metavar="Component.variable",
-                   help="a variable to record (repeatable; default: every output)")
-    p.add_argument("--out", default="out", help="output folder (default out)")
-    p.set_defaults(run=_cmd_run)
-
-    p = sub.add_parser("info", help="components, connections, parameters and unconnected inputs of an SSP system")
-    p.add_argument("ssp", metavar="SSP", help=".ssd or .ssp file")
-    p.set_defaults(run=_cmd_info)
-
-    p = sub.add_parser("check", help="FMI compliance checks (default: the project's FMUs); one line per problem")
-    p.add_argument("fmus", nargs="*", metavar="FMU", help="FMU files (default: the project's five)")
-    p.add_argument("--reference", metavar="DIR",
-                   help="folder of <Model>_ref.csv, _in.csv, _ref.opt (default: the FMU's folder)")
-    p.set_defaults(run=_cmd_check)
-
-    p = sub.add_parser("stability", help="section g: poles of the paper's model and of the full loop, and a figure")
-    p.add_argument("--w", type=float, default=0.5, help="error weight w (default 0.5)")
-    p.add_argument("--step", type=float, default=0.02, help="sampling time T0, s (default 0.02)")
-    p.add_argument("--speed", type=float, default=20.0, help="speed U, m/s (default 20)")
-    p.add_argument("--limits", action="store_true", help="also measure the limits with speed lag and lock (slow)")
-    p.add_argument("--out", default="out", help="output folder of the figure (default out)")
-    p.set_defaults(run=_cmd_stability)
-
-    def parallel(p):
-        where = p.add_mutually_exclusive_group()
-        where.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
-        where.add_argument("--scheduler", metavar="ADDRESS", help="address of a Dask distributed scheduler")
-        p.add_argument("--out", default="out", help="output folder for the store and the CSV (default out)")
-
-    p = sub.add_parser("sweep", help="grids of parameters times driver seeds, in parallel, into a resumable store")
-    p.add_argument("ssp", metavar="SSP", help=".ssd or .ssp file")
-    p.add_argument("--grid", action="append", default=[], metavar="Component.param=v1,v2,...", help="repeatable")
-    p.add_argument("--seeds", type=int, default=0, help="seeds 1..N per grid point")
-    p.add_argument("--seed-variable", default=SEED_VARIABLE, metavar="Component.variable",
-                   help=f"the variable the seeds go to (default {SEED_VARIABLE})")
-    p.add_argument("--stat", action="append", default=[], metavar="Component.variable",
-                   help="also report min, max, mean and RMS of this variable (repeatable)")
-    p.add_argument("--set", action="append", default=[], metavar="Component.variable=VALUE",
-                   help="a value for every run (repeatable)")
-    track(p)
-    p.add_argument("--stop-time", type=float, help="stop time, s (default: the SSD's)")
-    p.add_argument("--step", type=float, help="macro step, s (default: the SSD's)")
-    parallel(p)
-    p.set_defaults(run=_cmd_sweep)
-
-    p = sub.add_parser("study", help="assistant off vs on, day and night, over many driver seeds")
-    p.add_argument("--seeds", type=int, default=100, help="driver seeds per configuration (default 100)")
-    parallel(p)
-    p.set_defaults(run=_cmd_study)
-
-    p = sub.add_parser("build", help="build the FMUs (those whose sources changed) and pack the SSP systems")
-    p.add_argument("--force", action="store_true", help="rebuild every FMU")
-    p.set_defaults(run=_cmd_build)
-
-    p = sub.add_parser("simulate", help="simulate one FMU alone with fmpy")
-    p.add_argument("fmu", metavar="FMU", help="the .fmu file")
-    p.add_argument("--stop-time", type=float, help="stop time, s (default: the FMU's default experiment)")
-    p.add_argument("--step", type=float, help="communication step, s (default: the FMU's default experiment)")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a start value (repeatable)")
-    p.add_argument("--input", metavar="CSV", help="input signals, a cross-check CSV file")
-    p.add_argument("--out", metavar="CSV", help="result file (default out/<FMU>.csv)")
-    p.set_defaults(run=_cmd_simulate)
+    for command in commands:
+        p = sub.add_parser(command.name, help=command.help, description=command.help)
+        command.add_arguments(p)
+        p.set_defaults(run=command.run)
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+def _internal_error(error: BaseException, debug: bool) -> int:
+    text = "".join(traceback.format_exception(error))
+    if debug:
+        print(text, file=sys.stderr, end="")
+        print(f"orchestrator: internal error: {type(error).__name__}: {error}", file=sys.stderr)
+        return EXIT_INTERNAL
+    handle, log = tempfile.mkstemp(prefix="orchestrator-traceback-", suffix=".txt")
+    with os.fdopen(handle, "w") as f:
+        f.write(text)
+    print(f"orchestrator: internal error: {type(error).__name__}: {error} (a bug, please report it; traceback in "
+          f"{log}, or run with --debug)", file=sys.stderr)
+    return EXIT_INTERNAL
+
+
+def main(argv: Sequence[str] | None = None, commands: Sequence[Command] = ENGINE_COMMANDS,
+         prog: str = "python -m orchestrator", description: str = "A generic SSP/FMI co-simulation master on fmpy",
+         user_errors: tuple[type[BaseException], ...] = ()) -> int:
+    """Parse ``argv``, run the command, and turn what goes wrong into one line and an exit status.
+
+    ``user_errors`` are an application's own exception types for bad input (exit 2, like
+    :class:`~orchestrator.OrchestratorError`).
+    """
+    args = build_parser(commands, prog, description).parse_args(argv)
     try:
         return args.run(args)
     except SlaveError as e:
         print(f"orchestrator: error: {e}", file=sys.stderr)
         return EXIT_FAILED
-    except (OrchestratorError, ValueError, RuntimeError) as e:
+    except (OrchestratorError, *user_errors) as e:
         print(f"orchestrator: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("orchestrator: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         # the reader of our output went away (`orchestrator info ... | head`): not an error
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except Exception as e:  # a bug of ours, not bad input
+        return _internal_error(e, args.debug)
+
+
+def exit_with(status: int) -> None:
+    """End the process with ``status`` once the output is flushed, without unloading the FMUs' libraries.
+
+    Some FMU libraries crash when the process tears down (pythonfmu 0.7.0's destructor
+    writes to memory its own static destructors already freed: glibc then aborts with
+    "corrupted double-linked list" after everything was done and written). Results and
+    messages are out by then, so the status is the command's, not the library's.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_with(main())

@@ -19,14 +19,13 @@ import numpy as np
 
 from . import OrchestratorError
 from .algorithm import ALGORITHMS, Link, Wiring, time_grid
+from .experiment import Times, fmu_times, resolve_experiment
 from .instance import FmuInstance, FmuModel, SlaveError, finite_problem
 from .observer import Observer
 from .ssp import SystemStructure
-from .values import convert_value
+from .values import convert_value, settable_problem
 
 __all__ = ["RunConfig", "Execution", "simulate"]
-
-_SETTABLE = ("parameter", "input")
 
 
 @dataclass(frozen=True)
@@ -37,6 +36,7 @@ class RunConfig:
     step: float | None = None
     algorithm: str = "jacobi"
     values: dict[str, str] = field(default_factory=dict)   # "Component.variable" -> value, applied last
+    start_time: float | None = None
 
 
 class Execution:
@@ -48,7 +48,7 @@ class Execution:
     config : RunConfig
     """
 
-    def __init__(self, system: SystemStructure, config: RunConfig = RunConfig()):
+    def __init__(self, system: SystemStructure, config: RunConfig = RunConfig(), times_required: bool = True):
         if config.algorithm not in ALGORITHMS:
             raise OrchestratorError(f"unknown algorithm '{config.algorithm}' (choose {', '.join(ALGORITHMS)})")
         self.system = system
@@ -59,13 +59,14 @@ class Execution:
         self.models: dict[Path, FmuModel] = {}
         self.component_models: dict[str, FmuModel] = {}
         self.instances: list[FmuInstance] = []
+        self._all_instances: list[FmuInstance] = []   # also the freed ones: their messages stay readable
         try:
-            self._prepare(config)
+            self._prepare(config, times_required)
         except Exception:
             self.close()
             raise
 
-    def _prepare(self, config: RunConfig) -> None:
+    def _prepare(self, config: RunConfig, times_required: bool) -> None:
         where = self._where
         system = self.system
         for c in system.components:
@@ -75,13 +76,10 @@ class Execution:
                     raise OrchestratorError(f"{where}: component '{c.name}': FMU '{c.source}' not found ({path})")
                 self.models[path] = FmuModel(path)
             self.component_models[c.name] = self.models[path]
-        self.start_time = system.default_experiment.start_time
-        self.step = self._step_size()
-        stop = config.stop_time if config.stop_time is not None else system.default_experiment.stop_time
-        if stop is None:
-            raise OrchestratorError(f"{where}: no stop time (give one; the SSD's DefaultExperiment has none)")
-        self.stop_time = float(stop)
-        self.n_steps, self.times = time_grid(self.start_time, self.stop_time, self.step)
+        self.experiment = self._experiment(times_required)
+        self.start_time, self.stop_time, self.step = self.experiment.start, self.experiment.stop, self.experiment.step
+        if not self.experiment.problems:
+            self.n_steps, self.times = time_grid(self.start_time, self.stop_time, self.step)
         self.start_values = self._start_values()
         self.links_by_name = self._links()
         self._recorded: list[str] = []
@@ -89,20 +87,13 @@ class Execution:
         self._check_unconnected_inputs()
 
     # -- preparation -----------------------------------------------------------------
-    def _step_size(self) -> float:
-        if self.config.step is not None:
-            step = float(self.config.step)
-        elif self.system.default_experiment.step_size is not None:
-            step = self.system.default_experiment.step_size
-        else:
-            steps = {m.default_step for m in self.component_models.values()}
-            if len(steps) != 1 or None in steps:
-                raise OrchestratorError(f"{self._where}: give a step: neither the SSD nor the FMUs agree on one "
-                                        f"({', '.join(str(s) for s in sorted(steps, key=str))})")
-            step = steps.pop()
-        if not step > 0.0:
-            raise OrchestratorError(f"step {step:g} s: the macro step must be positive")
-        return step
+    def _experiment(self, require: bool = True):
+        d = self.system.default_experiment
+        asked = Times(self.config.start_time, self.config.stop_time, self.config.step)
+        experiment = resolve_experiment(asked, Times(d.start_time, d.stop_time, d.step_size),
+                                        {name: fmu_times(m.description) for name, m in self.component_models.items()},
+                                        self._where)
+        return experiment.require() if require else experiment
 
     def variable(self, qualified: str, where: str):
         """(component, variable description) of ``Component.variable``."""
@@ -120,8 +111,9 @@ class Execution:
 
         def put(qualified, value, where):
             component, v = self.variable(qualified, where)
-            if v.causality not in _SETTABLE:
-                raise OrchestratorError(f"{where}: '{qualified}' is an {v.causality}; only parameters and inputs can be set")
+            problem = settable_problem(v)
+            if problem:
+                raise OrchestratorError(f"{where}: '{qualified}' {problem}")
             values[component][v.name] = convert_value(v.type, value, f"{where}: '{qualified}'")
 
         for c in self.system.components:
@@ -133,7 +125,7 @@ class Execution:
             for p in b.parameter_set.parameters:
                 put(f"{b.prefix}{p.name}", p.value, f"{b.parameter_set.source or self._where}: parameter '{p.name}'")
         for qualified, text in (self.config.values if run_values is None else run_values).items():
-            put(qualified, text, f"--set {qualified}={text}")
+            put(qualified, text, f"value {qualified} = {text}")
         return values
 
     def _links(self) -> dict[tuple[str, str], list[tuple[str, str, float, float]]]:
@@ -201,9 +193,11 @@ class Execution:
             if v.name not in read[component] and v.name not in inputs[component]:
                 read[component].append(v.name)
         self._instance = {}
+        self._all_instances = []
         for name in names:
             instance = FmuInstance(name, self.component_models[name])
             self.instances.append(instance)
+            self._all_instances.append(instance)
             self._instance[name] = instance
             model = self.component_models[name]
             instance.prepare(inputs[name], read[name], any(model.depends_on(i) for i in inputs[name]))
@@ -233,6 +227,7 @@ class Execution:
             With the instance, the variable or call, and the time, when an FMU fails
             or an output becomes NaN or infinite. Observers have been finished first.
         """
+        self.experiment.require()
         recorded = [v for o in observers for v in o.wants(self)]
         if values is not None:
             self.start_values = self._start_values({**self.config.values, **values})
@@ -294,6 +289,10 @@ class Execution:
             problem = finite_problem(instance, t)
             if problem:
                 raise SlaveError(problem)
+
+    def warnings(self) -> list[tuple[str, str]]:
+        """(instance, text) of every warning the FMUs logged, in order."""
+        return [w for instance in self._all_instances for w in instance.log.of_status("warning")]
 
     def close(self) -> None:
         self._free_instances()

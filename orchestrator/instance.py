@@ -20,11 +20,10 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFre
     fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
 from . import OrchestratorError
-from .messages import MessageLog
+from .messages import STATUS_NAMES, MessageLog
 
 __all__ = ["FmuModel", "FmuInstance", "SlaveError", "finite_problem"]
 
-_STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 _CTYPES = {"Real": (c_double, np.float64), "Integer": (c_int, np.int32), "Boolean": (c_int, np.int32)}
 
 
@@ -67,11 +66,6 @@ class FmuModel:
     def depends_on(self, input_name: str) -> bool:
         """Whether some output reacts at once to this input."""
         return any(d is None or input_name in d for d in self.dependencies.values())
-
-    @property
-    def default_step(self) -> float | None:
-        experiment = self.description.defaultExperiment
-        return float(experiment.stepSize) if experiment is not None and experiment.stepSize else None
 
     def close(self) -> None:
         shutil.rmtree(self.unzip_dir, ignore_errors=True)
@@ -119,7 +113,7 @@ class FmuInstance:
             fatal = status == 4
             if fatal:
                 self.state = "fatal"
-            raise SlaveError(f"{self.name}: {call} returned {_STATUS_NAMES.get(status, status)}{when} ({reason})", fatal)
+            raise SlaveError(f"{self.name}: {call} returned {STATUS_NAMES.get(status, status)}{when} ({reason})", fatal)
 
     def _call(self, call: str, *args):
         """A lifecycle call through fmpy's wrapper, with our error message."""

@@ -1,25 +1,35 @@
 """Collect what FMUs log through the FMI logger callback, to report it in one line."""
 from __future__ import annotations
 
+import collections
 import re
 
-__all__ = ["MessageLog"]
+__all__ = ["MessageLog", "STATUS_NAMES"]
 
-_STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+STATUS_NAMES = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+"""fmi2Status (and fmi3Status, without pending) by number."""
 # pythonfmu wraps a Python exception as "Fatal py exception encountered: [call] ...\nValueError('text')"
 _PY_EXCEPTION = re.compile(r"^\w+(?:Error|Exception)\((['\"])(.*)\1\)$", re.S)
 
 
 class MessageLog:
-    """An FMI 2.0 logger callback (pass the instance as fmpy's ``logger``) that keeps the messages."""
+    """An FMI logger callback (pass the instance as fmpy's ``logger``) that keeps the last messages.
 
-    def __init__(self):
-        self.messages: list[tuple[str, str, str]] = []  # (instance, status, text)
+    Only the newest ``keep`` messages are kept, so that a chatty FMU cannot fill the memory
+    over a long run.
+    """
+
+    def __init__(self, keep: int = 500):
+        self.messages: collections.deque[tuple[str, str, str]] = collections.deque(maxlen=keep)  # (instance, status, text)
 
     def __call__(self, component_environment, instance_name, status, category, message):
         text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
         name = instance_name.decode("utf-8", "replace") if isinstance(instance_name, bytes) else str(instance_name)
-        self.messages.append((name, _STATUS.get(int(status), str(status)), text))
+        self.messages.append((name, STATUS_NAMES.get(int(status), str(status)), text))
+
+    def of_status(self, status: str) -> list[tuple[str, str]]:
+        """(instance, text) of every message logged with ``status`` ("warning", "error", ...)."""
+        return [(name, text.strip()) for name, s, text in self.messages if s == status]
 
     def last_problem(self) -> str | None:
         """The text of the last error or fatal message, without pythonfmu's wrapping."""

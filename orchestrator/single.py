@@ -10,10 +10,11 @@ from fmpy.fmi1 import FMICallException
 from fmpy.model_description import ModelDescription
 
 from . import OrchestratorError
+from .experiment import Times, fmu_times, resolve_experiment
 from .messages import MessageLog
-from .values import convert_value
+from .values import convert_value, settable_problem
 
-__all__ = ["SingleRun", "simulate_single", "parse_assignments", "convert_start_values"]
+__all__ = ["SingleRun", "simulate_single", "convert_start_values"]
 
 
 @dataclass(frozen=True)
@@ -30,17 +31,6 @@ class SingleRun:
     outputs: tuple[str, ...] | None = None
 
 
-def parse_assignments(assignments: list[str]) -> dict[str, str]:
-    """``["name=value", ...]`` as a dict; a malformed item raises OrchestratorError."""
-    values = {}
-    for item in assignments:
-        name, sep, value = item.partition("=")
-        if not sep or not name.strip():
-            raise OrchestratorError(f"--set '{item}': expected NAME=VALUE")
-        values[name.strip()] = value.strip()
-    return values
-
-
 def convert_start_values(md: ModelDescription, values: dict[str, str], where: str) -> dict:
     """Start values converted to each variable's type; unknown or non-settable names are errors."""
     variables = {v.name: v for v in md.modelVariables}
@@ -49,8 +39,9 @@ def convert_start_values(md: ModelDescription, values: dict[str, str], where: st
         v = variables.get(name)
         if v is None:
             raise OrchestratorError(f"{where}: no variable '{name}'")
-        if v.causality not in ("parameter", "input"):
-            raise OrchestratorError(f"{where}: variable '{name}' is an {v.causality}, only parameters and inputs can be set")
+        problem = settable_problem(v)
+        if problem:
+            raise OrchestratorError(f"{where}: variable '{name}' {problem}")
         converted[name] = convert_value(v.type, text, f"{where}: '{name}'")
     return converted
 
@@ -64,20 +55,13 @@ def simulate_single(fmu: str | Path, run: SingleRun) -> np.ndarray:
         md = fmpy.read_model_description(str(fmu))
     except Exception as e:  # fmpy raises plain exceptions for broken archives
         raise OrchestratorError(f"{fmu}: not a readable FMU ({e})") from None
-    experiment = md.defaultExperiment
-    step = run.step if run.step is not None else (experiment.stepSize if experiment and experiment.stepSize else None)
-    stop = run.stop_time if run.stop_time is not None else (experiment.stopTime if experiment and experiment.stopTime else None)
-    if step is None or stop is None:
-        raise OrchestratorError(f"{fmu}: give --step and --stop-time (the FMU has no default experiment)")
-    step, stop = float(step), float(stop)
-    if step <= 0.0:
-        raise OrchestratorError(f"--step {step:g}: the step must be positive")
-    if stop <= 0.0:
-        raise OrchestratorError(f"--stop-time {stop:g}: the stop time must be after the start time 0")
+    times = resolve_experiment(Times(None, run.stop_time, run.step), Times(), {md.modelName: fmu_times(md)},
+                               str(fmu), step_noun="step").require()
+    start, stop, step = times.start, times.stop, times.step
     start_values = convert_start_values(md, run.start_values, str(fmu))
     log = MessageLog()
     try:
-        return fmpy.simulate_fmu(str(fmu), stop_time=stop, step_size=step, output_interval=step,
+        return fmpy.simulate_fmu(str(fmu), start_time=start, stop_time=stop, step_size=step, output_interval=step,
                                  start_values=start_values, input=run.inputs, logger=log, debug_logging=True,
                                  output=list(run.outputs) if run.outputs else None)
     except FMICallException as e:

@@ -32,7 +32,7 @@ import numpy as np
 
 from . import OrchestratorError
 
-__all__ = ["SweepSpec", "parse_grid", "runs_of", "SweepStore", "run_sweep", "run_one", "SweepSummary"]
+__all__ = ["SweepSpec", "runs_of", "SweepStore", "run_sweep", "run_one", "SweepSummary"]
 
 
 @dataclass(frozen=True)
@@ -49,17 +49,6 @@ class SweepSpec:
     step: float | None = None
     algorithm: str = "jacobi"
     fixed: tuple[tuple[str, str], ...] = ()   # Component.variable=value for every run
-
-
-def parse_grid(items: list[str]) -> tuple[tuple[str, tuple[str, ...]], ...]:
-    """``["C.p=1,2,3", ...]`` as ((name, values), ...); malformed items raise OrchestratorError."""
-    grid = []
-    for item in items:
-        name, sep, values = item.partition("=")
-        if not sep or not name.strip() or "." not in name or not values.strip():
-            raise OrchestratorError(f"--grid '{item}': expected Component.variable=v1,v2,...")
-        grid.append((name.strip(), tuple(v.strip() for v in values.split(","))))
-    return tuple(grid)
 
 
 def runs_of(spec: SweepSpec) -> list[tuple[str, dict[str, str]]]:
@@ -173,7 +162,7 @@ def run_one(spec: SweepSpec, run_id: str, values: dict[str, str]) -> tuple[str, 
     started = time.perf_counter()
     try:
         metrics_function = None
-        if spec.metrics:  # imported before any FMU, so that the FMUs meet this copy in sys.modules
+        if spec.metrics:
             module, _, function = spec.metrics.partition(":")
             metrics_function = getattr(importlib.import_module(module), function)
         execution = _execution(spec)
@@ -217,7 +206,7 @@ def run_sweep(spec: SweepSpec, store: SweepStore, workers: int | None = None, sc
     if not Path(spec.ssp).exists():
         raise OrchestratorError(f"{spec.ssp}: no such file")
     if spec.seeds and not spec.seed_variable:
-        raise OrchestratorError("--seeds needs the variable the seeds go to (--seed-variable)")
+        raise OrchestratorError("a sweep over seeds needs the variable the seeds go to (seed_variable)")
     _check_spec(spec)
     runs = runs_of(spec)
     done = store.done()
@@ -282,7 +271,7 @@ def _check_spec(spec: SweepSpec) -> None:
                                                            algorithm=spec.algorithm, values=values))
     try:
         for name in spec.stats:
-            execution.variable(name, f"--stat {name}")
+            execution.variable(name, f"statistic of {name}")
         for name, vals in spec.grid:
             for v in vals:
                 execution._start_values({**values, name: v})

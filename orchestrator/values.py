@@ -1,18 +1,47 @@
-"""Values of FMI and SSP variables, from text or from typed parameter sets."""
+"""Values of FMI and SSP variables: which variables can be given one, and values from text or typed sets."""
 from __future__ import annotations
 
 from . import OrchestratorError
 
-__all__ = ["convert_value"]
+__all__ = ["convert_value", "initial_of", "settable_problem"]
+
+# FMI 2.0, 2.2.7: the default of ``initial`` by causality (and variability, for outputs and locals)
+_DEFAULT_INITIAL = {"parameter": "exact", "calculatedParameter": "calculated", "input": None, "independent": None}
+
+
+def initial_of(variable) -> str | None:
+    """The ``initial`` attribute of an fmpy model variable, with the standard's default where it has none."""
+    if variable.initial:
+        return variable.initial
+    if variable.causality in _DEFAULT_INITIAL:
+        return _DEFAULT_INITIAL[variable.causality]
+    return "exact" if variable.variability == "constant" else "calculated"
+
+
+def settable_problem(variable) -> str | None:
+    """Why a variable cannot be given a value before initialization, or None when it can.
+
+    FMI 2.0 (3.2.3, 4.2.4) and 3.0 allow setting inputs, and variables that are not
+    constant and whose ``initial`` is exact or approx: parameters and start values.
+    """
+    if variable.causality == "input":
+        return None
+    initial = initial_of(variable)
+    if variable.variability != "constant" and initial in ("exact", "approx"):
+        return None
+    article = "an" if variable.causality[0] in "aeiou" else "a"
+    what = "a constant" if variable.variability == "constant" else f"{article} {variable.causality}"
+    return (f"is {what} with initial {initial or 'unset'}; only inputs and variables with initial exact or approx "
+            f"can be set")
 
 
 def convert_value(kind: str, value, where: str):
-    """A value (text from the command line, or typed from an SSV) as the FMI type ``kind``."""
+    """A value (text, or typed from an SSV) as the FMI type ``kind``; an OrchestratorError naming ``where`` if it is none."""
     if isinstance(value, str):
         try:
-            if kind == "Real":
+            if kind in ("Real", "Float64", "Float32"):
                 return float(value)
-            if kind in ("Integer", "Enumeration"):
+            if kind in ("Integer", "Enumeration") or kind.startswith(("Int", "UInt")):
                 return int(value)
             if kind == "Boolean":
                 if value.lower() not in ("true", "false", "1", "0"):
@@ -21,9 +50,10 @@ def convert_value(kind: str, value, where: str):
             return value
         except ValueError:
             raise OrchestratorError(f"{where}: '{value}' is not a valid {kind}") from None
-    if kind == "Real" and isinstance(value, (int, float)) and not isinstance(value, bool):
+    if kind in ("Real", "Float64", "Float32") and isinstance(value, (int, float)) and not isinstance(value, bool):
         return float(value)
-    if kind == "Integer" and isinstance(value, int) and not isinstance(value, bool):
+    if (kind in ("Integer", "Enumeration") or kind.startswith(("Int", "UInt"))) and isinstance(value, int) \
+            and not isinstance(value, bool):
         return value
     if kind == "Boolean" and isinstance(value, bool):
         return value

@@ -10,15 +10,10 @@ Modules, one topic each:
 - :mod:`truckassist.controller`  desired speed eq. 3 and shared control eq. 8-10
 - :mod:`truckassist.feedback`    steering-wheel torque eq. 11
 - :mod:`truckassist.driver`      a synthetic distracted driver, and replay of traces
-- :mod:`truckassist.system`      the closed loop of Fig. 1: wiring, scenarios, a plain Python loop
-- :mod:`truckassist.kpi`         KPIs of a run
-- :mod:`truckassist.figures`     the figures of the paper's experiment (matplotlib)
-- :mod:`truckassist.stability`   section g with python-control
-- :mod:`truckassist.study`       statistics of the off/on, day/night study
 
-The modules the FMUs use import only the standard library and numpy, and nothing here
-knows of FMI: every FMU bundles the package as it is. ``figures``, ``stability`` and
-``study`` are for the host side and import matplotlib or python-control.
+Everything here runs inside the FMUs: it imports only the standard library and numpy,
+knows nothing of FMI, and every FMU bundles the package as it is. The closed loop,
+KPIs, figures, stability and study are the application's (``truckapp``).
 """
 import hashlib
 import pathlib

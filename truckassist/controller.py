@@ -9,6 +9,15 @@ The assistant's share grows with the inattention index i_p and the driver's shar
 v_h = (u_h, omega_h) shrinks with it. When the commanded speed exceeds v_d, it is
 brought down to v_d keeping the commanded curvature (Fig. 13). With the assistant
 off, v_ref = v_h (Fig. 10a).
+
+T0 is the controller's sample time, the step it is stepped with. A command is
+computed at a communication point for the step that starts there, whose size the
+controller learns only when the step is taken: the command at the start time uses
+``sample_time``; from the first step on, T0 is the size of that first step, and stays
+so (a discrete controller has one sample time; a last, shorter step to reach a stop
+time does not change it). :meth:`AssistController.step_warning` tells when the first
+step differs from ``sample_time``, which then made the first command pull too hard
+or too weakly.
 """
 from __future__ import annotations
 
@@ -17,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import Model, quantity
+from .model import DEFAULT_STEP, Model, clamp, quantity
 from .path import Path, TrackingErrors, tracking_errors
-from .tracks import lane_width_field, resolve_track, track_field
+from .tracks import lane_margin, lane_width_field, resolve_track, track_field
 from .vehicle import jacobian_inverse, point_of_interest_field
 
 __all__ = ["ControllerParameters", "AssistController", "desired_speed", "shared_control"]
@@ -69,7 +78,8 @@ class ControllerParameters:
     k2: float = quantity(60.0, "m", "Weight of the path curvature in eq. 3", low=0.0)
     w_x: float = quantity(0.05, "1", "Error weight w_x of eq. 8", low=0.0, high=1.0, low_open=True, high_open=True)
     w_y: float = quantity(0.05, "1", "Error weight w_y of eq. 8", low=0.0, high=1.0, low_open=True, high_open=True)
-    sample_time: float = quantity(0.02, "s", "T0 of eq. 8-10; should equal the macro step", low=0.0, high=10.0, low_open=True)
+    sample_time: float = quantity(DEFAULT_STEP, "s", "T0 of eq. 8-10 until the first step; then the size of the first "
+                                  "communication step", low=0.0, high=10.0, low_open=True)
     limit_speed: bool = quantity(True, None, "Bring a speed above v_d down to v_d (Fig. 13)")
     assist_enabled: bool = quantity(True, None, "False: the assistant is off and v_ref = v_h (Fig. 10a)")
 
@@ -86,7 +96,9 @@ class ControllerInputs:
 
 @dataclass(frozen=True)
 class ControllerState:
-    s: float | None  # arc length of h_d at the last step
+    s: float | None      # arc length of h_d at the last step
+    sample_time: float   # T0 of eq. 8-10: the parameter until the first step, then that step's size
+    stepped: bool        # whether a step has been taken
 
 
 @dataclass(frozen=True)
@@ -121,7 +133,7 @@ class AssistController(Model):
         self._memo = (None, None)
 
     def initial_state(self) -> ControllerState:
-        return ControllerState(None)
+        return ControllerState(None, self.params.sample_time, False)
 
     def errors(self, state: ControllerState, inputs: ControllerInputs) -> TrackingErrors:
         key = (inputs.x, inputs.y, inputs.theta, state.s)
@@ -129,16 +141,16 @@ class AssistController(Model):
             self._memo = (key, tracking_errors(self.path, inputs.x, inputs.y, inputs.theta, state.s))
         return self._memo[1]
 
-    def command(self, err: TrackingErrors, inputs: ControllerInputs) -> tuple[float, float, float]:
-        """(u_ref, omega_ref, v_d) for the errors of this step."""
+    def command(self, err: TrackingErrors, inputs: ControllerInputs, sample_time: float) -> tuple[float, float, float]:
+        """(u_ref, omega_ref, v_d) for the errors of this step, with T0 = ``sample_time``."""
         p = self.params
         v_d = desired_speed(p.v_max, p.k1, p.k2, err.rho, err.closest.curvature)
         if not p.assist_enabled:
             return inputs.u_h, inputs.omega_h, v_d
-        i_p = min(max(inputs.i_p, 0.0), 1.0)
+        i_p = clamp(inputs.i_p, 0.0, 1.0)
         heading = err.closest.heading
         u, omega = shared_control(inputs.theta, p.a, i_p, v_d * np.array([math.cos(heading), math.sin(heading)]),
-                                  np.array([err.x_err, err.y_err]), (p.w_x, p.w_y), p.sample_time,
+                                  np.array([err.x_err, err.y_err]), (p.w_x, p.w_y), sample_time,
                                   np.array([inputs.u_h, inputs.omega_h]))
         if p.limit_speed and u > v_d:
             omega *= v_d / u  # same curvature, lower speed
@@ -147,11 +159,20 @@ class AssistController(Model):
 
     def outputs(self, state: ControllerState, inputs: ControllerInputs) -> ControllerOutputs:
         err = self.errors(state, inputs)
-        u, omega, v_d = self.command(err, inputs)
-        half_free = 0.5 * (self.params.lane_width - self.params.truck_width)
+        u, omega, v_d = self.command(err, inputs, state.sample_time)
         c = err.closest
         return ControllerOutputs(u, omega, v_d, err.rho, err.heading_err, c.curvature, c.x, c.y, c.s,
-                                 err.lateral, abs(err.lateral) > half_free)
+                                 err.lateral, abs(err.lateral) > lane_margin(self.params.lane_width,
+                                                                            self.params.truck_width))
 
     def step(self, state: ControllerState, inputs: ControllerInputs, t: float, dt: float) -> ControllerState:
-        return ControllerState(self.errors(state, inputs).closest.s)
+        sample_time = state.sample_time if state.stepped else dt
+        return ControllerState(self.errors(state, inputs).closest.s, sample_time, True)
+
+    def step_warning(self, state: ControllerState, dt: float) -> str | None:
+        """A message when the first step, of size ``dt``, differs from the T0 its command was computed with."""
+        if state.stepped or math.isclose(dt, state.sample_time, rel_tol=1e-9):
+            return None
+        return (f"the first step is {dt:g} s but the command at the start was computed with sample_time = "
+                f"{state.sample_time:g} s; T0 of eq. 8-10 is {dt:g} s from now on (set sample_time to the step to "
+                f"have it from the start)")

@@ -40,10 +40,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import Model, quantity
+from .model import InputError, Model, clamp, quantity
 from .path import wrap_angle
 from .tracks import resolve_track, track_field
-from .vehicle import eye_offset_field, lock_angle_field, steering_ratio_field, wheelbase_field
+from .vehicle import (curvature_of_wheel_angle, eye_offset_field, lock_angle_field, point_ahead, steering_ratio_field,
+                      wheel_angle_of_curvature, wheelbase_field)
 
 __all__ = ["DriverParameters", "Driver", "Glance", "glance", "load_trace"]
 
@@ -115,17 +116,17 @@ def _cached_trace(filename: str, mtime: float) -> np.ndarray:
             header = f.readline()
             data = np.loadtxt(f, delimiter=",", ndmin=2)
     except OSError as e:
-        raise ValueError(f"replay file '{filename}': {e.strerror}") from None
+        raise InputError(f"replay file '{filename}': {e.strerror}") from None
     except ValueError as e:
-        raise ValueError(f"replay file '{filename}': {e}") from None
+        raise InputError(f"replay file '{filename}': {e}") from None
     names = [n.strip().strip('"') for n in header.split(",")]
     wanted = ["time", "head_yaw", "steering_wheel_angle", "speed"]
     missing = [n for n in wanted if n not in names]
     if missing:
-        raise ValueError(f"replay file '{filename}': missing column(s) {', '.join(missing)} in the header")
+        raise InputError(f"replay file '{filename}': missing column(s) {', '.join(missing)} in the header")
     trace = data[:, [names.index(n) for n in wanted]]
     if len(trace) < 1 or np.any(np.diff(trace[:, 0]) < 0.0) or not np.all(np.isfinite(trace)):
-        raise ValueError(f"replay file '{filename}': needs finite rows with non-decreasing time")
+        raise InputError(f"replay file '{filename}': needs finite rows with non-decreasing time")
     trace.setflags(write=False)
     return trace
 
@@ -135,7 +136,7 @@ def load_trace(filename: str) -> np.ndarray:
     try:
         mtime = os.path.getmtime(filename)
     except OSError:
-        raise ValueError(f"replay file '{filename}' cannot be read") from None
+        raise InputError(f"replay file '{filename}' cannot be read") from None
     return _cached_trace(filename, mtime)
 
 
@@ -205,8 +206,7 @@ class Driver(Model):
     def percept(self, inputs: DriverInputs, s_hint: float | None) -> tuple[float, float, float, float]:
         """(theta_near, theta_far, curvature at the far point, arc length of the eye)."""
         p = self.params
-        c, s = math.cos(inputs.theta), math.sin(inputs.theta)
-        ex, ey = inputs.x_rear + p.eye_offset * c, inputs.y_rear + p.eye_offset * s
+        ex, ey = point_ahead(inputs.x_rear, inputs.y_rear, inputs.theta, p.eye_offset)
         s_eye = self.path.closest_point(ex, ey, s_hint).s
         far = max(p.far_time * inputs.u, p.far_min_distance)
         x, y, _, curvature = self.path.sample(np.array([s_eye + p.near_distance, s_eye + far]))
@@ -220,7 +220,7 @@ class Driver(Model):
             eyes_on = True
         else:
             head_yaw, wheel, u_cmd, eyes_on = state.head_yaw, state.wheel, state.u_cmd, state.eyes_on_road
-        omega = u_cmd * math.tan(wheel / p.steering_ratio) / p.wheelbase
+        omega = u_cmd * curvature_of_wheel_angle(wheel / p.steering_ratio, p.wheelbase)
         return DriverOutputs(u_cmd, omega, wheel, head_yaw, eyes_on)
 
     def step(self, state: DriverState, inputs: DriverInputs, t: float, dt: float) -> DriverState:
@@ -242,11 +242,11 @@ class Driver(Model):
                            + p.k_integral * seen_near * dt)
             last_near, last_far = seen_near, seen_far
             # the lock, or the wheel angle that turns the truck at max_lateral_acceleration
-            road_wheel = math.atan(p.max_lateral_acceleration * p.wheelbase / max(inputs.u, 1e-6) ** 2)
+            road_wheel = wheel_angle_of_curvature(p.max_lateral_acceleration / max(inputs.u, 1e-6) ** 2, p.wheelbase)
             limit = p.steering_ratio * min(p.max_wheel_angle, road_wheel)
-            target = min(max(target, -limit), limit)
+            target = clamp(target, -limit, limit)
             reach = p.max_wheel_rate * dt  # the hands follow the model at a limited rate
-            wheel = min(max(target, wheel - reach), wheel + reach)
+            wheel = clamp(target, wheel - reach, wheel + reach)
 
         # speed: toward the preferred speed, eased in curves
         wanted = p.preferred_speed

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .model import Model, quantity
+from .model import Model, clamp, quantity
 from .vehicle import steering_ratio_field
 
 __all__ = ["FeedbackParameters", "SteeringFeedback", "steering_wheel_torque"]
@@ -65,10 +65,6 @@ class FeedbackOutputs:
     vibration: float = quantity(0.0, "1", "Vibration intensity of the haptic warning")
 
 
-def _saturate(value: float, limit: float) -> float:
-    return min(max(value, -limit), limit)
-
-
 class SteeringFeedback(Model):
     """Eq. 11 and the torques and vibration sent to the steering-wheel device."""
 
@@ -92,10 +88,9 @@ class SteeringFeedback(Model):
         m_r = m_v * p.steering_ratio * p.efficiency
         full_scale = steering_wheel_torque(p.mass, 1.0, p.full_scale_lateral_acceleration, p.wheel_radius,
                                            p.steering_ratio, p.efficiency)
-        aligning = -p.device_max_torque * _saturate(m_v / full_scale, 1.0)
-        i_p = min(max(inputs.i_p, 0.0), 1.0)
-        guidance = p.guidance_gain * i_p * (inputs.assisted_wheel_angle - inputs.driver_wheel_angle)
-        device = _saturate(aligning + guidance, p.device_max_torque)
+        aligning = -p.device_max_torque * clamp(m_v / full_scale, -1.0, 1.0)
+        guidance = p.guidance_gain * clamp(inputs.i_p, 0.0, 1.0) * (inputs.assisted_wheel_angle - inputs.driver_wheel_angle)
+        device = clamp(aligning + guidance, -p.device_max_torque, p.device_max_torque)
         vibration = p.vibration_level if inputs.warning else 0.0
         return FeedbackOutputs(m_r, m_v, aligning, guidance, device, vibration)
 

@@ -31,10 +31,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import Model, quantity
-from .path import Path
+from .model import Model, clamp, quantity
+from .path import Path, wrap_angle
 from .tracks import lane_width_field, resolve_track, track_field
-from .vehicle import eye_offset_field
+from .vehicle import eye_offset_field, point_ahead
 
 __all__ = ["sector_area", "SectorAreas", "InattentionParameters", "InattentionMonitor", "distraction_time_limit"]
 
@@ -43,10 +43,6 @@ _REFINE_POINTS = 20                  # points of each finer grid around the best
 _REFINE_LEVELS = 3                   # 5 deg -> 0.5 deg -> 0.05 deg -> 0.005 deg
 _TIME_TOLERANCE = 1e-9               # s: a time this close to a limit counts as at the limit
 _CORRIDOR_SPACING = 5.0              # m between the chords of the visible-road polygon
-
-
-def _wrap(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def sector_area(polygon: np.ndarray, eye, directions, half_angle: float, radius: float) -> np.ndarray:
@@ -100,17 +96,17 @@ class SectorAreas:
         e = q - p
         cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
         angle_p = np.arctan2(p[:, 1], p[:, 0])
-        sweep = _wrap(np.arctan2(q[:, 1], q[:, 0]) - angle_p)
+        sweep = wrap_angle(np.arctan2(q[:, 1], q[:, 0]) - angle_p)
         length2 = np.maximum(np.einsum("ij,ij->i", e, e), 1e-300)
         foot = p - (np.einsum("ij,ij->i", p, e) / length2)[:, None] * e
         d = np.abs(cross) / np.sqrt(length2)
         # an edge on a line through the eye covers no area (and its sweep of +-pi is ambiguous)
         sign = np.where(d > 1e-9 * (1.0 + np.sqrt(length2)), np.sign(sweep), 0.0)
         sign = sign * (1.0 if np.sum(cross) >= 0.0 else -1.0)
-        start = _wrap(np.where(sweep >= 0.0, angle_p, angle_p + sweep) - reference)  # in [-pi, pi)
+        start = wrap_angle(np.where(sweep >= 0.0, angle_p, angle_p + sweep) - reference)  # in [-pi, pi)
         width = np.abs(sweep)
         beta = np.arctan2(foot[:, 1], foot[:, 0]) - reference
-        u_start = _wrap(start - beta)  # in (-pi/2, pi/2) for every edge that covers area
+        u_start = wrap_angle(start - beta)  # in (-pi/2, pi/2) for every edge that covers area
         over = start + width > math.pi  # split these at +pi; the rest restarts at -pi
         self._start = np.concatenate([start, np.full(over.sum(), -math.pi)])
         self._end = np.concatenate([np.minimum(start + width, math.pi), (start + width - 2.0 * math.pi)[over]])
@@ -128,7 +124,7 @@ class SectorAreas:
         return self._half_d2 * np.tan(clipped) + self._half_r2 * (u - clipped)
 
     def __call__(self, directions) -> np.ndarray:
-        c = _wrap(np.asarray(directions, dtype=float).reshape(-1, 1) - self._reference)
+        c = wrap_angle(np.asarray(directions, dtype=float).reshape(-1, 1) - self._reference)
         lo = np.maximum(self._start, c - self._half_angle)
         hi = np.minimum(self._end, c + self._half_angle)
         width = np.maximum(hi - lo, 0.0)
@@ -237,10 +233,6 @@ class InattentionMonitor(Model):
     def initial_state(self) -> InattentionState:
         return InattentionState(None, None, 0.0, False, 0)
 
-    def eye(self, x_rear: float, y_rear: float, theta: float) -> tuple[float, float]:
-        off = self.params.eye_offset
-        return x_rear + off * math.cos(theta), y_rear + off * math.sin(theta)
-
     def visible_road(self, eye, s_hint: float | None) -> tuple[np.ndarray, float]:
         """The corridor polygon ahead of the eye, and the arc length where it starts."""
         p = self.params
@@ -265,13 +257,13 @@ class InattentionMonitor(Model):
     def _sight(self, state: InattentionState, inputs: InattentionInputs):
         key = tuple(getattr(inputs, n) for n in _SIGHT_FIELDS) + (state.s,)
         if self._memo[0] != key:
-            eye = self.eye(inputs.x_rear, inputs.y_rear, inputs.theta)
+            eye = point_ahead(inputs.x_rear, inputs.y_rear, inputs.theta, self.params.eye_offset)
             self._memo = (key, self.areas(eye, inputs.theta, inputs.head_yaw, state.s))
         return self._memo[1]
 
     def inattention_index(self, state: InattentionState, inputs: InattentionInputs) -> float:
         a_i, a_max, _, _ = self._sight(state, inputs)
-        return min(max(1.0 - a_i / a_max, 0.0), 1.0) if a_max > 0.0 else 1.0
+        return clamp(1.0 - a_i / a_max, 0.0, 1.0) if a_max > 0.0 else 1.0
 
     def outputs(self, state: InattentionState, inputs: InattentionInputs) -> InattentionOutputs:
         a_i, a_max, best_yaw, _ = self._sight(state, inputs)

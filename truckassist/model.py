@@ -6,13 +6,20 @@ for its ``Parameters``, ``Inputs``, ``Outputs`` and ``State``, and three pure me
 - ``initial_state()``                 the state at the start time,
 - ``outputs(state, inputs)``          the outputs at a communication point,
 - ``step(state, inputs, t, dt)``      the state at ``t + dt`` from the state at ``t``,
-                                        inputs held over the step.
+                                        inputs held over the step,
+
+and, optionally, ``step_warning(state, dt)``: what is wrong with the first step's size,
+for a wrapper to report (the controller's T0 is the one case).
 
 Fields carry their unit, description and valid range as dataclass metadata
 (:func:`quantity`), so that every wrapper (the FMUs, a plain Python loop, a sweep)
 reads one description. ``feedthrough`` names, for every output that reacts to an
 input at the same instant, the inputs it depends on; all other outputs depend on
 the state only.
+
+The unit table (:data:`UNITS`) says what every unit symbol a field may carry means in
+SI base units, and which display units tools may offer; :data:`DEFAULT_STEP` is the T0
+of the paper's runs, written once.
 
 Nothing here knows about FMI.
 """
@@ -24,11 +31,52 @@ from typing import Any, ClassVar, Mapping
 
 __all__ = [
     "Model",
+    "InputError",
     "quantity",
+    "value_kind",
+    "clamp",
     "validate_parameters",
     "state_to_plain",
     "state_from_plain",
+    "UNITS",
+    "DEFAULT_STEP",
 ]
+
+DEFAULT_STEP = 0.02
+"""T0 of the paper's runs, s: the macro step of the SSP systems and the FMUs' default experiment."""
+
+# unit symbol -> (SI base-unit exponents, display units {name: factor from the unit to the display unit})
+UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
+    "1": ({}, {}),
+    "m": ({"m": 1}, {}),
+    "m2": ({"m": 2}, {}),
+    "1/m": ({"m": -1}, {}),
+    "s": ({"s": 1}, {}),
+    "1/s": ({"s": -1}, {}),
+    "m/s": ({"m": 1, "s": -1}, {"km/h": 3.6}),
+    "m/s2": ({"m": 1, "s": -2}, {}),
+    "rad": ({"rad": 1}, {"deg": 180.0 / math.pi}),
+    "rad/s": ({"rad": 1, "s": -1}, {"deg/s": 180.0 / math.pi}),
+    "kg": ({"kg": 1}, {}),
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, {}),
+    "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, {}),
+}
+
+_KINDS = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
+
+
+class InputError(ValueError):
+    """A parameter value, track or trace file that the models cannot use; the message names it."""
+
+
+def value_kind(value: Any) -> str:
+    """The kind of a field's value: "Real", "Integer", "Boolean" or "String"."""
+    return _KINDS[type(value)]
+
+
+def clamp(value: float, low: float, high: float) -> float:
+    """``value`` limited to [low, high]."""
+    return min(max(value, low), high)
 
 
 def quantity(default: Any, unit: str | None = None, description: str = "", *,
@@ -41,7 +89,7 @@ def quantity(default: Any, unit: str | None = None, description: str = "", *,
     default : float, int, bool or str
         Default value.
     unit : str, optional
-        Unit symbol in FMI notation (``"m"``, ``"m/s"``, ``"rad"``, ``"1"``).
+        Unit symbol, a key of :data:`UNITS` (``"m"``, ``"m/s"``, ``"rad"``, ``"1"``).
         ``None`` for Booleans, strings and counts.
     description : str
         One line, shown in tools.
@@ -50,6 +98,8 @@ def quantity(default: Any, unit: str | None = None, description: str = "", *,
     low_open, high_open : bool
         Whether the bound itself is excluded.
     """
+    if unit is not None and unit not in UNITS:
+        raise ValueError(f"unit '{unit}' is not in truckassist.model.UNITS")
     return dataclasses.field(default=default, metadata=dict(
         unit=unit, description=description, low=low, high=high,
         low_open=low_open, high_open=high_open))
@@ -120,7 +170,7 @@ class Model:
         self.params = self.Parameters() if params is None else params
         problems = self.validate()
         if problems:
-            raise ValueError("; ".join(problems))
+            raise InputError("; ".join(problems))
 
     def validate(self) -> list[str]:
         """Problems with ``self.params``; subclasses add checks that span several fields."""
@@ -134,3 +184,7 @@ class Model:
 
     def step(self, state: Any, inputs: Any, t: float, dt: float) -> Any:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def step_warning(self, state: Any, dt: float) -> str | None:
+        """A message when the first step, of size ``dt``, is not what the model assumed; None when it is."""
+        return None

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .model import InputError
+
 __all__ = ["Path", "PathPoint", "TrackingErrors", "curvature_eq4", "wrap_angle", "tracking_errors"]
 
 # Window of the progress-following search, in metres of arc length around the last hit.
@@ -89,14 +91,14 @@ class Path:
     def __init__(self, points, closed: bool = False, name: str = "path"):
         p = np.array(points, dtype=float)
         if p.ndim != 2 or p.shape[1] != 2 or len(p) < 3:
-            raise ValueError(f"track '{name}': needs at least 3 points given as x, y")
+            raise InputError(f"track '{name}': needs at least 3 points given as x, y")
         if not np.all(np.isfinite(p)):
-            raise ValueError(f"track '{name}': points must be finite numbers")
+            raise InputError(f"track '{name}': points must be finite numbers")
         seg = (np.roll(p, -1, axis=0) - p) if closed else np.diff(p, axis=0)
         seg_len = np.hypot(seg[:, 0], seg[:, 1])
         if np.any(seg_len <= 0.0):
             i = int(np.argmax(seg_len <= 0.0))
-            raise ValueError(f"track '{name}': points {i} and {(i + 1) % len(p)} coincide")
+            raise InputError(f"track '{name}': points {i} and {(i + 1) % len(p)} coincide")
         self.name = name
         self.closed = closed
         self.points = p

@@ -13,10 +13,11 @@ import os
 
 import numpy as np
 
-from .model import quantity
+from .model import InputError, quantity
 from .path import Path
 
-__all__ = ["BUILTIN_TRACKS", "resolve_track", "track_field", "lane_width_field", "track_from_curvature", "load_track_csv", "resample"]
+__all__ = ["BUILTIN_TRACKS", "resolve_track", "track_field", "lane_width_field", "lane_margin", "track_from_curvature",
+           "load_track_csv", "resample"]
 
 SPACING = 1.0  # m between the points of the built-in tracks
 
@@ -28,6 +29,11 @@ def track_field():
 
 def lane_width_field():
     return quantity(3.5, "m", "Lane width", low=1.0, high=10.0)
+
+
+def lane_margin(lane_width: float, vehicle_width: float) -> float:
+    """How far the centre of a vehicle may move off the lane's centre line before its side leaves the lane."""
+    return 0.5 * (lane_width - vehicle_width)
 
 
 def track_from_curvature(pieces, spacing: float = SPACING, substeps: int = 20) -> np.ndarray:
@@ -143,7 +149,7 @@ def load_track_csv(filename: str) -> Path:
         with open(filename, encoding="utf-8") as f:
             lines = [line.strip() for line in f if line.strip()]
     except OSError as e:
-        raise ValueError(f"track file '{filename}': {e.strerror}") from None
+        raise InputError(f"track file '{filename}': {e.strerror}") from None
     rows = []
     for number, line in enumerate(lines, start=1):
         fields = line.replace(";", ",").split(",")
@@ -152,17 +158,17 @@ def load_track_csv(filename: str) -> Path:
         except (ValueError, IndexError):
             if number == 1 and not rows:
                 continue  # header
-            raise ValueError(f"track file '{filename}', line {number}: expected two numbers x,y, got '{line}'") from None
+            raise InputError(f"track file '{filename}', line {number}: expected two numbers x,y, got '{line}'") from None
     points = np.array(rows)
     if len(points) < 3:
-        raise ValueError(f"track file '{filename}': needs at least 3 points, has {len(points)}")
+        raise InputError(f"track file '{filename}': needs at least 3 points, has {len(points)}")
     closed = bool(np.hypot(*(points[-1] - points[0])) < 1e-3)
     if closed:
         points = points[:-1]
     steps = np.hypot(*np.diff(points, axis=0).T)
     if np.any(steps <= 0.0):
         i = int(np.argmax(steps <= 0.0))
-        raise ValueError(f"track file '{filename}': points on lines {i + 1} and {i + 2} coincide")
+        raise InputError(f"track file '{filename}': points on lines {i + 1} and {i + 2} coincide")
     return Path(resample(points, float(np.median(steps)), closed), closed=closed, name=os.path.basename(filename))
 
 
@@ -185,5 +191,5 @@ def resolve_track(spec: str) -> Path:
         mtime = os.path.getmtime(spec)
     except OSError:
         names = ", ".join(BUILTIN_TRACKS)
-        raise ValueError(f"track '{spec}' is neither a built-in track ({names}) nor a readable CSV file") from None
+        raise InputError(f"track '{spec}' is neither a built-in track ({names}) nor a readable CSV file") from None
     return _cached(spec, mtime)

@@ -19,10 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import Model, quantity
+from .model import Model, clamp, quantity
 
-__all__ = ["TruckParameters", "Truck", "jacobian", "jacobian_inverse", "advance_on_arc", "wheelbase_field",
-           "point_of_interest_field", "lock_angle_field", "steering_ratio_field", "eye_offset_field"]
+__all__ = ["TruckParameters", "Truck", "jacobian", "jacobian_inverse", "advance_on_arc", "point_ahead",
+           "curvature_of_wheel_angle", "wheel_angle_of_curvature", "wheelbase_field", "point_of_interest_field",
+           "lock_angle_field", "steering_ratio_field", "eye_offset_field"]
 
 # Defaults of a 4x2 tractor unit with a loaded semi-trailer:
 # - wheelbase 3.70 m: Volvo FH 4x2 tractor (FH-42T), Mercedes-Benz Actros 1845 LS 4x2, both 3700 mm;
@@ -81,6 +82,26 @@ def jacobian_inverse(theta: float, a: float) -> np.ndarray:
     return np.array([[c, s], [-s / a, c / a]])
 
 
+def point_ahead(x_rear: float, y_rear: float, theta: float, distance: float) -> tuple[float, float]:
+    """The point ``distance`` ahead of the rear axle along the heading: h (distance a) or the driver's eye.
+
+    Scalars (as the models step) or arrays (for whole trajectories).
+    """
+    if isinstance(theta, float):
+        return x_rear + distance * math.cos(theta), y_rear + distance * math.sin(theta)
+    return x_rear + distance * np.cos(theta), y_rear + distance * np.sin(theta)
+
+
+def curvature_of_wheel_angle(wheel_angle: float, wheelbase: float) -> float:
+    """Curvature kappa = tan(delta) / L of the rear axle's path (eq. 1: omega = u kappa)."""
+    return math.tan(wheel_angle) / wheelbase
+
+
+def wheel_angle_of_curvature(curvature: float, wheelbase: float) -> float:
+    """Road-wheel angle delta = atan(kappa L) that drives a path of curvature kappa."""
+    return math.atan(curvature * wheelbase)
+
+
 def advance_on_arc(x: float, y: float, theta: float, distance: float, curvature: float) -> tuple[float, float, float]:
     """Pose after driving ``distance`` along an arc of constant ``curvature``.
 
@@ -134,7 +155,7 @@ class Truck(Model):
     @property
     def max_curvature(self) -> float:
         p = self.params
-        return math.tan(p.max_wheel_angle) / p.wheelbase
+        return curvature_of_wheel_angle(p.max_wheel_angle, p.wheelbase)
 
     def initial_state(self) -> TruckState:
         p = self.params
@@ -148,14 +169,14 @@ class Truck(Model):
         """
         k_max = self.max_curvature
         if abs(u_cmd) > 1e-6:
-            return min(max(omega_cmd / u_cmd, -k_max), k_max)
+            return clamp(omega_cmd / u_cmd, -k_max, k_max)
         if omega_cmd != 0.0:
             return math.copysign(k_max, omega_cmd)
         return previous
 
     def step(self, state: TruckState, inputs: TruckInputs, t: float, dt: float) -> TruckState:
         p = self.params
-        u_cmd = min(max(inputs.u_cmd, 0.0), p.max_speed)
+        u_cmd = clamp(inputs.u_cmd, 0.0, p.max_speed)
         curvature = self.command_curvature(u_cmd, inputs.omega_cmd, state.curvature)
         tau = p.speed_time_constant
         if tau > 0.0:
@@ -168,22 +189,17 @@ class Truck(Model):
             # eq. 7: h(k) = h(k-1) + T0 J(theta) v, theta(k) = theta(k-1) + T0 omega
             u_mean = distance / dt
             omega = u_mean * curvature
-            hx, hy = self._point_of_interest(state.x_rear, state.y_rear, state.theta)
+            hx, hy = point_ahead(state.x_rear, state.y_rear, state.theta, p.a)
             dh = jacobian(state.theta, p.a) @ (u_mean, omega)
             theta = state.theta + dt * omega
-            x_rear = hx + dt * dh[0] - p.a * math.cos(theta)
-            y_rear = hy + dt * dh[1] - p.a * math.sin(theta)
+            x_rear, y_rear = point_ahead(hx + dt * dh[0], hy + dt * dh[1], theta, -p.a)
         else:
             x_rear, y_rear, theta = advance_on_arc(state.x_rear, state.y_rear, state.theta, distance, curvature)
         return TruckState(x_rear, y_rear, theta, u_end, curvature)
 
-    def _point_of_interest(self, x_rear: float, y_rear: float, theta: float) -> tuple[float, float]:
-        a = self.params.a
-        return x_rear + a * math.cos(theta), y_rear + a * math.sin(theta)
-
     def outputs(self, state: TruckState, inputs: TruckInputs | None = None) -> TruckOutputs:
         p = self.params
-        x, y = self._point_of_interest(state.x_rear, state.y_rear, state.theta)
-        wheel_angle = math.atan(state.curvature * p.wheelbase)
+        x, y = point_ahead(state.x_rear, state.y_rear, state.theta, p.a)
+        wheel_angle = wheel_angle_of_curvature(state.curvature, p.wheelbase)
         return TruckOutputs(x, y, state.theta, state.x_rear, state.y_rear, state.u,
                             state.u * state.curvature, wheel_angle, p.steering_ratio * wheel_angle)

@@ -1,16 +1,18 @@
 """Build the project's FMUs with pythonfmu, each bundling the core and the glue.
 
-Every FMU's linux64 binary is then the project's host shim (``fmus/host/``, compiled
-with the system C compiler) in front of pythonfmu's, so that hosts without Python
-can load it and calls in a wrong FMI state get an error status.
+Every FMU bundles what runs inside it and nothing else: the core package
+``truckassist/`` (numpy only) and the glue ``fmus/truckfmu.py``. Its linux64 binary is
+then the project's host shim (``fmus/host/``, compiled with the system C compiler) in
+front of pythonfmu's, so that hosts without Python can load it and calls in a wrong
+FMI state get an error status.
 
-``build_fmus()`` writes ``build/fmus/<Model>.fmu`` for every model of :data:`FMUS`
-whose sources changed since its last build (the digest of its sources is stored in
-the FMU's ``resources/fingerprint.txt``). The builds run in a child process:
-pythonfmu imports each script to write its model description, and those modules
-must not stay behind in the caller's ``sys.modules``.
+``build_fmus()`` writes ``build/fmus/<Model>.fmu`` for every component of the registry
+(:data:`truckapp.components.COMPONENTS`) whose sources changed since its last build (the
+digest of its sources is stored in the FMU's ``resources/fingerprint.txt``). The builds
+run in a child process: pythonfmu imports each script to write its model description,
+and those modules must not stay behind in the caller's ``sys.modules``.
 
-Run as ``python -m fmus.build [--out DIR] [--force] [MODEL ...]``.
+Run as ``python -m truckapp.build [--out DIR] [--force] [MODEL ...]``.
 """
 from __future__ import annotations
 
@@ -23,22 +25,18 @@ import tempfile
 import zipfile
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
+from .components import COMPONENTS, component
+
+ROOT = Path(__file__).resolve().parent.parent
+FMU_SOURCES = ROOT / "fmus"
 CORE = ROOT / "truckassist"
-GLUE = HERE / "truckfmu.py"
-HOST_SHIM = HERE / "host" / "fmu_host_shim.c"
-HOST_GUARD = HERE / "host" / "fmu_host_guard.c"
+GLUE = FMU_SOURCES / "truckfmu.py"
+HOST_SHIM = FMU_SOURCES / "host" / "fmu_host_shim.c"
+HOST_GUARD = FMU_SOURCES / "host" / "fmu_host_guard.c"
 DEFAULT_OUT = ROOT / "build" / "fmus"
 
 # model name (the FMU's file and modelIdentifier) -> folder under fmus/
-FMUS = {
-    "TruckKinematics": "truck_kinematics",
-    "AssistController": "assist_controller",
-    "Inattention": "inattention",
-    "SteeringFeedback": "steering_feedback",
-    "Driver": "driver",
-}
+FMUS = {c.name: c.folder for c in COMPONENTS}
 
 BUILD_OPTIONS = dict(
     needsExecutionTool=False,
@@ -48,10 +46,14 @@ BUILD_OPTIONS = dict(
 )
 
 
+def folder_of(model: str) -> Path:
+    """The source folder of a model's FMU: ``fmus/<folder>/``."""
+    return FMU_SOURCES / component(model).folder
+
+
 def script_of(model: str) -> Path:
     """The pythonfmu script of a model: ``fmus/<folder>/<folder>_fmu.py``."""
-    folder = FMUS[model]
-    return HERE / folder / f"{folder}_fmu.py"
+    return folder_of(model) / component(model).script_name
 
 
 def _digest(paths) -> str:
@@ -62,21 +64,27 @@ def _digest(paths) -> str:
     return h.hexdigest()
 
 
+def digested_files(model: str) -> list[Path]:
+    """Every file whose content goes into one FMU or into the way it is built: its script, the glue,
+    the core, the host shim and this module. Nothing else of the application (an FMU is rebuilt
+    only when one of these changes)."""
+    return [script_of(model), GLUE, HOST_SHIM, HOST_GUARD, Path(__file__).resolve(), *sorted(CORE.glob("*.py"))]
+
+
 def source_digest(model: str) -> str:
     """Digest of everything that goes into one FMU, and of the way it is built."""
     import pythonfmu
 
-    sources = [script_of(model), GLUE, HOST_SHIM, HOST_GUARD, Path(__file__).resolve(), *sorted(CORE.glob("*.py"))]
-    return _digest(sources) + f" pythonfmu={pythonfmu.__version__}"
+    return _digest(digested_files(model)) + f" pythonfmu={pythonfmu.__version__}"
 
 
 def fingerprint_text(model: str) -> str:
     """What ``resources/fingerprint.txt`` of a fresh build of ``model`` holds."""
-    sys.path.insert(0, str(HERE))
+    sys.path.insert(0, str(FMU_SOURCES))
     try:
         import truckfmu
     finally:
-        sys.path.remove(str(HERE))
+        sys.path.remove(str(FMU_SOURCES))
     return truckfmu._core_fingerprint() + f"build={source_digest(model)}\n"
 
 
@@ -111,7 +119,7 @@ def build_fmus(models=None, out_dir: Path = DEFAULT_OUT, force: bool = False) ->
     stale = [m for m in models if force or not is_current(m, out_dir)]
     if stale:
         out_dir.mkdir(parents=True, exist_ok=True)
-        run = subprocess.run([sys.executable, "-m", "fmus.build", "--child", "--out", str(out_dir), *stale],
+        run = subprocess.run([sys.executable, "-m", "truckapp.build", "--child", "--out", str(out_dir), *stale],
                              cwd=ROOT, capture_output=True, text=True)
         if run.returncode != 0:
             raise RuntimeError(f"building {', '.join(stale)} failed:\n{run.stderr.strip() or run.stdout.strip()}")
@@ -168,7 +176,7 @@ def _build_in_this_process(model: str, out_dir: Path, shim: Path, guard: Path) -
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m fmus.build", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m truckapp.build", description=__doc__.splitlines()[0])
     parser.add_argument("models", nargs="*", help=f"models to build (default all: {', '.join(FMUS)})")
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default build/fmus)")
     parser.add_argument("--force", action="store_true", help="rebuild even if up to date")

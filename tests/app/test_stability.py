@@ -6,13 +6,13 @@ import control
 import numpy as np
 import pytest
 
-from fmus.systems import structure_for
+from truckapp.systems import structure_for
 from orchestrator.execution import RunConfig, simulate
 from orchestrator.observer import Recorder
 from truckassist.controller import AssistController, ControllerInputs
-from truckassist.stability import (FULL_INATTENTION, LoopPoint, converges, error_dependent_pole, full_loop,
+from truckapp.stability import (FULL_INATTENTION, LoopPoint, converges, error_dependent_pole, full_loop,
                                    linear_prediction, report, verification_config)
-from truckassist.system import Scenario
+from truckapp.system import Scenario
 from truckassist.vehicle import Truck, TruckInputs
 
 

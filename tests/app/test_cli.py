@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import build_plain_fmu
-from orchestrator.cli import main
+from fmu_factory import chain_system
+from truckapp.cli import main
 from orchestrator.results import read_csv
 
 pytestmark = pytest.mark.fmu
@@ -35,7 +35,7 @@ def test_run_an_ssp_records_what_is_asked(capsys, built_fmus, tmp_path):
 
 
 def test_run_an_ssp_archive(capsys, built_fmus, tmp_path):
-    from fmus.systems import pack_systems
+    from truckapp.systems import pack_systems
 
     archive = pack_systems(tmp_path)["day_unassisted"]
     code, out, _ = run(capsys, "run", str(archive), "--stop-time", "0.5", "--out", str(tmp_path))
@@ -52,7 +52,7 @@ def test_info(capsys, built_fmus):
 
 def test_info_into_a_closed_pipe_is_no_error(built_fmus):
     # `orchestrator info SSP | head -1`: the reader leaves before the listing is written
-    child = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "info", "ssp_models/day_unassisted.ssd"],
+    child = subprocess.Popen([sys.executable, "-m", "truckapp.cli", "info", "ssp_models/day_unassisted.ssd"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     child.stdout.close()
     assert child.wait(timeout=60) == 0
@@ -108,8 +108,8 @@ def test_bad_input_is_one_line_and_exit_2(built_fmus, argv, message):
     # in a child process: an FMU that refused its parameters failed fatally, and pythonfmu
     # leaves a process that instantiates it again unsafe
     argv = [a.format(**{m: str(p) for m, p in built_fmus.items()}) for a in argv]
-    child = subprocess.run([sys.executable, "-m", "orchestrator.cli", *argv], capture_output=True, text=True,
-                           cwd=Path(__file__).resolve().parent.parent)
+    child = subprocess.run([sys.executable, "-m", "truckapp.cli", *argv], capture_output=True, text=True,
+                           cwd=Path(__file__).resolve().parents[2])
     assert child.returncode == 2, child.stderr
     assert child.stderr.count("\n") == 1 and child.stderr.startswith("orchestrator: error: ")
     assert message in child.stderr
@@ -119,7 +119,7 @@ def broken_ssd(tmp_path, change):
     """ssp_models/day_assisted.ssd with one change, written next to a link to its parameter files."""
     import dataclasses
 
-    from fmus.systems import SSP_MODELS
+    from truckapp.systems import SSP_MODELS
     from orchestrator.ssp import LinearTransformation, read_system, write_ssd
 
     system = read_system(SSP_MODELS / "day_assisted.ssd")
@@ -142,8 +142,8 @@ def broken_ssd(tmp_path, change):
 
 
 def child(*argv):
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *argv], capture_output=True, text=True,
-                          cwd=Path(__file__).resolve().parent.parent)
+    return subprocess.run([sys.executable, "-m", "truckapp.cli", *argv], capture_output=True, text=True,
+                          cwd=Path(__file__).resolve().parents[2])
 
 
 @pytest.mark.parametrize("change, message", [
@@ -162,67 +162,9 @@ def test_failing_run_is_one_line_exit_1_and_keeps_its_results(built_fmus, tmp_pa
     assert (tmp_path / "day_assisted.csv").read_text().count("\n") == 2  # header and t = 0
 
 
-SOURCE_SLAVE = '''
-from pythonfmu import Fmi2Causality, Fmi2Slave, Real
-
-
-class Clock(Fmi2Slave):
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.y = 0.0
-        self.register_variable(Real("y", causality=Fmi2Causality.output))
-
-    def do_step(self, t, dt):
-        self.y = t + dt
-        return True
-'''
-
-GAIN_SLAVE = '''
-from pythonfmu import Fmi2Causality, Fmi2Slave, Real
-
-
-class Doubler(Fmi2Slave):
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.u = 0.0
-        self.y = 0.0
-        self.register_variable(Real("u", causality=Fmi2Causality.input))
-        self.register_variable(Real("y", causality=Fmi2Causality.output))
-
-    def do_step(self, t, dt):
-        self.y = 2.0 * self.u
-        return True
-'''
-
-FOREIGN_SSD = '''<?xml version="1.0" encoding="UTF-8"?>
-<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
-    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="foreign">
-  <ssd:System name="Chain">
-    <ssd:Elements>
-      <ssd:Component name="clock" source="Clock.fmu">
-        <ssd:Connectors><ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector></ssd:Connectors>
-      </ssd:Component>
-      <ssd:Component name="gain" source="Doubler.fmu">
-        <ssd:Connectors>
-          <ssd:Connector name="u" kind="input"><ssc:Real/></ssd:Connector>
-          <ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector>
-        </ssd:Connectors>
-      </ssd:Component>
-    </ssd:Elements>
-    <ssd:Connections>
-      <ssd:Connection startElement="clock" startConnector="y" endElement="gain" endConnector="u"/>
-    </ssd:Connections>
-  </ssd:System>
-  <ssd:DefaultExperiment startTime="0" stopTime="1"/>
-</ssd:SystemStructureDescription>
-'''
-
-
 def test_run_a_system_of_someone_elses_fmus(tmp_path):
     # plain pythonfmu builds, none of this project's glue: the master is generic
-    for script, source in (("clock.py", SOURCE_SLAVE), ("doubler.py", GAIN_SLAVE)):
-        build_plain_fmu(tmp_path, script, source)
-    (tmp_path / "chain.ssd").write_text(FOREIGN_SSD)
+    chain_system(tmp_path)
     result = child("run", str(tmp_path / "chain.ssd"), "--step", "0.125", "--out", str(tmp_path))
     assert result.returncode == 0, result.stderr
     assert "foreign: 8 steps to t = 1 s" in result.stdout and "RMS path error" not in result.stdout

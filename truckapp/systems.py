@@ -1,9 +1,9 @@
 """The project's SSP systems: ``ssp_models/*.ssd`` and their ``parameters/*.ssv``.
 
-They are written from the core's description of the closed loop
-(``truckassist.system``: components, connections, scenarios), so the SSP files,
-the FMUs and the plain-Python reference cannot drift apart; a test fails while the
-files in ``ssp_models/`` differ from what ``python -m fmus.systems`` writes. The
+They are written from the application's description of the closed loop
+(:mod:`truckapp.components`, :mod:`truckapp.system`: components, connections, scenarios), so
+the SSP files, the FMUs and the plain-Python reference cannot drift apart; a test fails while
+the files in ``ssp_models/`` differ from what ``python -m truckapp.systems`` writes. The
 build also packs each system as ``build/ssp/<name>.ssp`` (SystemStructure.ssd at
 the root, FMUs and parameter files under ``resources/``).
 
@@ -18,16 +18,14 @@ from pathlib import Path
 
 from orchestrator.ssp import (Component, Connection, Connector, DefaultExperiment, Parameter, ParameterBinding,
                               ParameterSet, SystemStructure, Unit, pack_ssp, write_ssd, write_ssv)
-from truckassist.system import COMPONENTS, CONNECTIONS, SCENARIOS, Scenario
+from truckassist.model import UNITS, value_kind
 
 from .build import DEFAULT_OUT, ROOT, build_fmus
+from .components import COMPONENTS, component
+from .system import CONNECTIONS, SCENARIOS, Scenario
 
 SSP_MODELS = ROOT / "ssp_models"
 SSP_OUT = ROOT / "build" / "ssp"
-
-_TYPES = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
-_SHORT = {"TruckKinematics": "truck", "Driver": "driver", "Inattention": "inattention",
-          "AssistController": "controller", "SteeringFeedback": "feedback"}
 
 __all__ = ["system_structure", "structure_for", "parameter_file", "write_systems", "pack_systems", "SSP_MODELS", "SSP_OUT"]
 
@@ -36,33 +34,31 @@ def _scene(scenario: Scenario) -> str:
     return scenario.config.inattention.track
 
 
-def parameter_file(component: str, scenario: Scenario) -> str:
+def parameter_file(name: str, scenario: Scenario) -> str:
     """Name of the ``.ssv`` file of a component in a scenario (shared where they agree)."""
-    short = _SHORT[component]
-    if component in ("TruckKinematics", "SteeringFeedback"):
+    short = component(name).key
+    if name in ("TruckKinematics", "SteeringFeedback"):
         return f"{short}.ssv"
-    suffix = "" if component != "AssistController" or scenario.config.controller.assist_enabled else "_off"
+    suffix = "" if name != "AssistController" or scenario.config.controller.assist_enabled else "_off"
     return f"{short}_{_scene(scenario)}{suffix}.ssv"
 
 
 def _unit_definitions(names) -> tuple[Unit, ...]:
-    """SSP definitions of the units used, from the table the FMUs' model descriptions use."""
-    from .truckfmu import UNITS
-
+    """SSP definitions of the units used, from the core's table (the one the FMUs' model descriptions use)."""
     return tuple(Unit(n, tuple(sorted(UNITS[n][0].items()))) for n in sorted(set(names)) if n)
 
 
-def _parameter_set(component: str, scenario: Scenario) -> ParameterSet:
-    params = scenario.config.of(component)
-    parameters = tuple(Parameter(f.name, _TYPES[type(f.default)], getattr(params, f.name), f.metadata.get("unit"))
+def _parameter_set(name: str, scenario: Scenario) -> ParameterSet:
+    params = scenario.config.of(name)
+    parameters = tuple(Parameter(f.name, value_kind(f.default), getattr(params, f.name), f.metadata.get("unit"))
                        for f in dataclasses.fields(params))
-    return ParameterSet(f"{_SHORT[component]}", parameters, units=_unit_definitions(
+    return ParameterSet(component(name).key, parameters, units=_unit_definitions(
         p.unit for p in parameters if p.type == "Real"))
 
 
-def _connectors(component: str) -> tuple[Connector, ...]:
-    model = COMPONENTS[component]
-    return tuple(Connector(f.name, kind, _TYPES[type(f.default)], f.metadata.get("unit"))
+def _connectors(name: str) -> tuple[Connector, ...]:
+    model = component(name).model
+    return tuple(Connector(f.name, kind, value_kind(f.default), f.metadata.get("unit"))
                  for kind, fields_of in (("input", model.Inputs), ("output", model.Outputs))
                  for f in dataclasses.fields(fields_of))
 
@@ -77,7 +73,8 @@ def _structure(name: str, scenario: Scenario, source_of, forced: dict[str, float
     forced = forced or {}
     fmu_dir = Path("..") / DEFAULT_OUT.relative_to(ROOT)
     components = []
-    for c in COMPONENTS:
+    for spec in COMPONENTS:
+        c = spec.name
         parameter_set = _parameter_set(c, scenario)
         extra = tuple(Parameter(k.split(".", 1)[1], "Real", float(v)) for k, v in forced.items() if k.startswith(c + "."))
         if extra:

@@ -2,7 +2,7 @@
 
 The results are a numpy structured array with a ``time`` column and columns named
 ``<Component>.<variable>`` as the co-simulation records them (and as
-:func:`truckassist.system.simulate_system` returns them).
+:func:`truckapp.system.simulate_system` returns them).
 """
 from __future__ import annotations
 

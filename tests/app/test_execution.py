@@ -5,15 +5,15 @@ import re
 import numpy as np
 import pytest
 
-from fmus.systems import SSP_MODELS
+from truckapp.systems import SSP_MODELS
 from orchestrator import OrchestratorError
 from orchestrator.execution import Execution, RunConfig, simulate
 from orchestrator.instance import FmuInstance, FmuModel, SlaveError
 from orchestrator.observer import Recorder
 from orchestrator.results import read_csv
 from orchestrator.ssp import LinearTransformation, Parameter, read_system
-from truckassist.kpi import run_kpis
-from truckassist.system import SCENARIOS, simulate_system
+from truckapp.kpi import run_kpis
+from truckapp.system import SCENARIOS, simulate_system
 
 pytestmark = pytest.mark.fmu
 
@@ -37,8 +37,8 @@ def test_cosimulation_equals_the_plain_loop(built_fmus, name):
 def test_set_values_override_the_bindings(built_fmus):
     result = cosimulate("day_assisted", stop_time=2.0, values={"Driver.seed": "3", "AssistController.w_y": "0.2"})
     scenario = SCENARIOS["day_assisted"]
-    config = dataclasses.replace(scenario.config, driver=dataclasses.replace(scenario.config.driver, seed=3),
-                                 controller=dataclasses.replace(scenario.config.controller, w_y=0.2))
+    config = scenario.config.replace(driver=dataclasses.replace(scenario.config.driver, seed=3),
+                                     controller=dataclasses.replace(scenario.config.controller, w_y=0.2))
     reference = simulate_system(config, 2.0, scenario.step)
     np.testing.assert_allclose(result["TruckKinematics.y"], reference["TruckKinematics.y"], atol=1e-9)
 
@@ -101,7 +101,8 @@ def test_non_finite_output_stops_the_run(built_fmus, tmp_path):
 @pytest.mark.parametrize("values, message", [
     ({"Driver.nope": "1"}, "component 'Driver' (Driver.fmu) has no variable 'nope'"),
     ({"Nobody.seed": "1"}, "no component 'Nobody'"),
-    ({"Driver.u_h": "1"}, "'Driver.u_h' is an output; only parameters and inputs can be set"),
+    ({"Driver.u_h": "1"}, "'Driver.u_h' is an output with initial calculated; only inputs and variables with "
+                          "initial exact or approx can be set"),
     ({"Driver.seed": "two"}, "'two' is not a valid Integer"),
 ])
 def test_bad_set_values(built_fmus, values, message):

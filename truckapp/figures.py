@@ -1,6 +1,6 @@
 """Figures of the paper's experiment (Fig. 10-15) from an unassisted and an assisted run.
 
-Each function takes the two results (structured arrays as in :mod:`truckassist.kpi`)
+Each function takes the two results (structured arrays as in :mod:`truckapp.kpi`)
 and writes one PNG; :func:`write_figures` writes them all. matplotlib is imported
 here only, so that the rest of the core (and every FMU) stays free of it.
 """
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .tracks import resolve_track
+from truckassist.tracks import resolve_track
 
 __all__ = ["write_figures"]
 

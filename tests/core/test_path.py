@@ -96,20 +96,3 @@ def test_bad_csv_track_names_the_file(tmp_path, content, message):
 def test_unknown_track():
     with pytest.raises(ValueError, match="neither a built-in track"):
         resolve_track("moon")
-
-
-def test_track_values_put_every_reader_of_the_path_on_the_road(tmp_path, monkeypatch):
-    from truckassist.system import COMPONENTS, track_values
-
-    monkeypatch.chdir(tmp_path)
-    ring = circle_points(40.0, 90) + [10.0, 0.0]
-    (tmp_path / "ring.csv").write_text("\n".join(f"{x},{y}" for x, y in np.vstack([ring, ring[:1]])))  # closed
-    values = track_values("ring.csv")
-    readers = {name for name, model in COMPONENTS.items() if hasattr(model.Parameters(), "track")}
-    assert readers == {"Driver", "Inattention", "AssistController"}
-    assert {k for k in values if k.endswith(".track")} == {f"{name}.track" for name in readers}
-    assert set(values.values()) >= {str(tmp_path / "ring.csv")}  # absolute: found from any working folder
-    # rear axle on the first point (50, 0), heading along the circle there (counter-clockwise: +90 deg)
-    assert float(values["TruckKinematics.x0"]) == pytest.approx(50.0)
-    assert float(values["TruckKinematics.y0"]) == pytest.approx(0.0, abs=1e-12)
-    assert float(values["TruckKinematics.theta0"]) == pytest.approx(math.pi / 2, abs=1e-9)

@@ -1,4 +1,5 @@
 """The five FMUs: model description, agreement with the core, parameters, FMU state."""
+import ast
 import math
 import shutil
 import subprocess
@@ -11,9 +12,11 @@ import pytest
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from fmus.build import build_fmus, is_current
-from fmus.reference import REFERENCES, STEP, core_reference, input_signals, reference_files
+from truckapp.build import ROOT, build_fmus, digested_files, is_current
+from truckapp.components import component
+from truckapp.reference import STEP, core_reference, input_signals, reference_files
 from orchestrator.results import read_csv
+from truckassist.model import DEFAULT_STEP
 
 pytestmark = pytest.mark.fmu
 
@@ -26,12 +29,12 @@ def test_every_real_variable_has_a_unit(fmu_path):
     md = fmpy.read_model_description(str(fmu_path))
     missing = [v.name for v in md.modelVariables if v.type == "Real" and not v.unit]
     assert missing == []
-    assert float(md.defaultExperiment.stepSize) == 0.02
+    assert float(md.defaultExperiment.stepSize) == DEFAULT_STEP == 0.02
 
 
 def test_fmu_agrees_with_the_core(fmu_path, model_name):
     signals = input_signals(model_name)
-    stop = REFERENCES[model_name][0]
+    stop = component(model_name).reference.stop_time
     result = fmpy.simulate_fmu(str(fmu_path), stop_time=stop, step_size=STEP, output_interval=STEP, input=signals)
     core = core_reference(model_name, signals)
     assert len(result) == len(core) == round(stop / STEP) + 1
@@ -46,7 +49,7 @@ def test_committed_reference_is_up_to_date(model_name):
     core = core_reference(model_name, read_csv(in_csv))
     for name in reference.dtype.names:
         np.testing.assert_allclose(reference[name], core[name], rtol=1e-12, atol=1e-12,
-                                   err_msg=f"{ref_csv} is out of date: run python -m fmus.reference")
+                                   err_msg=f"{ref_csv} is out of date: run python -m truckapp.reference")
 
 
 def dependencies(md, output):
@@ -165,3 +168,50 @@ def test_two_instances_keep_separate_state(fmu_path):
     np.testing.assert_array_equal(a2.run(120), alone)
     for x in (a, b, a2):
         x.free()
+
+
+ALLOWED_IMPORTS = set(sys.stdlib_module_names) | {"numpy", "pythonfmu", "truckassist", "truckfmu"}
+
+
+def imported_modules(source: str) -> set[str]:
+    modules = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            modules |= {alias.name.split(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            modules.add(node.module.split(".")[0])
+    return modules
+
+
+def test_an_fmu_bundles_only_what_runs_inside_it(fmu_path, model_name):
+    with zipfile.ZipFile(fmu_path) as z:
+        ours = {n[len("resources/"):]: z.read(n).decode() for n in z.namelist()
+                if n.startswith("resources/") and n.endswith(".py") and not n.startswith("resources/pythonfmu/")}
+    core = {f"truckassist/{p.name}" for p in (ROOT / "truckassist").glob("*.py")}
+    assert set(ours) == core | {"truckfmu.py", component(model_name).script_name}
+    for name, source in ours.items():
+        assert imported_modules(source) <= ALLOWED_IMPORTS, name
+
+
+def test_no_host_side_module_goes_into_an_fmu_or_its_digest(model_name):
+    # editing a figure, the KPIs, the study or the stability analysis rebuilds no FMU
+    app = {p.resolve() for p in (ROOT / "truckapp").glob("*.py")}
+    assert app & set(digested_files(model_name)) == {(ROOT / "truckapp" / "build.py").resolve()}
+
+
+def initial_dependencies(md, output):
+    unknown = next(u for u in md.initialUnknowns if u.variable.name == output)
+    return sorted(v.name for v in unknown.dependencies)
+
+
+@pytest.mark.parametrize("model, output, inputs", [
+    ("TruckKinematics", "x", []),
+    ("AssistController", "u_ref", ["i_p", "omega_h", "theta", "u_h", "x", "y"]),
+    ("Inattention", "warning", []),
+])
+def test_initial_unknowns_declare_their_dependencies(built_fmus, model, output, inputs):
+    # at initialization an output depends on its feedthrough inputs and on the parameters, nothing else:
+    # importers (OMSimulator) then see no algebraic loop at initialization either
+    md = fmpy.read_model_description(str(built_fmus[model]))
+    parameters = sorted(v.name for v in md.modelVariables if v.causality == "parameter")
+    assert initial_dependencies(md, output) == sorted(inputs + parameters)

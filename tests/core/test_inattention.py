@@ -7,6 +7,7 @@ import pytest
 from truckassist.inattention import (InattentionInputs, InattentionMonitor, InattentionParameters,
                                      SectorAreas, sector_area)
 from truckassist.tracks import BUILTIN_TRACKS
+from truckassist.vehicle import point_ahead
 
 
 def raster_area(polygon, eye, direction, half_angle, radius, n=1200):
@@ -88,7 +89,7 @@ def test_in_a_curve_the_attentive_gaze_is_into_the_curve():
 def test_area_max_against_brute_force(track, s):
     monitor = InattentionMonitor(InattentionParameters(track=track))
     x, y, theta = pose_on(monitor, s)
-    eye = monitor.eye(x, y, theta)
+    eye = point_ahead(x, y, theta, monitor.params.eye_offset)
     a_i, a_max, _, _ = monitor.areas(eye, theta, 0.0)
     polygon, _ = monitor.visible_road(eye, None)
     yaws = np.radians(np.arange(-90.0, 90.0 + 1e-9, 0.01))

@@ -2,7 +2,7 @@
 
 Each ``fmus/<folder>/README.md`` has a hand-written part (what the FMU computes,
 with the equations) and a table of its variables between the markers below, which
-``python -m fmus.docs`` writes again from the same dataclass fields the FMU
+``python -m truckapp.docs`` writes again from the same dataclass fields the FMU
 declares; a test fails while a table is out of date.
 """
 from __future__ import annotations
@@ -11,11 +11,10 @@ import dataclasses
 import math
 import sys
 
-from truckassist.system import COMPONENTS
+from .build import folder_of
+from .components import COMPONENTS, component
 
-from .build import FMUS, HERE
-
-BEGIN, END = "<!-- variables: written by python -m fmus.docs -->", "<!-- /variables -->"
+BEGIN, END = "<!-- variables: written by python -m truckapp.docs -->", "<!-- /variables -->"
 
 __all__ = ["variable_table", "readme_path", "update_readme"]
 
@@ -32,7 +31,7 @@ def _default(value, unit) -> str:
 
 def variable_table(model: str) -> str:
     """The Markdown table of a model's parameters, inputs and outputs."""
-    cls = COMPONENTS[model]
+    cls = component(model).model
     lines = ["| variable | causality | unit | default | description |", "|---|---|---|---|---|"]
     for causality, fields_of in (("parameter", cls.Parameters), ("input", cls.Inputs), ("output", cls.Outputs)):
         for f in dataclasses.fields(fields_of):
@@ -45,7 +44,7 @@ def variable_table(model: str) -> str:
 
 
 def readme_path(model: str):
-    return HERE / FMUS[model] / "README.md"
+    return folder_of(model) / "README.md"
 
 
 def update_readme(model: str, write: bool = True) -> bool:
@@ -65,7 +64,7 @@ def update_readme(model: str, write: bool = True) -> bool:
 
 
 def main(argv=None) -> int:
-    for model in (argv or list(FMUS)):
+    for model in (argv or [c.name for c in COMPONENTS]):
         print(readme_path(model), "current" if update_readme(model) else "written")
     return 0
 

@@ -1,39 +1,34 @@
 """The closed loop of Fig. 1: its wiring, its scenarios, and a plain Python loop over it.
 
-:data:`CONNECTIONS` is the wiring of the five components, the one the SSP systems in
-``ssp_models/`` are written from. :data:`SCENARIOS` are the paper's runs (day and
-night, assistant on and off). :func:`simulate_system` is the reference the
-co-simulation is checked against: the same models stepped at T0, every input of a
-communication point taken from the outputs of that same point (the components are
-evaluated in :data:`EVALUATION_ORDER`, sources of direct feedthrough first), then all
-models stepped with those inputs held over the step.
+:data:`CONNECTIONS` is the wiring of the components of :data:`truckapp.components.COMPONENTS`,
+the one the SSP systems in ``ssp_models/`` are written from. :data:`SCENARIOS` are the
+paper's runs (day and night, assistant on and off). :func:`simulate_system` is the
+reference the co-simulation is checked against: the same core models stepped at T0, every
+input of a communication point taken from the outputs of that same point (the components
+are evaluated in :data:`EVALUATION_ORDER`, which follows from the models' feedthrough:
+sources first), then all models stepped with those inputs held over the step.
 """
 from __future__ import annotations
 
 import dataclasses
 import os
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from .controller import AssistController, ControllerParameters
-from .driver import Driver, DriverParameters
-from .feedback import FeedbackParameters, SteeringFeedback
-from .inattention import InattentionMonitor, InattentionParameters
-from .tracks import BUILTIN_TRACKS, resolve_track
-from .vehicle import Truck, TruckParameters
+from orchestrator.algorithm import topological_order
+from truckassist.controller import ControllerParameters
+from truckassist.driver import DriverParameters
+from truckassist.inattention import InattentionParameters
+from truckassist.model import DEFAULT_STEP, InputError
+from truckassist.tracks import BUILTIN_TRACKS, resolve_track
+from truckassist.vehicle import TruckParameters
 
-__all__ = ["COMPONENTS", "CONNECTIONS", "EVALUATION_ORDER", "SystemConfig", "Scenario", "SCENARIOS", "PAPER_SEED",
+from .components import COMPONENTS, component
+
+__all__ = ["CONNECTIONS", "EVALUATION_ORDER", "SystemConfig", "Scenario", "SCENARIOS", "PAPER_SEED",
            "track_values", "simulate_system"]
-
-# component name in the SSP systems (and FMU model name) -> core model
-COMPONENTS = {
-    "Driver": Driver,
-    "Inattention": InattentionMonitor,
-    "AssistController": AssistController,
-    "SteeringFeedback": SteeringFeedback,
-    "TruckKinematics": Truck,
-}
 
 # (source component, output, destination component, input): Fig. 1
 CONNECTIONS = (
@@ -62,24 +57,57 @@ CONNECTIONS = (
     ("Driver", "steering_wheel_angle", "SteeringFeedback", "driver_wheel_angle"),
 )
 
-# truck and driver react to no input at once; the others to the ones before them
-EVALUATION_ORDER = ("TruckKinematics", "Driver", "Inattention", "AssistController", "SteeringFeedback")
 
 
-@dataclass(frozen=True)
+def _evaluation_order() -> tuple[str, ...]:
+    """Components ordered so that every output with direct feedthrough is computed from inputs already known."""
+    names = [c.name for c in COMPONENTS]
+    feeds = {(names.index(src), names.index(dst)) for src, _, dst, inp in CONNECTIONS
+             if any(inp in inputs for inputs in component(dst).model.feedthrough.values())}
+    return tuple(names[i] for i in topological_order(len(names), feeds, names))
+
+
+EVALUATION_ORDER = _evaluation_order()
+
+
 class SystemConfig:
-    """Parameters of the five components of the closed loop."""
+    """The parameters of every component of the closed loop, by the components' keys
+    (``config.truck``, ``config.controller``, ...); defaults where none are given."""
 
-    truck: TruckParameters = field(default_factory=TruckParameters)
-    driver: DriverParameters = field(default_factory=DriverParameters)
-    inattention: InattentionParameters = field(default_factory=InattentionParameters)
-    controller: ControllerParameters = field(default_factory=ControllerParameters)
-    feedback: FeedbackParameters = field(default_factory=FeedbackParameters)
+    __slots__ = ("_by_name",)
 
-    def of(self, component: str):
+    def __init__(self, **by_key: Any):
+        keys = {c.key: c for c in COMPONENTS}
+        unknown = set(by_key) - set(keys)
+        if unknown:
+            raise TypeError(f"SystemConfig: unknown component key(s) {', '.join(sorted(unknown))}")
+        for key, params in by_key.items():
+            if not isinstance(params, keys[key].model.Parameters):
+                raise TypeError(f"SystemConfig: {key} must be {keys[key].model.Parameters.__name__}")
+        self._by_name = {c.name: by_key.get(c.key) or c.model.Parameters() for c in COMPONENTS}
+
+    def __getattr__(self, key: str):
+        for c in COMPONENTS:
+            if c.key == key:
+                return self._by_name[c.name]
+        raise AttributeError(key)
+
+    def of(self, component_name: str):
         """The parameters of a component by its name in the system."""
-        return {"TruckKinematics": self.truck, "Driver": self.driver, "Inattention": self.inattention,
-                "AssistController": self.controller, "SteeringFeedback": self.feedback}[component]
+        return self._by_name[component_name]
+
+    def replace(self, **by_key: Any) -> "SystemConfig":
+        """A copy with the parameters of some components replaced."""
+        return SystemConfig(**{c.key: by_key.get(c.key, self._by_name[c.name]) for c in COMPONENTS})
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, SystemConfig) and self._by_name == other._by_name
+
+    def __hash__(self) -> int:
+        return hash(tuple(self._by_name.values()))
+
+    def __repr__(self) -> str:
+        return f"SystemConfig({', '.join(f'{c.key}={self._by_name[c.name]!r}' for c in COMPONENTS)})"
 
 
 @dataclass(frozen=True)
@@ -88,7 +116,7 @@ class Scenario:
 
     config: SystemConfig
     stop_time: float
-    step: float = 0.02
+    step: float = DEFAULT_STEP
     description: str = ""
 
 
@@ -124,14 +152,14 @@ def track_values(track: str) -> dict[str, str]:
 
     Raises
     ------
-    ValueError
+    InputError
         When ``track`` is neither a built-in track nor a readable CSV track file.
     """
     path = resolve_track(track)
     spec = track if track in BUILTIN_TRACKS else os.path.abspath(track)
     start = path.point_at(0.0)
-    values = {f"{component}.track": spec for component, model in COMPONENTS.items()
-              if "track" in {f.name for f in dataclasses.fields(model.Parameters)}}
+    values = {f"{c.name}.track": spec for c in COMPONENTS
+              if "track" in {f.name for f in dataclasses.fields(c.model.Parameters)}}
     values.update({"TruckKinematics.x0": repr(start.x), "TruckKinematics.y0": repr(start.y),
                    "TruckKinematics.theta0": repr(start.heading)})
     return values
@@ -155,7 +183,7 @@ def simulate_system(config: SystemConfig, stop_time: float, step: float, start_t
         Column ``time`` and ``<Component>.<output>`` for every output of every
         component, one row per communication point, t = start_time + k * step.
     """
-    models = {name: COMPONENTS[name](config.of(name)) for name in EVALUATION_ORDER}
+    models = {name: component(name).model(config.of(name)) for name in EVALUATION_ORDER}
     states = {name: m.initial_state() for name, m in models.items()}
     forced = forced or {}
     inbound = {name: [(src, out, inp) for src, out, dst, inp in CONNECTIONS

@@ -1,10 +1,12 @@
 """The study's statistics: Wilson intervals, t intervals and the grouping of sweep rows."""
 import math
+from dataclasses import asdict
 
 import numpy as np
 import pytest
 
-from truckassist.study import mean_interval, study_table, summarize, wilson_interval
+from truckapp.kpi import RunKpis
+from truckapp.study import mean_interval, study_table, summarize, wilson_interval
 
 
 @pytest.mark.parametrize("k, n, low, high", [
@@ -23,14 +25,19 @@ def test_mean_interval_of_a_known_sample():
     assert (mean, low, high) == pytest.approx((3.0, 3.0 - half, 3.0 + half))
 
 
+def kpis(time_out_of_lane, max_path_error):
+    return asdict(RunKpis(rms_path_error=0.1, max_path_error=max_path_error, time_out_of_lane=time_out_of_lane,
+                          max_lateral_acceleration=1.0, mean_inattention=0.2, warnings=0))
+
+
 def test_summarize_groups_by_scene_and_assistant():
     rows = []
     for seed in range(1, 11):
         for assist in ("false", "true"):
-            rows.append({"ssp": "/x/ssp_models/day_assisted.ssd", "AssistController.assist_enabled": assist,
-                         "Driver.seed": str(seed), "status": "ok", "time_out_of_lane": 1.0 if assist == "false" and seed <= 4 else 0.0,
-                         "max_path_error": 0.5 if assist == "false" else 0.05})
-    rows.append({"ssp": "/x/ssp_models/night_assisted.ssd", "AssistController.assist_enabled": "true",
+            rows.append({"scene": "day", "AssistController.assist_enabled": assist, "Driver.seed": str(seed),
+                         "status": "ok", **kpis(1.0 if assist == "false" and seed <= 4 else 0.0,
+                                                0.5 if assist == "false" else 0.05)})
+    rows.append({"scene": "night", "AssistController.assist_enabled": "true",
                  "Driver.seed": "1", "status": "failed", "error": "x"})
     groups = {(g.scene, g.assistant): g for g in summarize(rows)}
     off, on, night = groups[("day", "off")], groups[("day", "on")], groups[("night", "on")]

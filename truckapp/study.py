@@ -1,7 +1,8 @@
 """The study behind the paper's question: does the assistant keep distracted drivers in lane?
 
-Runs (from a sweep: one row per run) are grouped by scene (day, night) and assistant
-(off, on). For each group: the probability of leaving the lane (a run leaves it when
+Runs (from a sweep: one row per run, with its KPIs and its ``scene``, the road the system
+is bound to, see :func:`scene_of`) are grouped by scene (day, night) and assistant (off,
+on). For each group: the probability of leaving the lane (a run leaves it when
 its time out of lane is positive) with a 95 % Wilson score interval, and the
 distribution of the max path error (mean with a 95 % t interval, median, 95th
 percentile, max).
@@ -9,10 +10,12 @@ percentile, max).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
+
+from .kpi import RunKpis
 
 __all__ = ["GroupResult", "wilson_interval", "mean_interval", "summarize", "study_table", "study_figure"]
 
@@ -65,24 +68,36 @@ class GroupResult:
     max_error_max: float
 
 
-def _scene(row: dict) -> str:
-    return "night" if "night" in Path(str(row["ssp"])).stem else "day"
+def scene_of(system) -> str:
+    """The scene of an SSP system of the closed loop: the track the Inattention component is bound to."""
+    for c in system.components:
+        if c.name == "Inattention":
+            for b in c.bindings:
+                for p in b.parameter_set.parameters:
+                    if p.name == "track":
+                        return str(p.value)
+    return "day"  # the components' default track
 
 
 def _assistant(row: dict) -> str:
     return "on" if str(row["AssistController.assist_enabled"]).lower() in ("true", "1") else "off"
 
 
+def _kpis(row: dict) -> RunKpis:
+    return RunKpis(**{f.name: row[f.name] for f in fields(RunKpis)})
+
+
 def summarize(rows: list[dict]) -> list[GroupResult]:
+    """One result per (scene, assistant) group of sweep rows (each with a ``scene``), day and off first."""
     groups: dict[tuple[str, str], list[dict]] = {}
     for row in rows:
-        groups.setdefault((_scene(row), _assistant(row)), []).append(row)
+        groups.setdefault((row["scene"], _assistant(row)), []).append(row)
     results = []
-    for (scene, assistant) in sorted(groups, key=lambda g: (g[0] != "day", g[1] != "off")):
+    for (scene, assistant) in sorted(groups, key=lambda g: (g[0] != "day", g[0], g[1] != "off")):
         members = groups[(scene, assistant)]
-        ok = [r for r in members if r["status"] == "ok"]
-        left = sum(1 for r in ok if float(r["time_out_of_lane"]) > 0.0)
-        errors = np.array([float(r["max_path_error"]) for r in ok])
+        ok = [_kpis(r) for r in members if r["status"] == "ok"]
+        left = sum(1 for k in ok if k.time_out_of_lane > 0.0)
+        errors = np.array([k.max_path_error for k in ok])
         low, high = wilson_interval(left, len(ok))
         mean, m_low, m_high = mean_interval(errors) if len(errors) else (math.nan,) * 3
         results.append(GroupResult(scene, assistant, len(ok), len(members) - len(ok), left,
@@ -122,8 +137,8 @@ def study_figure(rows: list[dict], results: list[GroupResult], path) -> Path:
     left.set_title("probability of leaving the lane (95 % Wilson CI)", fontsize=10)
     data = []
     for g in results:
-        data.append([float(r["max_path_error"]) for r in rows if r["status"] == "ok"
-                     and _scene(r) == g.scene and _assistant(r) == g.assistant])
+        data.append([_kpis(r).max_path_error for r in rows if r["status"] == "ok"
+                     and r["scene"] == g.scene and _assistant(r) == g.assistant])
     right.boxplot(data, tick_labels=labels, whis=(5, 95), showfliers=True)
     right.set_yscale("log")
     right.set_ylabel("max path error [m]")

@@ -8,12 +8,12 @@ import fmpy
 import numpy as np
 import pytest
 
-from fmus.systems import SSP_MODELS, pack_systems
+from truckapp.systems import SSP_MODELS, pack_systems
 from orchestrator.execution import RunConfig, simulate
 from orchestrator.observer import Recorder
 from orchestrator.single import SingleRun, simulate_single
 from orchestrator.ssp import read_system
-from truckassist.system import SCENARIOS
+from truckapp.system import SCENARIOS
 
 pytestmark = pytest.mark.fmu
 

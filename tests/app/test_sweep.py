@@ -10,21 +10,22 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmus.systems import SSP_MODELS
+from truckapp.systems import SSP_MODELS
 from orchestrator import OrchestratorError
 from orchestrator.execution import Execution, RunConfig
 from orchestrator.observer import Recorder
 from orchestrator.ssp import read_system
-from orchestrator.sweep import SweepSpec, SweepStore, parse_grid, run_sweep, runs_of
+from orchestrator.cli import parse_grid
+from orchestrator.sweep import SweepSpec, SweepStore, run_sweep, runs_of
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 DAY = str(SSP_MODELS / "day_assisted.ssd")
 
 
 def spec(**kw):
     base = dict(ssp=DAY, grid=parse_grid(["AssistController.w_y=0.05,0.1"]), seeds=2, seed_variable="Driver.seed",
                 stop_time=1.0,
-                metrics="truckassist.kpi:kpi_metrics", stats=("TruckKinematics.u",))
+                metrics="truckapp.kpi:kpi_metrics", stats=("TruckKinematics.u",))
     base.update(kw)
     return SweepSpec(**base)
 
@@ -37,9 +38,9 @@ def test_runs_are_the_grid_times_the_seeds_with_stable_ids():
     assert runs_of(spec(seeds=0, grid=()))[0][1] == {}
 
 
-@pytest.mark.parametrize("item", ["w_y=1", "A.b", "A.b=", "=1,2"])
+@pytest.mark.parametrize("item", ["A.b", "A.b=", "=1,2", "A.b=1,,2"])
 def test_bad_grid(item):
-    with pytest.raises(OrchestratorError, match="expected Component.variable=v1,v2"):
+    with pytest.raises(OrchestratorError, match="expected NAME=v1,v2"):
         parse_grid([item])
 
 
@@ -75,7 +76,7 @@ def test_a_failing_run_is_recorded_and_the_sweep_goes_on(built_fmus, tmp_path):
 
 @pytest.mark.fmu
 def test_killed_sweep_loses_no_finished_run_and_resumes(built_fmus, tmp_path):
-    command = [sys.executable, "-m", "orchestrator.cli", "sweep", DAY, "--grid", "AssistController.w_y=0.05,0.1,0.2",
+    command = [sys.executable, "-m", "truckapp.cli", "sweep", DAY, "--grid", "AssistController.w_y=0.05,0.1,0.2",
                "--seeds", "2", "--stop-time", "3", "--workers", "1", "--out", str(tmp_path)]
     child = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                              start_new_session=True)

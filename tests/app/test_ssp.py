@@ -4,10 +4,10 @@ import zipfile
 
 import pytest
 
-from fmus.systems import SSP_MODELS, system_structure, write_systems
+from truckapp.systems import SSP_MODELS, system_structure, write_systems
 from orchestrator import OrchestratorError
 from orchestrator.ssp import pack_ssp, read_ssv, read_system, write_ssd
-from truckassist.system import CONNECTIONS, SCENARIOS
+from truckapp.system import CONNECTIONS, SCENARIOS
 
 
 @pytest.fixture(params=list(SCENARIOS))
@@ -19,7 +19,7 @@ def test_system_files_are_current(tmp_path):
     written = write_systems(tmp_path)
     for path in written:
         committed = SSP_MODELS / path.relative_to(tmp_path)
-        assert committed.read_text() == path.read_text(), f"{committed}: run python -m fmus.systems"
+        assert committed.read_text() == path.read_text(), f"{committed}: run python -m truckapp.systems"
 
 
 def test_project_system_reads_back(scenario):

@@ -31,11 +31,13 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from .controller import ControllerParameters
-from .driver import DriverParameters
-from .inattention import InattentionParameters
+from truckassist.controller import ControllerParameters
+from truckassist.driver import DriverParameters
+from truckassist.inattention import InattentionParameters
+from truckassist.model import DEFAULT_STEP
+from truckassist.vehicle import TruckParameters
+
 from .system import SystemConfig, simulate_system
-from .vehicle import TruckParameters
 
 __all__ = ["paper_model", "error_dependent_pole", "full_loop", "LoopPoint", "StabilityReport", "report",
            "verification_config", "linear_prediction", "simulate_inattentive", "FULL_INATTENTION",
@@ -57,7 +59,7 @@ class LoopPoint:
     """Where the full loop is linearized: gain, step, speed, point of interest."""
 
     w: float = 0.5
-    step: float = 0.02
+    step: float = DEFAULT_STEP
     speed: float = 20.0
     a: float = TruckParameters().a
 
