@@ -1,35 +1,41 @@
 """Co-simulation algorithms: how instances exchange values and step at a fixed macro step.
 
-The algorithms work on any object with the :class:`Slave` interface (FMU instances
-in a run, fakes in the tests). Each slave keeps its connected inputs in
-``in_values`` and the outputs it is read for in ``out_values`` (float arrays, one
-slot per variable); a :class:`Link` copies one output slot into one input slot,
-``factor * value + offset`` (SSP LinearTransformation).
+The algorithms work on any object with the :class:`Slave` interface (FMU instances in a
+run, fakes in the tests). Each slave keeps its connected inputs in ``in_values`` and the
+outputs it is read for in ``out_values`` (float arrays: Reals, Integers, Booleans and
+enumerations, one slot per variable), and String values in ``in_texts`` and
+``out_texts``; a :class:`Link` copies one output slot into one input slot,
+``factor * value + offset`` (unit conversion and SSP LinearTransformation), or through a
+mapping table.
 
 - :class:`Jacobi` (default): at each communication point the outputs are read in the
-  order of the direct-feedthrough graph, so that every input of that point comes
-  from outputs of the same point, then all slaves step from t_k to t_k+1 together.
-- :class:`DelayedJacobi`: all slaves step together, then every output is read once
-  and copied to the inputs; an output with direct feedthrough is then the one
-  computed before its inputs changed, one step late. This is what libcosim's
-  fixed-step algorithm does, kept for comparing with it.
+  order of the direct-feedthrough graph, so that every input of that point comes from
+  outputs of the same point, then all slaves step from t_k to t_k+1 together. Slaves
+  whose outputs depend on each other at once (an algebraic loop) are solved by
+  fixed-point iteration of set and get before the step, until the loop's inputs change
+  by less than the tolerance; a loop that does not converge fails naming its variables
+  and the time.
+- :class:`DelayedJacobi`: all slaves step together, then every output is read once and
+  copied to the inputs; an output with direct feedthrough is then the one computed before
+  its inputs changed, one step late. This is what libcosim's fixed-step algorithm does.
+  It runs any cycle.
 - :class:`GaussSeidel`: the slaves step one after the other in the order of the
   connection graph (cycles cut where the graph is entered), each taking the newest
-  outputs of the ones before it.
+  outputs of the ones before it. It runs any cycle.
 
 Time is t_k = t_0 + k * T0 from an integer step counter, never accumulated.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, Sequence
+from typing import Callable, Protocol, Sequence
 
 import numpy as np
 
 from . import OrchestratorError
 
-__all__ = ["Slave", "Link", "Wiring", "Jacobi", "DelayedJacobi", "GaussSeidel", "ALGORITHMS", "time_grid",
-           "topological_order"]
+__all__ = ["Slave", "Link", "Wiring", "LoopSettings", "LoopError", "Jacobi", "DelayedJacobi", "GaussSeidel",
+           "ALGORITHMS", "time_grid", "topological_order", "strongly_connected"]
 
 
 class Slave(Protocol):
@@ -38,10 +44,11 @@ class Slave(Protocol):
     output_names: Sequence[str]     # one per slot of out_values
     in_values: np.ndarray
     out_values: np.ndarray
-    feedthrough: bool               # whether any output reacts at once to a connected input
+    in_texts: list                  # String inputs and outputs, one per slot
+    out_texts: list
 
-    def set_inputs(self) -> None: ...          # send in_values
-    def get_outputs(self) -> None: ...         # fill out_values
+    def set_inputs(self) -> None: ...          # send in_values and in_texts
+    def get_outputs(self) -> None: ...         # fill out_values and out_texts
     def do_step(self, t: float, h: float) -> None: ...
 
 
@@ -53,6 +60,21 @@ class Link:
     dst_slot: int
     factor: float = 1.0
     offset: float = 0.0
+    text: bool = False                         # a String link: slots of out_texts and in_texts
+    mapping: Callable | None = None            # a table for Integer, Boolean and enumeration values
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """How algebraic loops are solved: until every input of the loop changes by at most
+    ``tolerance * (1 + |value|)`` from one iteration to the next, at most ``max_iterations``."""
+
+    tolerance: float = 1e-10
+    max_iterations: int = 100
+
+
+class LoopError(OrchestratorError):
+    """An algebraic loop did not converge."""
 
 
 def time_grid(start: float, stop: float, step: float) -> tuple[int, np.ndarray]:
@@ -67,57 +89,43 @@ def time_grid(start: float, stop: float, step: float) -> tuple[int, np.ndarray]:
     return n, start + np.arange(n + 1) * step
 
 
-class Wiring:
-    """The links of a system grouped by destination, with the orders the algorithms need.
+def strongly_connected(n: int, edges: set[tuple[int, int]]) -> list[list[int]]:
+    """The strongly connected components of 0..n-1, each sorted, in topological order (sources first)."""
+    successors: list[list[int]] = [[] for _ in range(n)]
+    for a, b in sorted(edges):
+        successors[a].append(b)
+    index, low, on_stack, stack, components = {}, {}, set(), [], []
+    counter = [0]
 
-    Parameters
-    ----------
-    slaves : sequence of Slave
-    links : sequence of Link
-    depends : callable (dst, dst_slot) -> bool
-        Whether some output of slave ``dst`` reacts at once to its input ``dst_slot``.
-    """
+    def visit(v: int) -> None:  # Tarjan's algorithm; the recursion is as deep as the longest chain of FMUs
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on_stack.add(v)
+        for w in successors[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            components.append(sorted(component))
 
-    def __init__(self, slaves, links, depends):
-        self.slaves = list(slaves)
-        n = len(self.slaves)
-        self.links = list(links)
-        self._into: list[list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in range(n)]
-        groups: dict[tuple[int, int], list[Link]] = {}
-        for link in self.links:
-            groups.setdefault((link.dst, link.src), []).append(link)
-        for (dst, src), group in groups.items():
-            self._into[dst].append((src, np.array([g.src_slot for g in group]), np.array([g.dst_slot for g in group]),
-                                    np.array([g.factor for g in group]), np.array([g.offset for g in group])))
-        feed_edges = {(l.src, l.dst) for l in self.links if depends(l.dst, l.dst_slot)}
-        self.feedthrough_order = topological_order(n, feed_edges, [s.name for s in self.slaves])
-        position = {s: i for i, s in enumerate(self.feedthrough_order)}
-        # set before reading outputs: slaves whose outputs react to their inputs
-        self.set_early = [any(depends(i, l.dst_slot) for l in self.links if l.dst == i) for i in range(n)]
-        # set (again) after all outputs are read: the others, and those fed by a later slave
-        self.set_late = [not self.set_early[i] or any(position[l.src] > position[i] for l in self.links if l.dst == i)
-                         for i in range(n)]
-        self.connection_order = topological_order(n, {(l.src, l.dst) for l in self.links},
-                                                  [s.name for s in self.slaves], cycles_allowed=True)
-
-    def pull_inputs(self, dst: int) -> None:
-        """Copy the connected outputs into ``in_values`` of slave ``dst``."""
-        values = self.slaves[dst].in_values
-        for src, src_slots, dst_slots, factor, offset in self._into[dst]:
-            values[dst_slots] = self.slaves[src].out_values[src_slots] * factor + offset
-
-    def exchange(self) -> None:
-        """Make every input consistent with the outputs of this communication point."""
-        for i in self.feedthrough_order:
-            slave = self.slaves[i]
-            if self.set_early[i]:
-                self.pull_inputs(i)
-                slave.set_inputs()
-            slave.get_outputs()
-        for i, slave in enumerate(self.slaves):
-            if self.set_late[i]:
-                self.pull_inputs(i)
-                slave.set_inputs()
+    for v in range(n):
+        if v not in index:
+            visit(v)
+    # Tarjan yields sinks first; order the condensation by Kahn, ties by lowest member
+    position = {v: k for k, comp in enumerate(components) for v in comp}
+    condensed = {(position[a], position[b]) for a, b in edges if position[a] != position[b]}
+    order = topological_order(len(components), condensed, [str(c) for c in components])
+    return [components[k] for k in order]
 
 
 def topological_order(n: int, edges: set[tuple[int, int]], names: list[str], cycles_allowed: bool = False) -> list[int]:
@@ -148,18 +156,119 @@ def topological_order(n: int, edges: set[tuple[int, int]], names: list[str], cyc
     return order
 
 
+class Wiring:
+    """The links of a system grouped by destination, with the orders the algorithms need.
+
+    Parameters
+    ----------
+    slaves : sequence of Slave
+    links : sequence of Link
+    depends : callable (dst, dst_slot) -> bool
+        Whether some output of slave ``dst`` reacts at once to its numeric input ``dst_slot``
+        (String inputs are taken to).
+    loops : LoopSettings
+    """
+
+    def __init__(self, slaves, links, depends, loops: LoopSettings = LoopSettings()):
+        self.slaves = list(slaves)
+        n = len(self.slaves)
+        self.links = list(links)
+        self.loops = loops
+        self._into: list[list] = [[] for _ in range(n)]
+        self._slow: list[list[Link]] = [[] for _ in range(n)]   # String links and mapped values
+        groups: dict[tuple[int, int], list[Link]] = {}
+        for link in self.links:
+            if link.text or link.mapping is not None:
+                self._slow[link.dst].append(link)
+            else:
+                groups.setdefault((link.dst, link.src), []).append(link)
+        for (dst, src), group in groups.items():
+            self._into[dst].append((src, np.array([g.src_slot for g in group]), np.array([g.dst_slot for g in group]),
+                                    np.array([g.factor for g in group]), np.array([g.offset for g in group])))
+        feeds = {(l.src, l.dst) for l in self.links if l.text or depends(l.dst, l.dst_slot)}
+        self.groups = strongly_connected(n, feeds)   # evaluation order of Jacobi: single slaves and loops
+        self.cycles = [g for g in self.groups if len(g) > 1 or (g[0], g[0]) in feeds]
+        position = {s: k for k, g in enumerate(self.groups) for s in g}
+        fed_at_once = {l.dst for l in self.links if l.text or depends(l.dst, l.dst_slot)}
+        # set before reading outputs: slaves whose outputs react to their inputs
+        self.set_early = [i in fed_at_once for i in range(n)]
+        # set (again) after all outputs are read: the others, and those fed by a later slave
+        self.set_late = [not self.set_early[i] or any(position[l.src] > position[i] for l in self.links if l.dst == i)
+                         for i in range(n)]
+        self.connection_order = topological_order(n, {(l.src, l.dst) for l in self.links},
+                                                  [s.name for s in self.slaves], cycles_allowed=True)
+        self.loop_solves = 0           # how often a loop was solved, and the iterations it took
+        self.loop_iterations = 0
+        self.loop_max_iterations = 0
+
+    def pull_inputs(self, dst: int) -> None:
+        """Copy the connected outputs into ``in_values`` and ``in_texts`` of slave ``dst``."""
+        values = self.slaves[dst].in_values
+        for src, src_slots, dst_slots, factor, offset in self._into[dst]:
+            values[dst_slots] = self.slaves[src].out_values[src_slots] * factor + offset
+        for link in self._slow[dst]:
+            source = self.slaves[link.src]
+            if link.text:
+                self.slaves[dst].in_texts[link.dst_slot] = source.out_texts[link.src_slot]
+            else:
+                values[link.dst_slot] = link.mapping(source.out_values[link.src_slot])
+
+    def _loop_inputs(self, group: list[int]) -> np.ndarray:
+        inside = set(group)
+        return np.concatenate([self.slaves[i].in_values[[l.dst_slot for l in self.links if l.dst == i and
+                                                         l.src in inside and not l.text]] for i in group])
+
+    def _solve_loop(self, group: list[int], t: float) -> None:
+        previous = None
+        for iteration in range(1, self.loops.max_iterations + 1):
+            for i in group:
+                self.pull_inputs(i)
+                self.slaves[i].set_inputs()
+                self.slaves[i].get_outputs()
+            values = self._loop_inputs(group)
+            if previous is not None and np.all(np.abs(values - previous) <= self.loops.tolerance * (1.0 + np.abs(values))):
+                self.loop_solves += 1
+                self.loop_iterations += iteration
+                self.loop_max_iterations = max(self.loop_max_iterations, iteration)
+                return
+            previous = values
+        names = [f"{self.slaves[i].name}.{self.slaves[i].input_names[l.dst_slot]}" for i in group
+                 for l in self.links if l.dst == i and l.src in group and not l.text]
+        change = float(np.max(np.abs(values - previous)))
+        raise LoopError(f"the algebraic loop of {', '.join(self.slaves[i].name for i in group)} did not converge at "
+                        f"t = {t:g} s: after {self.loops.max_iterations} iterations {', '.join(names)} still change "
+                        f"by up to {change:.3g}")
+
+    def exchange(self, t: float) -> None:
+        """Make every input consistent with the outputs of this communication point."""
+        for group in self.groups:
+            if group in self.cycles:
+                self._solve_loop(group, t)
+                continue
+            i = group[0]
+            slave = self.slaves[i]
+            if self.set_early[i]:
+                self.pull_inputs(i)
+                slave.set_inputs()
+            slave.get_outputs()
+        for i, slave in enumerate(self.slaves):
+            if self.set_late[i]:
+                self.pull_inputs(i)
+                slave.set_inputs()
+
+
 class Jacobi:
     """All slaves step together; inputs come from the outputs of the same communication point."""
 
     name = "jacobi"
 
-    def initialize(self, wiring: Wiring) -> None:
-        wiring.exchange()
+    def initialize(self, wiring: Wiring, t: float) -> None:
+        wiring.exchange(t)
 
     def step(self, wiring: Wiring, t: float, h: float) -> None:
         for slave in wiring.slaves:
             slave.do_step(t, h)
-        wiring.exchange()
+        wiring.exchange(t + h)
 
 
 class DelayedJacobi(Jacobi):
@@ -167,9 +276,19 @@ class DelayedJacobi(Jacobi):
 
     name = "jacobi-delayed"
 
+    def initialize(self, wiring: Wiring, t: float) -> None:
+        try:  # consistent start values where the loops converge; the delay breaks those that do not
+            wiring.exchange(t)
+        except LoopError:
+            self._read_then_set(wiring)
+
     def step(self, wiring: Wiring, t: float, h: float) -> None:
         for slave in wiring.slaves:
             slave.do_step(t, h)
+        self._read_then_set(wiring)
+
+    @staticmethod
+    def _read_then_set(wiring: Wiring) -> None:
         for slave in wiring.slaves:
             slave.get_outputs()
         for i, slave in enumerate(wiring.slaves):
@@ -177,7 +296,7 @@ class DelayedJacobi(Jacobi):
             slave.set_inputs()
 
 
-class GaussSeidel(Jacobi):
+class GaussSeidel(DelayedJacobi):
     """Slaves step one after another in the order of the connection graph."""
 
     name = "gauss-seidel"

@@ -130,22 +130,30 @@ class RunReport:
                 f"({1e3 * self.wall / max(self.steps, 1):.2f} ms per step): {self.csv}")
 
 
+def result_name(name: str, fallback: str) -> str:
+    """A file name for a system's results that stays in the output folder, whatever the SSD calls it."""
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in (name or "")).strip("._")
+    return safe or fallback
+
+
 def run_system(ssp: Path, config: RunConfig, record: list[str] | None, out_dir: Path) -> RunReport:
     """Run one system, recording ``record`` (default every output) into ``out_dir/<name>.csv``."""
-    system = read_system(ssp)
-    name = system.name or Path(ssp).stem
-    csv = Path(out_dir) / f"{name}.csv"
-    recorder = Recorder(record or None, csv)
-    execution = Execution(system, config)
-    started = time.perf_counter()
-    try:
-        execution.run([recorder])
-    except SlaveError as e:
-        print_warnings(execution.warnings())
-        raise SlaveError(f"{e} (results up to then in {csv})", e.fatal) from None
-    finally:
-        execution.close()
-    return RunReport(name, recorder.result, csv, time.perf_counter() - started, execution.warnings())
+    with read_system(ssp) as system:
+        name = result_name(system.name, Path(ssp).stem)
+        csv = Path(out_dir) / f"{name}.csv"
+        recorder = Recorder(record or None, csv)
+        execution = Execution(system, config)
+        started = time.perf_counter()
+        try:
+            execution.run([recorder])
+        except SlaveError as e:
+            print_warnings(execution.warnings())
+            raise SlaveError(f"{e} (results up to then in {csv})", e.fatal) from None
+        finally:
+            execution.close()
+        if execution.terminated is not None:
+            print(f"orchestrator: note: {execution.terminated}; the run ends there", file=sys.stderr)
+        return RunReport(name, recorder.result, csv, time.perf_counter() - started, execution.warnings())
 
 
 def print_warnings(warnings: list[tuple[str, str]]) -> None:
@@ -169,41 +177,53 @@ def _info_arguments(p):
 
 
 def _cmd_info(args) -> int:
-    system = read_system(args.ssp)
-    execution = Execution(system, RunConfig(stop_time=args.stop_time, step=args.step), times_required=False)
-    try:
-        e = execution.experiment
-
-        def shown(value):
-            return f"{value:g} s" if value is not None else "none"
-
-        print(f"system {system.name} ({system.path})")
-        print(f"  experiment: start {shown(e.start)}, stop {shown(e.stop)}, step {shown(e.step)}")
-        print(f"    from: start {e.origin['start']}, stop {e.origin['stop']}, step {e.origin['step']}")
-        for problem in e.problems:
-            print(f"  a run needs: {problem}")
-        print("components:")
-        for c in system.components:
-            model = execution.component_models[c.name]
-            sources = ", ".join(b.source or "inline" for b in c.bindings) or "none"
-            print(f"  {c.name}: {model.path} ({len(execution.start_values[c.name])} values set from {sources})")
-        print("connections:")
-        for k in system.connections:
-            t = k.transformation
-            scale = f"  (x {t.factor:g} + {t.offset:g})" if t else ""
-            print(f"  {k.start} -> {k.end}{scale}")
-        print("parameters:")
-        for c in system.components:
-            for name, value in execution.start_values[c.name].items():
-                print(f"  {c.name}.{name} = {value!r}")
-        print("unconnected inputs (at their start values):")
-        for c in system.components:
-            for v in execution.component_models[c.name].description.modelVariables:
-                if v.causality == "input" and (c.name, v.name) not in execution.links_by_name:
-                    print(f"  {c.name}.{v.name} = {execution.start_values[c.name].get(v.name, v.start)}")
-    finally:
-        execution.close()
+    with read_system(args.ssp) as system:
+        execution = Execution(system, RunConfig(stop_time=args.stop_time, step=args.step), times_required=False)
+        try:
+            _print_info(system, execution)
+        finally:
+            execution.close()
     return 0
+
+
+def _print_info(system, execution) -> None:
+    e, flat = execution.experiment, execution.flat
+
+    def shown(value):
+        return f"{value:g} s" if value is not None else "none"
+
+    print(f"system {system.name} ({system.where()}, SSP {system.version})")
+    print(f"  experiment: start {shown(e.start)}, stop {shown(e.stop)}, step {shown(e.step)}")
+    print(f"    from: start {e.origin['start']}, stop {e.origin['stop']}, step {e.origin['step']}")
+    for problem in e.problems:
+        print(f"  a run needs: {problem}")
+    print("components:")
+    for name, c in flat.components.items():
+        sources = ", ".join(b.source or "inline" for b in c.element.bindings) or "none"
+        print(f"  {name}: {c.model.shown} ({len(execution.start_values[name])} values set; bindings: {sources})")
+    print("connections (FMU to FMU, through every level):")
+    for r in flat.routes:
+        scale = f"  (x {r.affine.factor:g} + {r.affine.offset:g})" if not r.affine.is_identity else ""
+        print(f"  {r.start} -> {r.end}{scale}")
+    parameters = flat.system_parameters()
+    if parameters:
+        print("system parameters:")
+        for name, value in parameters.items():
+            print(f"  {name} = {value!r}")
+    print("values set:")
+    for name, values in execution.start_values.items():
+        for variable, value in values.items():
+            print(f"  {name}.{variable} = {value!r}")
+    print("unconnected inputs (at their start values):")
+    for qualified in flat.unconnected_inputs():
+        component, v = execution.variable(qualified, "input")
+        print(f"  {qualified} = {execution.start_values[component].get(v.name, v.start)}")
+    cycles = execution.cycles
+    if cycles:
+        print("algebraic loops (outputs that depend on each other at once):")
+        for group in cycles:
+            print(f"  {', '.join(group)}: jacobi solves it by fixed-point iteration at every communication point; "
+                  f"jacobi-delayed and gauss-seidel break it by a step of delay")
 
 
 # -- check ----------------------------------------------------------------------------------

@@ -1,14 +1,17 @@
 """An execution: an SSP system of FMUs run at a fixed macro step T0.
 
-:class:`Execution` loads each FMU file once (:class:`~orchestrator.instance.FmuModel`),
-instantiates every component, applies the parameter bindings of the SSD (component
-bindings in order, then system bindings, then the run's own ``set`` values),
-initializes with the connections propagated, then steps t_k = t_0 + k T0 with the
-chosen algorithm, telling its observers after every communication point. Instances
-are terminated and freed, and observers finished, also when the run fails.
+:class:`Execution` flattens the system (:mod:`orchestrator.structure`: qualified component
+names, routes through every level, start values from the bindings of every level and
+from the run's own values), loads each FMU file once
+(:class:`~orchestrator.instance.FmuModel`), instantiates every component, initializes with
+the connections propagated (and algebraic loops solved), then steps
+t_k = t_0 + k T0 with the chosen algorithm, telling its observers after every
+communication point. Instances are terminated and freed, and observers finished, also
+when the run fails. An FMU that discards a step and asks to terminate ends the run
+normally at that point (:attr:`Execution.terminated` says who and when).
 
-Everything wrong with the system is found before the first step, and reported
-as one :class:`~orchestrator.OrchestratorError` naming the file and element.
+Everything wrong with the system is found before the first step, and reported as one
+:class:`~orchestrator.OrchestratorError` naming the file and element.
 """
 from __future__ import annotations
 
@@ -18,25 +21,31 @@ from pathlib import Path
 import numpy as np
 
 from . import OrchestratorError
-from .algorithm import ALGORITHMS, Link, Wiring, time_grid
+from .algorithm import ALGORITHMS, Link, LoopSettings, Wiring, time_grid
 from .experiment import Times, fmu_times, resolve_experiment
-from .instance import FmuInstance, FmuModel, SlaveError, finite_problem
+from .instance import FmuInstance, FmuModel, SlaveError, SlaveTerminated, finite_problem
 from .observer import Observer
 from .ssp import SystemStructure
-from .values import convert_value, settable_problem
+from .structure import FlatSystem, flatten
 
 __all__ = ["RunConfig", "Execution", "simulate"]
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    """How to run a system; ``None`` takes the SSD's (then the FMUs') default."""
+    """How to run a system; ``None`` takes the SSD's (then the FMUs') default.
+
+    ``values`` (name -> value, names relative to the root system: ``Component.variable``,
+    ``Sub.Component.variable`` or a system connector) are applied over every binding.
+    """
 
     stop_time: float | None = None
     step: float | None = None
     algorithm: str = "jacobi"
-    values: dict[str, str] = field(default_factory=dict)   # "Component.variable" -> value, applied last
+    values: dict[str, object] = field(default_factory=dict)
     start_time: float | None = None
+    loop_tolerance: float = LoopSettings.tolerance
+    loop_iterations: int = LoopSettings.max_iterations
 
 
 class Execution:
@@ -46,6 +55,9 @@ class Execution:
     ----------
     system : SystemStructure
     config : RunConfig
+    times_required : bool
+        False: prepare also when start, stop or step cannot be resolved (``info``); the
+        problems are in ``experiment.problems`` and a run raises the first.
     """
 
     def __init__(self, system: SystemStructure, config: RunConfig = RunConfig(), times_required: bool = True):
@@ -54,34 +66,32 @@ class Execution:
         self.system = system
         self.config = config
         self.algorithm = ALGORITHMS[config.algorithm]()
-        where = str(system.path) if system.path else system.name
-        self._where = where
+        self._where = system.where()
         self.models: dict[Path, FmuModel] = {}
-        self.component_models: dict[str, FmuModel] = {}
         self.instances: list[FmuInstance] = []
         self._all_instances: list[FmuInstance] = []   # also the freed ones: their messages stay readable
+        self.terminated: SlaveTerminated | None = None
         try:
-            self._prepare(config, times_required)
+            self._prepare(times_required)
         except Exception:
             self.close()
             raise
 
-    def _prepare(self, config: RunConfig, times_required: bool) -> None:
-        where = self._where
-        system = self.system
-        for c in system.components:
-            path = system.resolve(c.source)
-            if path not in self.models:
-                if not path.is_file():
-                    raise OrchestratorError(f"{where}: component '{c.name}': FMU '{c.source}' not found ({path})")
-                self.models[path] = FmuModel(path)
-            self.component_models[c.name] = self.models[path]
+    def _load(self, path: Path, where: str) -> FmuModel:
+        if path not in self.models:
+            if not path.is_file():
+                raise OrchestratorError(f"{where}: FMU '{self.system.display(path)}' not found")
+            self.models[path] = FmuModel(path, self.system.display(path))
+        return self.models[path]
+
+    def _prepare(self, times_required: bool) -> None:
+        self.flat: FlatSystem = flatten(self.system, self._load)
+        self.component_models = {name: c.model for name, c in self.flat.components.items()}
         self.experiment = self._experiment(times_required)
         self.start_time, self.stop_time, self.step = self.experiment.start, self.experiment.stop, self.experiment.step
         if not self.experiment.problems:
             self.n_steps, self.times = time_grid(self.start_time, self.stop_time, self.step)
-        self.start_values = self._start_values()
-        self.links_by_name = self._links()
+        self.start_values = self.flat.start_values(self.config.values)
         self._recorded: list[str] = []
         self._wiring = None
         self._check_unconnected_inputs()
@@ -96,102 +106,85 @@ class Execution:
         return experiment.require() if require else experiment
 
     def variable(self, qualified: str, where: str):
-        """(component, variable description) of ``Component.variable``."""
-        component, _, name = qualified.partition(".")
-        if component not in self.component_models:
-            raise OrchestratorError(f"{where}: no component '{component}' in {self._where}")
-        v = self.component_models[component].variables.get(name)
-        if v is None:
-            raise OrchestratorError(f"{where}: component '{component}' ({self.component_models[component].path.name}) "
-                                    f"has no variable '{name}'")
-        return component, v
-
-    def _start_values(self, run_values: dict[str, str] | None = None) -> dict[str, dict[str, object]]:
-        values: dict[str, dict[str, object]] = {c.name: {} for c in self.system.components}
-
-        def put(qualified, value, where):
-            component, v = self.variable(qualified, where)
-            problem = settable_problem(v)
-            if problem:
-                raise OrchestratorError(f"{where}: '{qualified}' {problem}")
-            values[component][v.name] = convert_value(v.type, value, f"{where}: '{qualified}'")
-
-        for c in self.system.components:
-            for b in c.bindings:
-                for p in b.parameter_set.parameters:
-                    where = f"{b.parameter_set.source or self._where}: parameter '{p.name}'"
-                    put(f"{c.name}.{b.prefix}{p.name}", p.value, where)
-        for b in self.system.bindings:
-            for p in b.parameter_set.parameters:
-                put(f"{b.prefix}{p.name}", p.value, f"{b.parameter_set.source or self._where}: parameter '{p.name}'")
-        for qualified, text in (self.config.values if run_values is None else run_values).items():
-            put(qualified, text, f"value {qualified} = {text}")
-        return values
-
-    def _links(self) -> dict[tuple[str, str], list[tuple[str, str, float, float]]]:
-        """(dst component, input) -> [(src component, output, factor, offset)] from the SSD."""
-        links: dict[tuple[str, str], list] = {}
-        for k in self.system.connections:
-            where = f"{self._where}: connection {k.start} -> {k.end}"
-            _, out = self.variable(k.start, where)
-            _, inp = self.variable(k.end, where)
-            if out.causality != "output":
-                raise OrchestratorError(f"{where}: '{k.start}' is an {out.causality}, not an output")
-            if inp.causality != "input":
-                raise OrchestratorError(f"{where}: '{k.end}' is an {inp.causality}, not an input")
-            if out.type != inp.type:
-                raise OrchestratorError(f"{where}: connects a {out.type} to a {inp.type}")
-            if out.type == "String":
-                raise OrchestratorError(f"{where}: String connections are not supported")
-            if k.transformation is not None and out.type != "Real":
-                raise OrchestratorError(f"{where}: a LinearTransformation needs Real connectors")
-            if out.unit and inp.unit and out.unit != inp.unit:
-                raise OrchestratorError(f"{where}: units differ ({out.unit} -> {inp.unit}); unit conversion is not supported")
-            if (k.end_element, k.end_connector) in links:
-                raise OrchestratorError(f"{where}: input '{k.end}' is connected twice")
-            t = k.transformation
-            links[(k.end_element, k.end_connector)] = (k.start_element, k.start_connector,
-                                                       t.factor if t else 1.0, t.offset if t else 0.0)
-        return links
+        """(component, fmpy variable) of ``Component.variable``."""
+        return self.flat.variable(qualified, where)
 
     def _check_unconnected_inputs(self) -> None:
-        for component, model in self.component_models.items():
-            for v in model.description.modelVariables:
-                if v.causality == "input" and (component, v.name) not in self.links_by_name \
-                        and v.start is None and v.name not in self.start_values[component]:
-                    raise OrchestratorError(f"{self._where}: input '{component}.{v.name}' is not connected "
-                                            f"and has no start value")
+        for qualified in self.flat.unconnected_inputs():
+            component, v = self.variable(qualified, "input")
+            if v.start is None and v.name not in self.start_values[component]:
+                raise OrchestratorError(f"{self._where}: input '{qualified}' is not connected and has no start value")
+
+    @property
+    def cycles(self) -> list[list[str]]:
+        """The algebraic loops of the system: components whose outputs depend on each other at once."""
+        wiring = self._wiring_of_routes()
+        return [[self._names[i] for i in group] for group in wiring.cycles]
+
+    def _wiring_of_routes(self):
+        """A wiring of placeholders, for what the structure implies before anything is instantiated."""
+        self._names = list(self.flat.components)
+        index = {n: i for i, n in enumerate(self._names)}
+
+        class Placeholder:
+            def __init__(self, name):
+                self.name, self.input_names, self.output_names = name, [], []
+
+        slaves = [Placeholder(n) for n in self._names]
+        links, inputs = [], []
+        for r in self.flat.routes:
+            links.append(Link(index[r.src], 0, index[r.dst], len(inputs), text=r.type == "String"))
+            inputs.append((r.dst, r.dst_variable))
+        model = self.component_models
+        return Wiring(slaves, links, lambda dst, slot: model[inputs[slot][0]].depends_on(inputs[slot][1]))
 
     # -- what observers read ---------------------------------------------------------
     def output_variables(self) -> list[str]:
-        return [f"{c.name}.{v.name}" for c in self.system.components
-                for v in self.component_models[c.name].description.modelVariables if v.causality == "output"]
+        """Every output of every component, and the root system's output connectors."""
+        names = [f"{name}.{v.name}" for name, c in self.flat.components.items()
+                 for v in c.model.description.modelVariables if v.causality == "output"]
+        return names + list(self.flat.outputs)
 
     def variable_type(self, qualified: str) -> str:
+        if qualified in self.flat.outputs:
+            component, variable, _ = self.flat.outputs[qualified]
+            qualified = f"{component}.{variable}"
         return self.variable(qualified, "recorded variable")[1].type
 
-    def value_source(self, qualified: str) -> tuple[np.ndarray, int]:
-        """The array and slot where the current value of a variable is kept."""
+    def value_source(self, qualified: str):
+        """(container, slot, map) where the current value of a variable (or of a root output connector) is
+        kept: ``container[slot]``, to be passed through ``map`` (an Affine) unless it is None."""
+        scale = None
+        if qualified in self.flat.outputs:
+            component, variable, scale = self.flat.outputs[qualified]
+            qualified = f"{component}.{variable}"
         component, v = self.variable(qualified, "recorded variable")
         instance = self._instance[component]
-        if v.name in instance.output_names:
-            return instance.out_values, instance.output_names.index(v.name)
-        return instance.in_values, instance.input_names.index(v.name)
+        for names, container in ((instance.output_names, instance.out_values), (instance.input_names, instance.in_values),
+                                 (instance.text_output_names, instance.out_texts),
+                                 (instance.text_input_names, instance.in_texts)):
+            if v.name in names:
+                return container, names.index(v.name), None if scale is None or scale.is_identity else scale
+        raise OrchestratorError(f"recorded variable '{qualified}' is not exchanged")  # pragma: no cover
 
     # -- the run ---------------------------------------------------------------------
     def _instantiate(self, recorded: list[str]) -> Wiring:
-        names = [c.name for c in self.system.components]
+        names = list(self.flat.components)
         index = {n: i for i, n in enumerate(names)}
         read: dict[str, list[str]] = {n: [] for n in names}
         inputs: dict[str, list[str]] = {n: [] for n in names}
-        for (dst, inp), (src, out, _, _) in self.links_by_name.items():
-            if out not in read[src]:
-                read[src].append(out)
-            inputs[dst].append(inp)
+        for r in self.flat.routes:
+            if r.src_variable not in read[r.src]:
+                read[r.src].append(r.src_variable)
+            inputs[r.dst].append(r.dst_variable)
         for qualified in recorded:
-            component, v = self.variable(qualified, "recorded variable")
-            if v.name not in read[component] and v.name not in inputs[component]:
-                read[component].append(v.name)
+            if qualified in self.flat.outputs:
+                component, name, _ = self.flat.outputs[qualified]
+            else:
+                component, v = self.variable(qualified, "recorded variable")
+                name = v.name
+            if name not in read[component] and name not in inputs[component]:
+                read[component].append(name)
         self._instance = {}
         self._all_instances = []
         for name in names:
@@ -199,24 +192,28 @@ class Execution:
             self.instances.append(instance)
             self._all_instances.append(instance)
             self._instance[name] = instance
-            model = self.component_models[name]
-            instance.prepare(inputs[name], read[name], any(model.depends_on(i) for i in inputs[name]))
+            instance.prepare(inputs[name], read[name])
         links = []
-        for (dst, inp), (src, out, factor, offset) in self.links_by_name.items():
-            links.append(Link(index[src], self._instance[src].output_names.index(out),
-                              index[dst], self._instance[dst].input_names.index(inp), factor, offset))
+        for r in self.flat.routes:
+            src, dst = self._instance[r.src], self._instance[r.dst]
+            text = r.type == "String"
+            src_slot = (src.text_output_names if text else src.output_names).index(r.src_variable)
+            dst_slot = (dst.text_input_names if text else dst.input_names).index(r.dst_variable)
+            links.append(Link(index[r.src], src_slot, index[r.dst], dst_slot, r.affine.factor, r.affine.offset, text,
+                              r.mapping))
+        loops = LoopSettings(self.config.loop_tolerance, self.config.loop_iterations)
         return Wiring(self.instances, links,
-                      lambda dst, slot: self.instances[dst].model.depends_on(self.instances[dst].input_names[slot]))
+                      lambda dst, slot: self.instances[dst].model.depends_on(self.instances[dst].input_names[slot]),
+                      loops)
 
-    def run(self, observers: list[Observer] = (), values: dict[str, str] | None = None, keep: bool = False) -> int:
+    def run(self, observers: list[Observer] = (), values: dict[str, object] | None = None, keep: bool = False) -> int:
         """Run the system; returns the number of steps made.
 
         Parameters
         ----------
         observers : list of Observer
         values : dict, optional
-            ``Component.variable`` -> value for this run, over the SSD's bindings and the
-            config's values.
+            Values for this run, over the SSD's bindings and the config's values.
         keep : bool
             Keep the instances after a successful run: the next run resets them with
             fmi2Reset instead of instantiating again (a sweep's worker does this).
@@ -230,7 +227,8 @@ class Execution:
         self.experiment.require()
         recorded = [v for o in observers for v in o.wants(self)]
         if values is not None:
-            self.start_values = self._start_values({**self.config.values, **values})
+            self.start_values = self.flat.start_values({**self.config.values, **values})
+        self.terminated = None
         k = 0
         error = None
         started = []
@@ -250,10 +248,10 @@ class Execution:
                     instance.set_start_values(self.start_values[instance.name])
                 for instance in self.instances:
                     instance.enter_initialization()
-                self.algorithm.initialize(wiring)
+                self.algorithm.initialize(wiring, self.times[0])
                 for instance in self.instances:
                     instance.exit_initialization()
-                wiring.exchange()
+                wiring.exchange(self.times[0])
                 self._check_finite(self.times[0])
             except SlaveError as e:
                 raise OrchestratorError(f"{self._where}: initialization failed: {e}") from None
@@ -263,11 +261,17 @@ class Execution:
                 o.observed(0, self.times[0])
             for k in range(1, self.n_steps + 1):
                 t = self.times[k - 1]
-                self.algorithm.step(wiring, t, self.times[k] - t)
+                try:
+                    self.algorithm.step(wiring, t, self.times[k] - t)
+                except SlaveTerminated as stop:
+                    self.terminated = stop
+                    k -= 1
+                    break
                 self._check_finite(self.times[k])
                 for o in observers:
                     o.observed(k, self.times[k])
-            k = self.n_steps
+            else:
+                k = self.n_steps
         except OrchestratorError as e:
             error = e
             raise
@@ -275,9 +279,15 @@ class Execution:
             np.seterr(**errors)
             for o in started:
                 o.finished(k, error)
-            if error is not None or not keep:
+            if error is not None or not keep or self.terminated is not None:
                 self._free_instances()
         return k
+
+    @property
+    def loop_statistics(self) -> tuple[int, int, int]:
+        """(times a loop was solved, iterations in all, most iterations of one solve) of the last run."""
+        w = self._wiring
+        return (w.loop_solves, w.loop_iterations, w.loop_max_iterations) if w is not None else (0, 0, 0)
 
     def _free_instances(self) -> None:
         for instance in self.instances:

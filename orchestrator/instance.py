@@ -4,13 +4,17 @@
 instances use it. :class:`FmuInstance` is one instantiated co-simulation slave. Its
 values go in and out through value-reference and value arrays prepared once
 (:meth:`FmuInstance.prepare`), one raw fmi2Get/Set call per variable type per
-exchange, with no per-step allocation. Every failing FMI call raises
-:class:`SlaveError` naming the instance, the call, the time and what the FMU logged.
+exchange, with no per-step allocation for numbers (Reals, Integers, Booleans,
+enumerations; Strings go through a list). Every failing FMI call raises
+:class:`SlaveError` naming the instance, the call, the time and what the FMU logged;
+a step the FMU discards because it wants to stop (fmi2Discard with
+fmi2Terminated = true, FMI 2.0 4.2.3) raises :class:`SlaveTerminated` instead, which
+ends a run normally.
 """
 from __future__ import annotations
 
 import shutil
-from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p
+from ctypes import POINTER, byref, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
 from pathlib import Path
 
 import fmpy
@@ -22,9 +26,12 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFre
 from . import OrchestratorError
 from .messages import STATUS_NAMES, MessageLog
 
-__all__ = ["FmuModel", "FmuInstance", "SlaveError", "finite_problem"]
+__all__ = ["FmuModel", "FmuInstance", "SlaveError", "SlaveTerminated", "finite_problem"]
 
-_CTYPES = {"Real": (c_double, np.float64), "Integer": (c_int, np.int32), "Boolean": (c_int, np.int32)}
+# FMI 2.0 type -> (ctypes element, numpy buffer type, the fmi2Get/Set suffix)
+_CTYPES = {"Real": (c_double, np.float64, "Real"), "Integer": (c_int, np.int32, "Integer"),
+           "Enumeration": (c_int, np.int32, "Integer"), "Boolean": (c_int, np.int32, "Boolean")}
+_FMI2_TERMINATED = 2  # fmi2StatusKind fmi2Terminated
 
 
 class SlaveError(OrchestratorError):
@@ -33,6 +40,15 @@ class SlaveError(OrchestratorError):
     def __init__(self, message: str, fatal: bool = False):
         super().__init__(message)
         self.fatal = fatal
+
+
+class SlaveTerminated(OrchestratorError):
+    """An FMU discarded a step and asked to terminate: the run ends there, normally."""
+
+    def __init__(self, instance: str, time: float):
+        super().__init__(f"{instance} asked to terminate at t = {time:g} s (fmi2Discard, fmi2Terminated)")
+        self.instance = instance
+        self.time = time
 
 
 class FmuModel:
@@ -44,18 +60,20 @@ class FmuModel:
         When the file is missing, not an FMU, or not an FMI 2.0 co-simulation FMU.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, shown: str | None = None):
         self.path = Path(path)
+        self.shown = shown or str(path)   # the file as the user knows it (``archive.ssp:resources/x.fmu``)
         if not self.path.is_file():
-            raise OrchestratorError(f"{self.path}: FMU not found")
+            raise OrchestratorError(f"{self.shown}: FMU not found")
         try:
             self.description = fmpy.read_model_description(str(self.path))
         except Exception as e:  # fmpy raises plain exceptions for broken archives
-            raise OrchestratorError(f"{self.path}: not a readable FMU ({e})") from None
+            raise OrchestratorError(f"{self.shown}: not a readable FMU ({e})") from None
         if self.description.fmiVersion != "2.0" or self.description.coSimulation is None:
-            raise OrchestratorError(f"{self.path}: only FMI 2.0 co-simulation FMUs are supported")
+            kind = "model-exchange" if self.description.coSimulation is None else f"FMI {self.description.fmiVersion}"
+            raise OrchestratorError(f"{self.shown}: a {kind} FMU; only FMI 2.0 co-simulation FMUs are supported")
         self.variables = {v.name: v for v in self.description.modelVariables}
-        self.unzip_dir = fmpy.extract(str(self.path))
+        self._unzip_dir: str | None = None
         # outputs -> the inputs they depend on at once (None: on every input)
         self.dependencies: dict[str, set[str] | None] = {}
         inputs = {v.name for v in self.description.modelVariables if v.causality == "input"}
@@ -67,8 +85,17 @@ class FmuModel:
         """Whether some output reacts at once to this input."""
         return any(d is None or input_name in d for d in self.dependencies.values())
 
+    @property
+    def unzip_dir(self) -> str:
+        """The FMU unpacked into a temporary folder (on first use: describing a system needs none)."""
+        if self._unzip_dir is None:
+            self._unzip_dir = fmpy.extract(str(self.path))
+        return self._unzip_dir
+
     def close(self) -> None:
-        shutil.rmtree(self.unzip_dir, ignore_errors=True)
+        if self._unzip_dir is not None:
+            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+            self._unzip_dir = None
 
 
 class FmuInstance:
@@ -96,7 +123,10 @@ class FmuInstance:
         self.output_names: list[str] = []
         self.in_values = np.zeros(0)
         self.out_values = np.zeros(0)
-        self.feedthrough = False
+        self.in_texts: list[str] = []
+        self.out_texts: list[str] = []
+        self.text_input_names: list[str] = []
+        self.text_output_names: list[str] = []
         dll = self.fmu.dll
         self._component = self.fmu.component
         self._do_step = dll.fmi2DoStep
@@ -104,9 +134,12 @@ class FmuInstance:
         self._do_step.restype = c_int
         self._in_groups: list = []
         self._out_groups: list = []
+        self._text_in = self._text_out = None
 
     # -- checks --------------------------------------------------------------------
     def _check(self, status: int, call: str) -> None:
+        if status == 2 and call == "fmi2DoStep" and self._asks_to_terminate():
+            raise SlaveTerminated(self.name, self.time)
         if status > 1:  # discard, error, fatal
             when = f" at t = {self.time:g} s" if self.time is not None else ""
             reason = self.log.last_problem() or "no message"
@@ -114,6 +147,12 @@ class FmuInstance:
             if fatal:
                 self.state = "fatal"
             raise SlaveError(f"{self.name}: {call} returned {STATUS_NAMES.get(status, status)}{when} ({reason})", fatal)
+
+    def _asks_to_terminate(self) -> bool:
+        try:
+            return self.fmu.getBooleanStatus(_FMI2_TERMINATED)
+        except Exception:  # an FMU that cannot answer has not asked
+            return False
 
     def _call(self, call: str, *args):
         """A lifecycle call through fmpy's wrapper, with our error message."""
@@ -125,46 +164,80 @@ class FmuInstance:
     # -- values ----------------------------------------------------------------------
     def _group(self, names: list[str], setter: bool) -> list:
         groups = []
-        for kind, (ctype, dtype) in _CTYPES.items():
-            slots = [i for i, n in enumerate(names) if self.model.variables[n].type == kind]
+        for suffix in ("Real", "Integer", "Boolean"):
+            slots = [i for i, n in enumerate(names) if _CTYPES[self.model.variables[n].type][2] == suffix]
             if not slots:
                 continue
+            ctype, dtype, _ = _CTYPES[suffix]
             vrs = (c_uint * len(slots))(*(self.model.variables[names[i]].valueReference for i in slots))
             buffer = np.zeros(len(slots), dtype=dtype)
-            function = getattr(self.fmu.dll, f"fmi2{'Set' if setter else 'Get'}{kind}")
+            function = getattr(self.fmu.dll, f"fmi2{'Set' if setter else 'Get'}{suffix}")
             function.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(ctype)]
             function.restype = c_int
             groups.append((function, vrs, len(slots), buffer, buffer.ctypes.data_as(POINTER(ctype)),
-                           np.array(slots), f"fmi2{'Set' if setter else 'Get'}{kind}", kind))
-        unsupported = [n for n in names if self.model.variables[n].type not in _CTYPES]
-        if unsupported:
-            raise OrchestratorError(f"{self.name}.{unsupported[0]}: String and Enumeration values cannot be exchanged")
+                           np.array(slots), f"fmi2{'Set' if setter else 'Get'}{suffix}"))
         return groups
 
-    def prepare(self, input_names: list[str], output_names: list[str], feedthrough: bool) -> None:
-        """Fix the variables exchanged every step: connected inputs, and outputs read."""
-        self.input_names, self.output_names = list(input_names), list(output_names)
+    def _text_group(self, names: list[str], setter: bool):
+        if not names:
+            return None
+        vrs = (c_uint * len(names))(*(self.model.variables[n].valueReference for n in names))
+        values = (c_char_p * len(names))()
+        function = getattr(self.fmu.dll, f"fmi2{'Set' if setter else 'Get'}String")
+        function.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(c_char_p)]
+        function.restype = c_int
+        return function, vrs, len(names), values, f"fmi2{'Set' if setter else 'Get'}String"
+
+    def prepare(self, input_names: list[str], output_names: list[str]) -> None:
+        """Fix the variables exchanged every step: connected inputs, and outputs read.
+
+        Numbers (Real, Integer, Boolean, enumerations) take the slots of ``in_values`` and
+        ``out_values`` in the order given; Strings those of ``in_texts`` and ``out_texts``.
+        """
+        def split(names):
+            numbers = [n for n in names if self.model.variables[n].type in _CTYPES]
+            texts = [n for n in names if self.model.variables[n].type == "String"]
+            other = [n for n in names if n not in numbers and n not in texts]
+            if other:
+                v = self.model.variables[other[0]]
+                raise OrchestratorError(f"{self.name}.{v.name}: {v.type} values cannot be exchanged")
+            return numbers, texts
+
+        self.input_names, self.text_input_names = split(input_names)
+        self.output_names, self.text_output_names = split(output_names)
         self.in_values = np.zeros(len(self.input_names))
         self.out_values = np.zeros(len(self.output_names))
-        self.feedthrough = feedthrough
+        self.in_texts = [""] * len(self.text_input_names)
+        self.out_texts = [""] * len(self.text_output_names)
         self._in_groups = self._group(self.input_names, setter=True)
         self._out_groups = self._group(self.output_names, setter=False)
+        self._text_in = self._text_group(self.text_input_names, setter=True)
+        self._text_out = self._text_group(self.text_output_names, setter=False)
 
     def set_inputs(self) -> None:
-        for function, vrs, n, buffer, pointer, slots, call, _ in self._in_groups:
+        for function, vrs, n, buffer, pointer, slots, call in self._in_groups:
             buffer[:] = self.in_values[slots]
             self._check(function(self._component, vrs, n, pointer), call)
+        if self._text_in is not None:
+            function, vrs, n, values, call = self._text_in
+            for i, text in enumerate(self.in_texts):
+                values[i] = text.encode("utf-8")
+            self._check(function(self._component, vrs, n, values), call)
 
     def get_outputs(self) -> None:
-        for function, vrs, n, buffer, pointer, slots, call, _ in self._out_groups:
+        for function, vrs, n, buffer, pointer, slots, call in self._out_groups:
             self._check(function(self._component, vrs, n, pointer), call)
             self.out_values[slots] = buffer
+        if self._text_out is not None:
+            function, vrs, n, values, call = self._text_out
+            self._check(function(self._component, vrs, n, values), call)
+            self.out_texts[:] = [(v or b"").decode("utf-8", "replace") for v in values]
 
     def set_start_values(self, values: dict[str, object]) -> None:
         """Set parameters and start values (typed), before initialization."""
         for name, value in values.items():
             v = self.model.variables[name]
-            setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger,
+            setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Enumeration": self.fmu.setInteger,
                       "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}[v.type]
             try:
                 setter([v.valueReference], [value])

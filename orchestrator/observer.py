@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .results import write_csv
+from .results import RESULT_DTYPES, write_csv
 
 __all__ = ["Observer", "Recorder"]
 
@@ -48,7 +48,7 @@ class Recorder(Observer):
         self.variables = variables
         self.csv_path = Path(csv_path) if csv_path else None
         self.result: np.ndarray | None = None
-        self._sources: list[tuple[np.ndarray, int]] = []
+        self._sources: list = []
         self._rows = 0
 
     def wants(self, execution) -> list[str]:
@@ -58,14 +58,14 @@ class Recorder(Observer):
         names = self.wants(execution)
         self._sources = [execution.value_source(name) for name in names]
         kinds = [execution.variable_type(name) for name in names]
-        dtype = [("time", "f8")] + [(n, {"Boolean": "?", "Integer": "i8"}.get(k, "f8")) for n, k in zip(names, kinds)]
-        self.result = np.zeros(len(times), dtype=dtype)
+        self.result = np.zeros(len(times), dtype=[("time", "f8")] + [(n, RESULT_DTYPES.get(k, "f8"))
+                                                                     for n, k in zip(names, kinds)])
         self.result["time"] = times
         self._columns = [self.result[n] for n in names]
 
     def observed(self, k: int, t: float) -> None:
-        for column, (array, slot) in zip(self._columns, self._sources):
-            column[k] = array[slot]
+        for column, (container, slot, scale) in zip(self._columns, self._sources):
+            column[k] = container[slot] if scale is None else scale(container[slot])
         self._rows = k + 1
 
     def finished(self, k_last: int, error) -> None:

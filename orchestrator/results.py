@@ -3,7 +3,10 @@
 The CSV layout (FMI cross-check rules): comma separated, ``time`` first, header
 names double-quoted exactly as in the model description, Booleans as 0/1, no
 unit row. Reals are written with 17 significant digits, so a file reads back to
-the same doubles.
+the same doubles; Strings are written double-quoted (CSV quoting).
+
+:func:`read_csv` reads such files, and those of other tools: Booleans also as
+true/false, String columns (a column that is not all numbers) as text.
 """
 from __future__ import annotations
 
@@ -13,7 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_csv", "read_csv", "read_options", "write_options"]
+__all__ = ["write_csv", "read_csv", "read_options", "write_options", "RESULT_DTYPES"]
+
+RESULT_DTYPES = {"Boolean": "?", "Integer": "i8", "Enumeration": "i8", "String": "O"}
+"""numpy dtype of a recorded column by FMI type (Reals and the rest: float64)."""
 
 
 def _format(value) -> str:
@@ -21,6 +27,8 @@ def _format(value) -> str:
         return "1" if value else "0"
     if isinstance(value, (int, np.integer)):
         return str(int(value))
+    if isinstance(value, str):
+        return '"' + value.replace('"', '""') + '"'
     return repr(float(value))
 
 
@@ -36,8 +44,17 @@ def write_csv(path: str | os.PathLike, result: np.ndarray, columns: list[str] | 
     return path
 
 
+_BOOLEANS = {"true": 1.0, "false": 0.0}
+
+
+def _number(text: str) -> float:
+    low = text.strip().lower()
+    return _BOOLEANS[low] if low in _BOOLEANS else float(text)
+
+
 def read_csv(path: str | os.PathLike) -> np.ndarray:
-    """Read a cross-check CSV file into a structured array of float64 columns.
+    """Read a cross-check CSV file into a structured array: float64 columns, and object columns of text
+    where a column holds something else than numbers and Booleans.
 
     Raises
     ------
@@ -48,24 +65,44 @@ def read_csv(path: str | os.PathLike) -> np.ndarray:
     try:
         with open(path, newline="", encoding="utf-8") as f:
             rows = list(csv.reader(f))
-    except OSError as e:
-        raise ValueError(f"{path}: {e.strerror}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path}: {getattr(e, 'strerror', None) or e}") from None
+    except csv.Error as e:
+        raise ValueError(f"{path}: not a CSV file ({e})") from None
     if not rows or not rows[0]:
         raise ValueError(f"{path}: empty file, expected a header line")
     names = [n.strip() for n in rows[0]]
     if names[0] != "time":
         raise ValueError(f"{path}: the first column must be 'time', not '{names[0]}'")
-    data = np.empty(len(rows) - 1, dtype=[(n, "f8") for n in names])
-    for i, row in enumerate(rows[1:], start=2):
+    if len(set(names)) != len(names):
+        raise ValueError(f"{path}: a column name is given twice")
+    body = rows[1:]
+    for i, row in enumerate(body, start=2):
         if len(row) != len(names):
             raise ValueError(f"{path}, line {i}: {len(row)} values for {len(names)} columns")
+    numeric = []
+    for j in range(len(names)):
         try:
-            data[i - 2] = tuple(float(v) for v in row)
+            numeric.append([_number(row[j]) for row in body])
         except ValueError:
-            raise ValueError(f"{path}, line {i}: not a number in '{','.join(row)}'") from None
-    if np.any(np.diff(data["time"]) < 0.0):
-        raise ValueError(f"{path}: time must not decrease")
+            if j == 0:
+                line = next(i for i, row in enumerate(body, start=2) if not _is_number(row[0]))
+                raise ValueError(f"{path}, line {line}: time '{body[line - 2][0]}' is not a number") from None
+            numeric.append(None)
+    data = np.empty(len(body), dtype=[(n, "f8" if values is not None else "O") for n, values in zip(names, numeric)])
+    for j, name in enumerate(names):
+        data[name] = numeric[j] if numeric[j] is not None else [row[j] for row in body]
+    if not np.all(np.isfinite(data["time"])) or np.any(np.diff(data["time"]) < 0.0):
+        raise ValueError(f"{path}: time must be finite and must not decrease")
     return data
+
+
+def _is_number(text: str) -> bool:
+    try:
+        _number(text)
+        return True
+    except ValueError:
+        return False
 
 
 def write_options(path: str | os.PathLike, start_time: float, stop_time: float, step_size: float,

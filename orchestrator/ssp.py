@@ -1,35 +1,51 @@
-"""A typed object model of SSP 1.0 system structures: read, checked, and written.
+"""A typed object model of SSP system structures (SSD, SSV, SSM), and their reader.
 
-:func:`read_system` reads an ``.ssd`` file, or an ``.ssp`` archive (its
-``SystemStructure.ssd``), with the ``.ssv`` parameter sets it binds, validates
-both against the SSP 1.0 schemas that fmpy ships, and returns a
-:class:`SystemStructure`. What the orchestrator does not support is rejected with a
-message naming the file, the line and the element, never silently dropped:
-nested systems, components that are not FMUs, connections to the system's own
-connectors, parameter mappings, signal dictionaries, Enumeration and Binary types.
-Annotations are for the tools that know them (SSP); the one read here is the OSP
-fixed-step algorithm's ``baseStepSize`` (the annotation libcosim reads), as the
-step size of the default experiment.
+:func:`read_system` reads an ``.ssd`` file, or an ``.ssp`` archive, with every parameter
+set (``.ssv``) and parameter mapping (``.ssm``) it references, into a
+:class:`SystemStructure`: a tree of :class:`System` elements holding :class:`Component`
+elements (FMUs) and sub-systems, connectors of every kind, connections at every level,
+parameter bindings with prefixes and mappings, units and enumerations. SSP 1.0 files are
+validated against the SSP 1.0 schemas that fmpy ships; SSP 2.0 files are read by the same
+reader without a schema (see the README), their new numeric types read as Real and
+Integer.
 
-:func:`write_ssd` and :func:`write_ssv` write the same model back as files.
+What carries no semantics for a run (geometry, graphical elements, annotations other
+than the step size) is skipped. What the engine does not run is rejected with one line
+naming the file (the archive and member, inside an ``.ssp``), the line and the element:
+signal dictionaries, model-exchange components, Binary values, parameter sources of
+other types than SSV and SSM.
+
+References are RFC 3986 URIs: relative ones are percent-decoded and resolved against
+the referencing file, ``file:`` URIs are absolute paths, other schemes are named as not
+supported. An ``.ssp`` is extracted into a temporary folder that
+:meth:`SystemStructure.close` (or leaving a ``with`` block) removes.
+
+The step of the default experiment is read from the OSP annotation libcosim reads
+(``osp:FixedStepAlgorithm baseStepSize``) or from OMSimulator's
+(``oms:FixedStepMaster stepSize`` on the root system).
 """
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
+import urllib.parse
+import weakref
 import zipfile
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass, field, replace
+from pathlib import Path, PurePosixPath
+from typing import Union
 
 from lxml import etree
 
 from . import OrchestratorError
+from .units import UnitDefinition
 from .values import convert_value
 
 __all__ = [
-    "Unit", "Connector", "Parameter", "ParameterSet", "ParameterBinding", "Component", "LinearTransformation",
-    "Connection", "DefaultExperiment", "SystemStructure", "read_system", "read_ssv", "write_ssd", "write_ssv",
-    "pack_ssp",
+    "NS", "Unit", "Enumeration", "Connector", "Parameter", "ParameterSet", "LinearTransformation", "MappingTransformation",
+    "MappingEntry", "ParameterMapping", "ParameterBinding", "Component", "Connection", "System", "DefaultExperiment",
+    "SystemStructure", "read_system", "read_ssv", "read_ssm", "resolve_uri",
 ]
 
 NS = {
@@ -37,58 +53,61 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping",
+    "ssb": "http://ssp-standard.org/SSP1/SystemStructureSignalDictionary",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
 }
 OSP_ANNOTATION = "com.opensimulationplatform"
-TYPES = ("Real", "Integer", "Boolean", "String")
+OMS_ANNOTATION = "org.openmodelica"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
+SSD_TYPE = "application/x-ssp-definition"
+SSP_TYPE = "application/x-ssp-package"
+SSV_TYPE = "application/x-ssp-parameter-set"
+SSM_TYPE = "application/x-ssp-parameter-mapping"
+# SSP 1.0 types, and SSP 2.0's read as the SSP 1.0 type they carry
+TYPES = {"Real": "Real", "Float64": "Real", "Float32": "Real", "Integer": "Integer", "Int8": "Integer",
+         "Int16": "Integer", "Int32": "Integer", "Int64": "Integer", "UInt8": "Integer", "UInt16": "Integer",
+         "UInt32": "Integer", "UInt64": "Integer", "Boolean": "Boolean", "String": "String",
+         "Enumeration": "Enumeration", "Binary": "Binary"}
+KINDS = ("input", "output", "parameter", "calculatedParameter", "inout")
+
+
+# -- the object model ------------------------------------------------------------------------
+
+Unit = UnitDefinition
 
 
 @dataclass(frozen=True)
-class Unit:
-    """A unit definition: its name and SI base-unit exponents, e.g. ("m/s", (("m", 1), ("s", -1)))."""
-
+class Enumeration:
     name: str
-    base: tuple[tuple[str, int], ...] = ()
+    items: tuple[tuple[str, int], ...]
 
 
 @dataclass(frozen=True)
 class Connector:
     name: str
     kind: str                    # input, output, parameter, calculatedParameter, inout
-    type: str                    # Real, Integer, Boolean, String
+    type: str                    # Real, Integer, Boolean, String, Enumeration, Binary
     unit: str | None = None
+    enumeration: str | None = None
+    where: str = field(default="", compare=False)   # file and line, for messages
 
 
 @dataclass(frozen=True)
 class Parameter:
     name: str
     type: str
-    value: float | int | bool | str
+    value: Union[float, int, bool, str]
     unit: str | None = None
+    where: str = field(default="", compare=False)
 
 
 @dataclass(frozen=True)
 class ParameterSet:
     name: str
     parameters: tuple[Parameter, ...]
-    source: str = ""             # the file it was read from, for messages
+    source: str = field(default="", compare=False)  # the file it was read from, for messages
     units: tuple[Unit, ...] = ()
-
-
-@dataclass(frozen=True)
-class ParameterBinding:
-    parameter_set: ParameterSet
-    source: str | None = None    # the .ssv file, relative to the SSD; None for inline values
-    prefix: str = ""
-
-
-@dataclass(frozen=True)
-class Component:
-    name: str
-    source: str                  # URI of the FMU, relative to the SSD
-    connectors: tuple[Connector, ...] = ()
-    bindings: tuple[ParameterBinding, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -98,58 +117,235 @@ class LinearTransformation:
 
 
 @dataclass(frozen=True)
+class MappingTransformation:
+    """A Boolean, Integer or Enumeration mapping table: source value -> target value."""
+
+    kind: str                    # Boolean, Integer, Enumeration
+    table: tuple[tuple[object, object], ...]
+
+    def __call__(self, value):
+        for source, target in self.table:
+            if source == value:
+                return target
+        return value
+
+
+Transformation = Union[LinearTransformation, MappingTransformation]
+
+
+@dataclass(frozen=True)
+class MappingEntry:
+    source: str
+    target: str
+    transformation: Transformation | None = None
+    suppress_unit_conversion: bool = False
+
+
+@dataclass(frozen=True)
+class ParameterMapping:
+    entries: tuple[MappingEntry, ...]
+    source: str = ""             # the file, or the SSD for an inline mapping
+
+
+@dataclass(frozen=True)
+class ParameterBinding:
+    parameter_set: ParameterSet
+    source: str | None = None    # the .ssv URI as written, relative to the SSD; None for inline values
+    prefix: str = ""
+    mapping: ParameterMapping | None = None
+    mapping_source: str | None = None   # the .ssm URI as written; None for an inline or no mapping
+
+
+@dataclass(frozen=True)
+class Component:
+    name: str
+    source: str                  # URI of the FMU, relative to the SSD
+    connectors: tuple[Connector, ...] = ()
+    bindings: tuple[ParameterBinding, ...] = ()
+    where: str = field(default="", compare=False)
+    base: Path | None = field(default=None, compare=False)  # folder the source resolves against (its SSD's)
+
+    def connector(self, name: str) -> Connector | None:
+        return next((k for k in self.connectors if k.name == name), None)
+
+
+@dataclass(frozen=True)
 class Connection:
-    start_element: str
+    start_element: str | None    # None: a connector of the system itself
     start_connector: str
-    end_element: str
+    end_element: str | None
     end_connector: str
-    transformation: LinearTransformation | None = None
+    transformation: Transformation | None = None
+    suppress_unit_conversion: bool = False
+    where: str = field(default="", compare=False)
 
     @property
     def start(self) -> str:
-        return f"{self.start_element}.{self.start_connector}"
+        return f"{self.start_element}.{self.start_connector}" if self.start_element else self.start_connector
 
     @property
     def end(self) -> str:
-        return f"{self.end_element}.{self.end_connector}"
+        return f"{self.end_element}.{self.end_connector}" if self.end_element else self.end_connector
+
+
+@dataclass(frozen=True)
+class System:
+    """A system: its connectors, elements (components and sub-systems), connections and bindings."""
+
+    name: str
+    elements: tuple[Union[Component, "System"], ...] = ()
+    connectors: tuple[Connector, ...] = ()
+    connections: tuple[Connection, ...] = ()
+    bindings: tuple[ParameterBinding, ...] = ()
+    description: str | None = None
+    step_size: float | None = None    # OMSimulator's annotation
+    where: str = field(default="", compare=False)
+    base: Path | None = field(default=None, compare=False)  # folder its bindings' sources resolve against
+
+    @property
+    def components(self) -> tuple[Component, ...]:
+        return tuple(e for e in self.elements if isinstance(e, Component))
+
+    @property
+    def systems(self) -> tuple["System", ...]:
+        return tuple(e for e in self.elements if isinstance(e, System))
+
+    def element(self, name: str) -> Union[Component, "System", None]:
+        return next((e for e in self.elements if e.name == name), None)
+
+    def connector(self, name: str) -> Connector | None:
+        return next((k for k in self.connectors if k.name == name), None)
 
 
 @dataclass(frozen=True)
 class DefaultExperiment:
-    start_time: float = 0.0
+    start_time: float | None = None
     stop_time: float | None = None
     step_size: float | None = None
 
 
 @dataclass(frozen=True)
 class SystemStructure:
-    """One SSD: a system of FMU components, their connections and parameter bindings."""
+    """One SSD (or the SSD of an .ssp): the root system and what the document defines."""
 
     name: str
-    system_name: str
-    components: tuple[Component, ...]
-    connections: tuple[Connection, ...] = ()
-    bindings: tuple[ParameterBinding, ...] = ()   # on the system: names are Component.variable
+    system: System
     default_experiment: DefaultExperiment = field(default_factory=DefaultExperiment)
     path: Path | None = None                       # the .ssd file; sources resolve against its folder
-    description: str | None = None
     units: tuple[Unit, ...] = ()
+    enumerations: tuple[Enumeration, ...] = ()
+    version: str = "1.0"
+    archive: Path | None = None                    # the .ssp it came from
+    extraction: "_Extraction | None" = field(default=None, repr=False, compare=False)
 
-    def component(self, name: str) -> Component:
-        for c in self.components:
-            if c.name == name:
-                return c
-        raise KeyError(name)
+    # the root system's parts, for callers that know only flat systems
+    @property
+    def components(self) -> tuple[Component, ...]:
+        return self.system.components
 
-    def resolve(self, uri: str) -> Path:
-        """The file a relative URI of this SSD points to."""
-        if uri.startswith("file:"):
-            uri = uri[5:].lstrip("/") if not uri.startswith("file:///") else uri[7:]
-        base = self.path.parent if self.path is not None else Path.cwd()
-        return (base / uri).resolve()
+    @property
+    def connections(self) -> tuple[Connection, ...]:
+        return self.system.connections
+
+    @property
+    def description(self) -> str | None:
+        return self.system.description
+
+    def component(self, qualified: str) -> Component:
+        """A component by its name, or by its qualified name ``Sub.Component`` in a sub-system."""
+        found = _find_component(self.system, qualified)
+        if found is None:
+            raise KeyError(qualified)
+        return found
+
+    def with_root(self, **changes) -> "SystemStructure":
+        """A copy whose root system has ``changes`` (elements, connections, ...)."""
+        return replace(self, system=replace(self.system, **changes))
+
+    def where(self) -> str:
+        """The file for messages: the archive and member, or the SSD's path."""
+        if self.archive is not None:
+            return f"{self.archive}:SystemStructure.ssd"
+        return str(self.path) if self.path is not None else self.name
+
+    def resolve_component(self, component: Component) -> Path:
+        """The FMU file of a component (sources of a referenced SSD resolve against that SSD's folder)."""
+        return self.resolve(component.source, component.base)
+
+    def resolve(self, uri: str, base: Path | None = None) -> Path:
+        """The file a URI of this SSD points to (``base``: another folder than the SSD's)."""
+        folder = base if base is not None else (self.path.parent if self.path is not None else Path.cwd())
+        return resolve_uri(uri, folder, self.where())
+
+    def display(self, path: Path) -> str:
+        """A file inside an extracted .ssp as ``archive:member``; other paths as they are."""
+        return self.extraction.display(path) if self.extraction is not None else str(path)
+
+    def close(self) -> None:
+        """Remove the extracted copy of an .ssp (nothing for an .ssd)."""
+        if self.extraction is not None:
+            self.extraction.remove()
+
+    def __enter__(self) -> "SystemStructure":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
-# -- reading -------------------------------------------------------------------------
+class _Extraction:
+    """The temporary folder an .ssp is extracted into; removed by :meth:`remove`, or when no copy of the
+    structure refers to it any more."""
+
+    def __init__(self, archive: Path):
+        self.archive = archive
+        self.folder = Path(tempfile.mkdtemp(prefix="ssp_"))
+        self._finalizer = weakref.finalize(self, shutil.rmtree, str(self.folder), True)
+
+    def display(self, path) -> str:
+        try:
+            return f"{self.archive}:{Path(path).resolve().relative_to(self.folder.resolve()).as_posix()}"
+        except ValueError:
+            return str(path)
+
+    def remove(self) -> None:
+        self._finalizer()
+
+
+def _find_component(system: System, qualified: str) -> Component | None:
+    for element in system.elements:
+        if isinstance(element, Component) and element.name == qualified:
+            return element
+        if isinstance(element, System) and qualified.startswith(element.name + "."):
+            found = _find_component(element, qualified[len(element.name) + 1:])
+            if found is not None:
+                return found
+    return None
+
+
+# -- URIs -------------------------------------------------------------------------------------
+
+def resolve_uri(uri: str, base: Path, where: str) -> Path:
+    """The local file an RFC 3986 URI reference names, relative ones against ``base``.
+
+    Raises
+    ------
+    OrchestratorError
+        For a scheme other than ``file``, or a ``file:`` URI of another host.
+    """
+    parts = urllib.parse.urlsplit(uri)
+    if parts.scheme and len(parts.scheme) > 1:  # a one-letter "scheme" is a Windows drive
+        if parts.scheme.lower() != "file":
+            raise OrchestratorError(f"{where}: '{uri}': the URI scheme '{parts.scheme}' is not supported "
+                                    f"(only files: relative references and file: URIs)")
+        if parts.netloc not in ("", "localhost"):
+            raise OrchestratorError(f"{where}: '{uri}': a file on another host ({parts.netloc}) is not supported")
+        return Path(urllib.parse.unquote(parts.path)).resolve()
+    path = Path(urllib.parse.unquote(parts.path))
+    return (path if path.is_absolute() else Path(base) / path).resolve()
+
+
+# -- reading ----------------------------------------------------------------------------------
 
 def _schema_dir() -> Path:
     import fmpy
@@ -166,183 +362,286 @@ def _schema(name: str) -> etree.XMLSchema:
     return _schemas[name]
 
 
-def _parse(path: Path, schema: str) -> etree._Element:
-    try:
-        tree = etree.parse(str(path))
-    except OSError:
-        raise OrchestratorError(f"{path}: cannot be read") from None
-    except etree.XMLSyntaxError as e:
-        raise OrchestratorError(f"{path}: not well-formed XML ({e.msg}, line {e.lineno})") from None
-    validator = _schema(schema)
-    if not validator.validate(tree):
-        error = validator.error_log.filter_from_errors()[0]
-        raise OrchestratorError(f"{path}, line {error.line}: not valid SSP 1.0 ({error.message})")
-    return tree.getroot()
+class _Reader:
+    """Reads one document; ``shown`` is how the file is named in messages."""
+
+    def __init__(self, path: Path, shown: str):
+        self.path, self.shown = path, shown
+
+    def where(self, node) -> str:
+        return f"{self.shown}, line {node.sourceline}"
+
+    def fail(self, node, text: str):
+        raise OrchestratorError(f"{self.where(node)}: {text}")
+
+    def parse(self, schema: str, root_name: str) -> etree._Element:
+        try:
+            tree = etree.parse(str(self.path))
+        except OSError:
+            raise OrchestratorError(f"{self.shown}: cannot be read") from None
+        except etree.XMLSyntaxError as e:
+            raise OrchestratorError(f"{self.shown}: not well-formed XML ({e.msg}, line {e.lineno})") from None
+        root = tree.getroot()
+        if etree.QName(root).localname != root_name:
+            raise OrchestratorError(f"{self.shown}, line {root.sourceline}: expected an {root_name} element, "
+                                    f"found {etree.QName(root).localname}")
+        version = root.get("version", "")
+        if version.startswith("1."):
+            validator = _schema(schema)
+            if not validator.validate(tree):
+                error = validator.error_log.filter_from_errors()[0]
+                raise OrchestratorError(f"{self.shown}, line {error.line}: not valid SSP 1.0 ({error.message})")
+        elif not version.startswith("2."):
+            raise OrchestratorError(f"{self.shown}, line {root.sourceline}: SSP version '{version}' is not "
+                                    f"supported (1.0 and 2.0 are)")
+        return root
 
 
-def _where(path: Path, node: etree._Element) -> str:
-    return f"{path}, line {node.sourceline}"
-
-
-def _local(node: etree._Element) -> str:
+def _local(node) -> str:
     return etree.QName(node).localname
 
 
-def _typed(path: Path, node: etree._Element, what: str) -> tuple[str, etree._Element]:
-    """The type child (ssc:Real, ssv:Boolean, ...) of a connector or parameter."""
-    for child in node:
-        if not isinstance(child.tag, str):
-            continue
-        kind = _local(child)
-        if kind in TYPES:
+def _children(node):
+    return [c for c in node if isinstance(c.tag, str)]
+
+
+def _typed(reader: _Reader, node, what: str) -> tuple[str, etree._Element]:
+    """The SSP type (Real, Integer, ...) of a connector or parameter, and the element that carries it."""
+    for child in _children(node):
+        kind = TYPES.get(_local(child))
+        if kind is not None:
             return kind, child
-        if kind in ("Enumeration", "Binary"):
-            raise OrchestratorError(f"{_where(path, child)}: {what}: the type {kind} is not supported")
-    raise OrchestratorError(f"{_where(path, node)}: {what} has no type")
+    reader.fail(node, f"{what} has no type")
 
 
-def _value(kind: str, text: str | None, where: str):
+def _value(reader: _Reader, kind: str, typed, what: str):
+    where = f"{reader.where(typed)}: {what}"
+    if kind == "Binary":
+        raise OrchestratorError(f"{where}: Binary values are not supported")
+    text = typed.get("value")
     if text is None:
         raise OrchestratorError(f"{where}: no value")
+    if kind == "Enumeration":
+        return text  # by the item's name; the FMU's type says its number
     return convert_value(kind, text, where)
 
 
-def _units(node: etree._Element | None) -> tuple[Unit, ...]:
+def _units(node) -> tuple[Unit, ...]:
     if node is None:
         return ()
     units = []
     for u in node.findall("ssc:Unit", NS):
         base = u.find("ssc:BaseUnit", NS)
-        exponents = tuple((k, int(v)) for k, v in sorted(base.attrib.items()) if k not in ("factor", "offset")) \
-            if base is not None else ()
-        units.append(Unit(u.get("name"), exponents))
+        units.append(UnitDefinition.from_base(u.get("name"), dict(base.attrib) if base is not None else {}))
     return tuple(units)
 
 
-def _parameter_set(path: Path, node: etree._Element) -> ParameterSet:
-    parameters = []
-    seen = set()
+def _enumerations(node) -> tuple[Enumeration, ...]:
+    if node is None:
+        return ()
+    return tuple(Enumeration(e.get("name"), tuple((i.get("name"), int(i.get("value"))) for i in e.findall("ssc:Item", NS)))
+                 for e in node.findall("ssc:Enumeration", NS))
+
+
+def _parameter_set(reader: _Reader, node) -> ParameterSet:
+    parameters, seen = [], set()
     for p in node.findall("ssv:Parameters/ssv:Parameter", NS):
         name = p.get("name")
-        kind, typed = _typed(path, p, f"parameter '{name}'")
         if name in seen:
-            raise OrchestratorError(f"{_where(path, p)}: parameter '{name}' is given twice")
+            reader.fail(p, f"parameter '{name}' is given twice")
         seen.add(name)
-        parameters.append(Parameter(name, kind, _value(kind, typed.get("value"), f"{_where(path, typed)}: parameter '{name}'"),
-                                    typed.get("unit")))
-    return ParameterSet(node.get("name"), tuple(parameters), str(path), _units(node.find("ssv:Units", NS)))
+        kind, typed = _typed(reader, p, f"parameter '{name}'")
+        parameters.append(Parameter(name, kind, _value(reader, kind, typed, f"parameter '{name}'"), typed.get("unit"),
+                                    reader.where(p)))
+    return ParameterSet(node.get("name"), tuple(parameters), reader.shown, _units(node.find("ssv:Units", NS)))
 
 
-def read_ssv(path: str | os.PathLike) -> ParameterSet:
-    """Read and validate an ``.ssv`` parameter set."""
-    path = Path(path)
-    return _parameter_set(path, _parse(path, "SystemStructureParameterValues.xsd"))
+def read_ssv(path: str | os.PathLike, shown: str | None = None) -> ParameterSet:
+    """Read an ``.ssv`` parameter set (``shown``: its name in messages)."""
+    reader = _Reader(Path(path), shown or str(path))
+    return _parameter_set(reader, reader.parse("SystemStructureParameterValues.xsd", "ParameterSet"))
 
 
-def _bindings(path: Path, owner: etree._Element) -> tuple[ParameterBinding, ...]:
-    bindings = []
-    for b in owner.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-        if b.find("ssd:ParameterMapping", NS) is not None:
-            raise OrchestratorError(f"{_where(path, b)}: ssd:ParameterMapping is not supported")
-        source = b.get("source")
-        kind = b.get("type", "application/x-ssp-parameter-set")
-        if kind != "application/x-ssp-parameter-set":
-            raise OrchestratorError(f"{_where(path, b)}: parameter binding of type '{kind}' is not supported")
-        if source is not None:
-            if source.startswith("#"):
-                raise OrchestratorError(f"{_where(path, b)}: references into the SSD ('{source}') are not supported")
-            ssv = (path.parent / source).resolve()
-            if not ssv.is_file():
-                raise OrchestratorError(f"{_where(path, b)}: parameter file '{source}' not found ({ssv})")
-            parameter_set = read_ssv(ssv)
-        else:
-            values = b.find("ssd:ParameterValues/ssv:ParameterSet", NS)
-            if values is None:
-                raise OrchestratorError(f"{_where(path, b)}: a ParameterBinding needs a source or ParameterValues")
-            parameter_set = _parameter_set(path, values)
-        bindings.append(ParameterBinding(parameter_set, source, b.get("prefix", "")))
-    return tuple(bindings)
-
-
-def _step_size(path: Path, experiment: etree._Element) -> float | None:
-    for annotation in experiment.findall("ssd:Annotations/ssc:Annotation", NS):
-        if annotation.get("type") != OSP_ANNOTATION:
-            continue
-        fixed = annotation.find("osp:Algorithm/osp:FixedStepAlgorithm", NS)
-        if fixed is None:
-            raise OrchestratorError(f"{_where(path, annotation)}: only osp:FixedStepAlgorithm is supported")
-        return _value("Real", fixed.get("baseStepSize", ""), f"{_where(path, fixed)}: baseStepSize")
+def _transformation(reader: _Reader, node) -> Transformation | None:
+    for child in _children(node):
+        name = _local(child)
+        if name == "LinearTransformation":
+            return LinearTransformation(float(child.get("factor", "1")), float(child.get("offset", "0")))
+        if name in ("BooleanMappingTransformation", "IntegerMappingTransformation", "EnumerationMappingTransformation"):
+            kind = name[:-len("MappingTransformation")]
+            kind_of = {"Boolean": lambda v: v.lower() in ("true", "1"), "Integer": int, "Enumeration": str}[kind]
+            table = tuple((kind_of(e.get("source")), kind_of(e.get("target"))) for e in _children(child)
+                          if _local(e) == "MapEntry")
+            return MappingTransformation(kind, table)
     return None
 
 
-def read_ssd(path: str | os.PathLike) -> SystemStructure:
-    """Read and validate an ``.ssd`` file and the parameter files it binds."""
-    path = Path(path).resolve()
-    root = _parse(path, "SystemStructureDescription.xsd")
-    system = root.find("ssd:System", NS)
-    if system.find("ssd:Connectors", NS) is not None:
-        raise OrchestratorError(f"{_where(path, system)}: connectors of the system itself are not supported")
-    for unsupported in ("ssd:SignalDictionaries", "ssd:Elements/ssd:SignalDictionaryReference", "ssd:Elements/ssd:System"):
-        node = system.find(unsupported, NS)
-        if node is not None:
-            raise OrchestratorError(f"{_where(path, node)}: {unsupported.split('/')[-1]} is not supported")
+def _mapping(reader: _Reader, node) -> ParameterMapping:
+    entries = []
+    for e in node.findall("ssm:MappingEntry", NS):
+        entries.append(MappingEntry(e.get("source"), e.get("target"), _transformation(reader, e),
+                                    e.get("suppressUnitConversion", "false") == "true"))
+    return ParameterMapping(tuple(entries), reader.shown)
 
-    components = []
-    for c in system.findall("ssd:Elements/ssd:Component", NS):
+
+def read_ssm(path: str | os.PathLike, shown: str | None = None) -> ParameterMapping:
+    """Read an ``.ssm`` parameter mapping (``shown``: its name in messages)."""
+    reader = _Reader(Path(path), shown or str(path))
+    return _mapping(reader, reader.parse("SystemStructureParameterMapping.xsd", "ParameterMapping"))
+
+
+class _SsdReader(_Reader):
+    def __init__(self, path: Path, shown, display):
+        super().__init__(path, shown)
+        self.display = display  # Path -> text, for files inside an archive
+
+    def referenced(self, node, uri: str, what: str) -> Path:
+        if uri.startswith("#"):
+            self.fail(node, f"references into the SSD ('{uri}') are not supported")
+        path = resolve_uri(uri, self.path.parent, self.where(node))
+        if not path.is_file():
+            self.fail(node, f"{what} '{uri}' not found ({self.display(path)})")
+        return path
+
+    def bindings(self, owner) -> tuple[ParameterBinding, ...]:
+        bindings = []
+        for b in owner.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+            kind = b.get("type", SSV_TYPE)
+            if kind != SSV_TYPE:
+                self.fail(b, f"parameter binding of type '{kind}' is not supported (only {SSV_TYPE})")
+            if b.get("sourceBase", "SSD") != "SSD":
+                self.fail(b, "sourceBase='component' (a parameter file inside an FMU) is not supported")
+            source = b.get("source")
+            if source is not None:
+                path = self.referenced(b, source, "parameter file")
+                parameter_set = read_ssv(path, self.display(path))
+            else:
+                values = b.find("ssd:ParameterValues/ssv:ParameterSet", NS)
+                if values is None:
+                    self.fail(b, "a ParameterBinding needs a source or ParameterValues")
+                parameter_set = _parameter_set(self, values)
+            mapping, mapping_source = None, None
+            m = b.find("ssd:ParameterMapping", NS)
+            if m is not None:
+                if m.get("type", SSM_TYPE) != SSM_TYPE:
+                    self.fail(m, f"parameter mapping of type '{m.get('type')}' is not supported (only {SSM_TYPE})")
+                mapping_source = m.get("source")
+                if mapping_source is not None:
+                    path = self.referenced(m, mapping_source, "parameter mapping")
+                    mapping = read_ssm(path, self.display(path))
+                else:
+                    inline = m.find("ssm:ParameterMapping", NS)
+                    if inline is None:
+                        self.fail(m, "a ParameterMapping needs a source or an inline ssm:ParameterMapping")
+                    mapping = _mapping(self, inline)
+            bindings.append(ParameterBinding(parameter_set, source, b.get("prefix", ""), mapping, mapping_source))
+        return tuple(bindings)
+
+    def connectors(self, owner, owner_name: str) -> tuple[Connector, ...]:
+        connectors, seen = [], set()
+        for k in owner.findall("ssd:Connectors/ssd:Connector", NS):
+            name = k.get("name")
+            if name in seen:
+                self.fail(k, f"{owner_name} has two connectors named '{name}'")
+            seen.add(name)
+            kind, typed = _typed(self, k, f"connector '{owner_name}.{name}'")
+            connectors.append(Connector(name, k.get("kind"), kind, typed.get("unit"), typed.get("name")
+                                        if kind == "Enumeration" else None, self.where(k)))
+        return tuple(connectors)
+
+    def component(self, c) -> Union[Component, System]:
         name = c.get("name")
         kind = c.get("type", FMU_TYPE)
+        if kind in (SSD_TYPE, SSP_TYPE):
+            return self.referenced_system(c, name, kind)
         if kind != FMU_TYPE:
-            raise OrchestratorError(f"{_where(path, c)}: component '{name}' of type '{kind}' is not supported (FMUs only)")
-        if c.get("implementation", "any") not in ("any", "CoSimulation"):
-            raise OrchestratorError(f"{_where(path, c)}: component '{name}': only CoSimulation is supported")
-        connectors = []
-        for k in c.findall("ssd:Connectors/ssd:Connector", NS):
-            kind_name, typed = _typed(path, k, f"connector '{name}.{k.get('name')}'")
-            connectors.append(Connector(k.get("name"), k.get("kind"), kind_name, typed.get("unit")))
-        components.append(Component(name, c.get("source"), tuple(connectors), _bindings(path, c)))
-    names = [c.name for c in components]
-    if len(set(names)) != len(names):
-        raise OrchestratorError(f"{path}: two components share a name")
+            self.fail(c, f"component '{name}' of type '{kind}' is not supported (FMUs, SSDs and SSPs are)")
+        implementation = c.get("implementation", "any")
+        if implementation not in ("any", "CoSimulation"):
+            self.fail(c, f"component '{name}': implementation '{implementation}' is not supported (co-simulation only)")
+        return Component(name, c.get("source"), self.connectors(c, f"component '{name}'"), self.bindings(c),
+                         self.where(c), self.path.parent)
 
-    connections = []
-    by_name = {c.name: c for c in components}
-    for k in system.findall("ssd:Connections/ssd:Connection", NS):
-        ends = []
-        for end in ("start", "end"):
-            element, connector = k.get(f"{end}Element"), k.get(f"{end}Connector")
-            if element is None:
-                raise OrchestratorError(f"{_where(path, k)}: connections to the system's own connectors are not supported")
-            if element not in by_name:
-                raise OrchestratorError(f"{_where(path, k)}: connection to unknown component '{element}'")
-            declared = {x.name for x in by_name[element].connectors}
-            if declared and connector not in declared:
-                raise OrchestratorError(f"{_where(path, k)}: component '{element}' has no connector '{connector}'")
-            ends += [element, connector]
-        transformation = None
-        for child in k:
-            if not isinstance(child.tag, str) or _local(child) == "Annotations":
-                continue
-            if _local(child) == "LinearTransformation":
-                transformation = LinearTransformation(float(child.get("factor", "1")), float(child.get("offset", "0")))
-            else:
-                raise OrchestratorError(f"{_where(path, child)}: connection transformation {_local(child)} is not supported")
-        connections.append(Connection(*ends, transformation))
+    def referenced_system(self, c, name: str, kind: str) -> System:
+        """A component that is another SSD or SSP: its root system in place of the component (SSP 5.6.1)."""
+        path = self.referenced(c, c.get("source"), "system")
+        if kind == SSP_TYPE:
+            raise OrchestratorError(f"{self.where(c)}: component '{name}': an .ssp inside an SSP is not supported "
+                                    f"(reference its SystemStructure.ssd)")
+        inner = read_ssd(path, self.display(path), self.display)
+        root = inner.system
+        return replace(root, name=name, bindings=root.bindings + self.bindings(c), where=self.where(c))
 
-    experiment = root.find("ssd:DefaultExperiment", NS)
-    default = DefaultExperiment()
-    if experiment is not None:
-        stop = experiment.get("stopTime")
-        default = DefaultExperiment(float(experiment.get("startTime", "0")), float(stop) if stop is not None else None,
-                                    _step_size(path, experiment))
-    return SystemStructure(root.get("name"), system.get("name"), tuple(components), tuple(connections),
-                           _bindings(path, system), default, path, system.get("description"),
-                           _units(root.find("ssd:Units", NS)))
+    def system(self, node) -> System:
+        name = node.get("name")
+        for unsupported in ("ssd:SignalDictionaries", "ssd:Elements/ssd:SignalDictionaryReference"):
+            found = node.find(unsupported, NS)
+            if found is not None:
+                self.fail(found, f"{unsupported.split('/')[-1].split(':')[1]} is not supported")
+        elements = []
+        for e in node.findall("ssd:Elements/*", NS):
+            local = _local(e)
+            if local == "Component":
+                elements.append(self.component(e))
+            elif local == "System":
+                elements.append(self.system(e))
+        names = [e.name for e in elements]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            self.fail(node, f"system '{name}' has two elements named '{duplicates[0]}'")
+        connections = []
+        for k in node.findall("ssd:Connections/ssd:Connection", NS):
+            connections.append(Connection(k.get("startElement"), k.get("startConnector"), k.get("endElement"),
+                                          k.get("endConnector"), _transformation(self, k),
+                                          k.get("suppressUnitConversion", "false") == "true", self.where(k)))
+        return System(name, tuple(elements), self.connectors(node, f"system '{name}'"), tuple(connections),
+                      self.bindings(node), node.get("description"), self.oms_step(node), self.where(node),
+                      self.path.parent)
+
+    def oms_step(self, system) -> float | None:
+        for annotation in system.findall("ssd:Annotations/ssc:Annotation", NS):
+            if annotation.get("type") == OMS_ANNOTATION:
+                master = annotation.find(".//oms:FixedStepMaster", NS)
+                if master is not None and master.get("stepSize"):
+                    return convert_value("Real", master.get("stepSize"), f"{self.where(master)}: stepSize")
+        return None
+
+    def experiment(self, root) -> DefaultExperiment:
+        node = root.find("ssd:DefaultExperiment", NS)
+        if node is None:
+            return DefaultExperiment()
+        step = None
+        for annotation in node.findall("ssd:Annotations/ssc:Annotation", NS):
+            if annotation.get("type") == OSP_ANNOTATION:
+                fixed = annotation.find("osp:Algorithm/osp:FixedStepAlgorithm", NS)
+                if fixed is not None:
+                    step = convert_value("Real", fixed.get("baseStepSize", ""), f"{self.where(fixed)}: baseStepSize")
+
+        def time(name):
+            text = node.get(name)
+            return convert_value("Real", text, f"{self.where(node)}: {name}") if text is not None else None
+
+        return DefaultExperiment(time("startTime"), time("stopTime"), step)
 
 
-def read_system(path: str | os.PathLike, work_dir: str | os.PathLike | None = None) -> SystemStructure:
-    """Read an ``.ssd`` file, or an ``.ssp`` archive (extracted into ``work_dir`` or a temporary folder)."""
+def read_ssd(path: str | os.PathLike, shown: str | None = None, display=str) -> SystemStructure:
+    """Read an ``.ssd`` file and the files it references."""
+    path = Path(path).resolve()
+    reader = _SsdReader(path, shown or str(path), display)
+    root = reader.parse("SystemStructureDescription.xsd", "SystemStructureDescription")
+    system = reader.system(root.find("ssd:System", NS))
+    experiment = reader.experiment(root)
+    if experiment.step_size is None and system.step_size is not None:
+        experiment = replace(experiment, step_size=system.step_size)
+    return SystemStructure(root.get("name"), system, experiment, path, _units(root.find("ssd:Units", NS)),
+                           _enumerations(root.find("ssd:Enumerations", NS)), root.get("version"))
+
+
+def read_system(path: str | os.PathLike) -> SystemStructure:
+    """Read an ``.ssd`` file, or an ``.ssp`` archive (extracted into a temporary folder that
+    :meth:`SystemStructure.close` removes; use ``with read_system(path) as system:``)."""
     path = Path(path)
-    if not path.exists():
+    if not path.is_file():
         raise OrchestratorError(f"{path}: no such file")
     if path.suffix.lower() != ".ssp":
         return read_ssd(path)
@@ -351,156 +650,22 @@ def read_system(path: str | os.PathLike, work_dir: str | os.PathLike | None = No
     except zipfile.BadZipFile:
         raise OrchestratorError(f"{path}: not a zip archive") from None
     with archive:
-        if "SystemStructure.ssd" not in archive.namelist():
-            raise OrchestratorError(f"{path}: no SystemStructure.ssd at the root of the archive")
-        for member in archive.namelist():
-            if member.startswith("/") or ".." in Path(member).parts or "\\" in member:
+        names = archive.namelist()
+        for member in names:
+            if member.startswith("/") or ".." in PurePosixPath(member).parts or "\\" in member:
                 raise OrchestratorError(f"{path}: unsafe path '{member}' in the archive")
-        target = Path(work_dir) if work_dir else Path(tempfile.mkdtemp(prefix="ssp_"))
-        archive.extractall(target)
-    return read_ssd(target / "SystemStructure.ssd")
-
-
-# -- writing -------------------------------------------------------------------------
-
-def _q(prefix: str, name: str) -> str:
-    return f"{{{NS[prefix]}}}{name}"
-
-
-def _text(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
-
-
-def _write_units(parent, prefix: str, units: tuple[Unit, ...]) -> None:
-    if not units:
-        return
-    node = etree.SubElement(parent, _q(prefix, "Units"))
-    for u in units:
-        unit = etree.SubElement(node, _q("ssc", "Unit"), name=u.name)
-        etree.SubElement(unit, _q("ssc", "BaseUnit"), {k: str(v) for k, v in u.base})
-
-
-def _write_parameter_set(parent, parameter_set: ParameterSet):
-    """The ssv:ParameterSet element, under ``parent`` (or as a root when it is None)."""
-    if parent is None:
-        node = etree.Element(_q("ssv", "ParameterSet"), nsmap={"ssv": NS["ssv"], "ssc": NS["ssc"]}, version="1.0",
-                             name=parameter_set.name)
-    else:
-        node = etree.SubElement(parent, _q("ssv", "ParameterSet"), version="1.0", name=parameter_set.name)
-    params = etree.SubElement(node, _q("ssv", "Parameters"))
-    for p in parameter_set.parameters:
-        item = etree.SubElement(params, _q("ssv", "Parameter"), name=p.name)
-        attrs = {"value": _text(p.value)}
-        if p.unit and p.type == "Real":
-            attrs["unit"] = p.unit
-        etree.SubElement(item, _q("ssv", p.type), attrs)
-    _write_units(node, "ssv", parameter_set.units)
-    return node
-
-
-def write_ssv(parameter_set: ParameterSet, path: str | os.PathLike) -> Path:
-    """Write a parameter set as an ``.ssv`` file."""
-    path = Path(path)
-    root = _write_parameter_set(None, parameter_set)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    etree.ElementTree(root).write(str(path), xml_declaration=True, encoding="UTF-8", pretty_print=True)
-    return path
-
-
-def _write_bindings(parent, bindings):
-    if not bindings:
-        return
-    node = etree.SubElement(parent, _q("ssd", "ParameterBindings"))
-    for b in bindings:
-        attrs = {"source": b.source} if b.source else {}
-        if b.prefix:
-            attrs["prefix"] = b.prefix
-        binding = etree.SubElement(node, _q("ssd", "ParameterBinding"), attrs)
-        if not b.source:
-            values = etree.SubElement(binding, _q("ssd", "ParameterValues"))
-            _write_parameter_set(values, b.parameter_set)
-
-
-def write_ssd(structure: SystemStructure, path: str | os.PathLike) -> Path:
-    """Write a system structure as an ``.ssd`` file (bound ``.ssv`` files are written separately)."""
-    path = Path(path)
-    root = etree.Element(_q("ssd", "SystemStructureDescription"),
-                         nsmap={k: NS[k] for k in ("ssd", "ssc", "ssv", "osp")}, version="1.0", name=structure.name)
-    system = etree.SubElement(root, _q("ssd", "System"), name=structure.system_name)
-    if structure.description:
-        system.set("description", structure.description)
-    elements = etree.SubElement(system, _q("ssd", "Elements"))
-    for c in structure.components:
-        comp = etree.SubElement(elements, _q("ssd", "Component"), name=c.name, type=FMU_TYPE, source=c.source)
-        if c.connectors:
-            connectors = etree.SubElement(comp, _q("ssd", "Connectors"))
-            for k in c.connectors:
-                connector = etree.SubElement(connectors, _q("ssd", "Connector"), name=k.name, kind=k.kind)
-                etree.SubElement(connector, _q("ssc", k.type), {"unit": k.unit} if k.unit and k.type == "Real" else {})
-        _write_bindings(comp, c.bindings)
-    if structure.connections:
-        connections = etree.SubElement(system, _q("ssd", "Connections"))
-        for k in structure.connections:
-            node = etree.SubElement(connections, _q("ssd", "Connection"), startElement=k.start_element,
-                                    startConnector=k.start_connector, endElement=k.end_element, endConnector=k.end_connector)
-            if k.transformation is not None:
-                etree.SubElement(node, _q("ssc", "LinearTransformation"), factor=repr(k.transformation.factor),
-                                 offset=repr(k.transformation.offset))
-    _write_bindings(system, structure.bindings)
-    _write_units(root, "ssd", structure.units)
-    d = structure.default_experiment
-    attrs = {"startTime": repr(d.start_time)}
-    if d.stop_time is not None:
-        attrs["stopTime"] = repr(d.stop_time)
-    experiment = etree.SubElement(root, _q("ssd", "DefaultExperiment"), attrs)
-    if d.step_size is not None:
-        annotations = etree.SubElement(experiment, _q("ssd", "Annotations"))
-        annotation = etree.SubElement(annotations, _q("ssc", "Annotation"), type=OSP_ANNOTATION)
-        algorithm = etree.SubElement(annotation, _q("osp", "Algorithm"))
-        etree.SubElement(algorithm, _q("osp", "FixedStepAlgorithm"), baseStepSize=repr(d.step_size))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    etree.ElementTree(root).write(str(path), xml_declaration=True, encoding="UTF-8", pretty_print=True)
-    return path
-
-
-def pack_ssp(ssd: str | os.PathLike, target: str | os.PathLike) -> Path:
-    """Pack an SSD with the FMUs and parameter files it references into an ``.ssp`` archive.
-
-    In the archive the SSD is ``SystemStructure.ssd`` and every referenced file lies
-    under ``resources/``, with the references rewritten to match.
-    """
-    structure = read_ssd(ssd)
-    target = Path(target)
-    files: dict[str, Path] = {}
-
-    def relocate(uri: str, folder: str) -> str:
-        source = structure.resolve(uri)
-        arcname = f"resources/{folder}{source.name}"
-        if files.setdefault(arcname, source) != source:
-            raise OrchestratorError(f"{ssd}: two different files are both named '{source.name}'")
-        return arcname
-
-    components = tuple(
-        Component(c.name, relocate(c.source, ""), c.connectors,
-                  tuple(ParameterBinding(b.parameter_set, relocate(b.source, "") if b.source else None, b.prefix)
-                        for b in c.bindings))
-        for c in structure.components)
-    system_bindings = tuple(ParameterBinding(b.parameter_set, relocate(b.source, "") if b.source else None, b.prefix)
-                            for b in structure.bindings)
-    packed = SystemStructure(structure.name, structure.system_name, components, structure.connections,
-                             system_bindings, structure.default_experiment, None, structure.description,
-                             structure.units)
-    with tempfile.TemporaryDirectory() as tmp:
-        ssd_file = write_ssd(packed, Path(tmp) / "SystemStructure.ssd")
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
-            z.write(ssd_file, "SystemStructure.ssd")
-            for arcname, source in sorted(files.items()):
-                if not source.is_file():
-                    raise OrchestratorError(f"{ssd}: referenced file '{source}' not found")
-                z.write(source, arcname)
-    return target
+        if "SystemStructure.ssd" not in names:
+            raise OrchestratorError(f"{path}: no SystemStructure.ssd at the root of the archive")
+        extraction = _Extraction(path)
+        try:
+            archive.extractall(extraction.folder)
+        except (OSError, zipfile.BadZipFile) as e:
+            extraction.remove()
+            raise OrchestratorError(f"{path}: cannot be extracted ({e})") from None
+    try:
+        structure = read_ssd(extraction.folder / "SystemStructure.ssd", f"{path}:SystemStructure.ssd",
+                             extraction.display)
+    except BaseException:
+        extraction.remove()
+        raise
+    return replace(structure, archive=path, extraction=extraction)

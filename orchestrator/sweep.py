@@ -267,13 +267,14 @@ def _check_spec(spec: SweepSpec) -> None:
     values.update({name: vals[0] for name, vals in spec.grid})
     if spec.seeds:
         values[spec.seed_variable] = "1"
-    execution = Execution(read_system(spec.ssp), RunConfig(stop_time=spec.stop_time, step=spec.step,
-                                                           algorithm=spec.algorithm, values=values))
-    try:
-        for name in spec.stats:
-            execution.variable(name, f"statistic of {name}")
-        for name, vals in spec.grid:
-            for v in vals:
-                execution._start_values({**values, name: v})
-    finally:
-        execution.close()
+    with read_system(spec.ssp) as system:
+        execution = Execution(system, RunConfig(stop_time=spec.stop_time, step=spec.step, algorithm=spec.algorithm,
+                                                values=values))
+        try:
+            for name in spec.stats:
+                execution.variable(name, f"statistic of {name}")
+            for name, vals in spec.grid:
+                for v in vals:
+                    execution.flat.start_values({**values, name: v})
+        finally:
+            execution.close()

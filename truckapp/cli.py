@@ -84,7 +84,10 @@ def _one_step(ssp: Path, step: float | None, values: dict[str, str], allow_misma
     """
     if not _is_ours(ssp):
         return values
-    macro_step = step if step is not None else read_system(ssp).default_experiment.step_size or DEFAULT_STEP
+    if step is None:
+        with read_system(ssp) as system:
+            step = system.default_experiment.step_size
+    macro_step = step or DEFAULT_STEP
     if SAMPLE_TIME in values and not allow_mismatch:
         try:
             asked = float(values[SAMPLE_TIME])
@@ -210,7 +213,8 @@ def _cmd_study(args) -> int:
         ssp = SSP_MODELS / f"{name}.ssd"
         spec = SweepSpec(ssp=str(ssp), grid=(("AssistController.assist_enabled", ("false", "true")),),
                          seeds=args.seeds, seed_variable=SEED_VARIABLE, metrics=KPI_METRICS)
-        scene = scene_of(read_system(ssp))
+        with read_system(ssp) as system:
+            scene = scene_of(system)
         rows += [{**r, "scene": scene} for r in engine.run_sweep_command(spec, out_dir, args)
                  if int(r[SEED_VARIABLE]) <= args.seeds]
     results = summarize(rows)

@@ -120,8 +120,9 @@ def verification_config(point: LoopPoint, offset: float, euler: bool, lag: bool 
                                 max_speed=max(base.truck.max_speed, point.speed))
     controller = ControllerParameters(track="straight", a=point.a, v_max=point.speed, k1=0.0, k2=0.0,
                                       w_x=point.w, w_y=point.w, sample_time=point.step, limit_speed=False)
-    return SystemConfig(truck=truck, driver=DriverParameters(track="straight", initial_speed=point.speed),
-                        inattention=InattentionParameters(track="straight"), controller=controller)
+    driver = DriverParameters(track="straight", initial_speed=point.speed, max_wheel_angle=truck.max_wheel_angle)
+    return SystemConfig(truck=truck, driver=driver, inattention=InattentionParameters(track="straight"),
+                        controller=controller)
 
 
 def linear_prediction(point: LoopPoint, offset: float, steps: int, euler: bool = False) -> np.ndarray:

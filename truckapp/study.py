@@ -69,13 +69,14 @@ class GroupResult:
 
 
 def scene_of(system) -> str:
-    """The scene of an SSP system of the closed loop: the track the Inattention component is bound to."""
-    for c in system.components:
-        if c.name == "Inattention":
-            for b in c.bindings:
-                for p in b.parameter_set.parameters:
-                    if p.name == "track":
-                        return str(p.value)
+    """The scene of an SSP system of the closed loop: the track it is bound to (a system parameter, or a
+    component's parameter in SSP files written without system parameters)."""
+    owners = [system.system, *system.components]
+    for owner in owners:
+        for b in owner.bindings:
+            for p in b.parameter_set.parameters:
+                if p.name == "track":
+                    return str(p.value)
     return "day"  # the components' default track
 
 

@@ -112,12 +112,15 @@ class SystemConfig:
 
 @dataclass(frozen=True)
 class Scenario:
-    """One run of the paper: a configuration and how long to drive."""
+    """One run of the paper: a configuration, how long to drive, and which scene and variant it is
+    (the names its parameter files are told apart by)."""
 
     config: SystemConfig
     stop_time: float
     step: float = DEFAULT_STEP
     description: str = ""
+    scene: str = ""
+    variant: str = ""
 
 
 # The paper's runs use the glance schedule of seed 25: like most, its glances are short,
@@ -137,9 +140,12 @@ def _scene(track: str, visibility: float, assist: bool) -> SystemConfig:
 
 
 SCENARIOS = {
-    "day_assisted": Scenario(_scene("day", 150.0, True), 120.0, description="Day scene, assistant on (Fig. 10b)"),
-    "day_unassisted": Scenario(_scene("day", 150.0, False), 120.0, description="Day scene, assistant off (Fig. 10a)"),
-    "night_assisted": Scenario(_scene("night", 60.0, True), 100.0, description="Night scene, assistant on"),
+    "day_assisted": Scenario(_scene("day", 150.0, True), 120.0, description="Day scene, assistant on (Fig. 10b)",
+                             scene="day", variant="assisted"),
+    "day_unassisted": Scenario(_scene("day", 150.0, False), 120.0, description="Day scene, assistant off (Fig. 10a)",
+                               scene="day", variant="unassisted"),
+    "night_assisted": Scenario(_scene("night", 60.0, True), 100.0, description="Night scene, assistant on",
+                               scene="night", variant="assisted"),
 }
 
 

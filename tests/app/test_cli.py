@@ -24,7 +24,8 @@ def test_build_lists_the_fmus_and_the_ssp_archives(capsys, built_fmus):
     code, out, _ = run(capsys, "build")
     assert code == 0
     files = [line.rsplit("/", 1)[-1] for line in out.split()]
-    assert files == [f"{m}.fmu" for m in built_fmus] + ["day_assisted.ssp", "day_unassisted.ssp", "night_assisted.ssp"]
+    systems = ["day_assisted", "day_unassisted", "night_assisted"]
+    assert files == [f"{m}.fmu" for m in built_fmus] + [f"{s}{flat}.ssp" for s in systems for flat in ("", ".flat")]
 
 
 def test_run_an_ssp_records_what_is_asked(capsys, built_fmus, tmp_path):
@@ -120,21 +121,22 @@ def broken_ssd(tmp_path, change):
     import dataclasses
 
     from truckapp.systems import SSP_MODELS
-    from orchestrator.ssp import LinearTransformation, read_system, write_ssd
+    from orchestrator.ssp import LinearTransformation, read_system
+    from orchestrator.ssp_writer import write_ssd
 
     system = read_system(SSP_MODELS / "day_assisted.ssd")
     fmus = (SSP_MODELS.parent / "build" / "fmus").resolve()
     components = tuple(dataclasses.replace(c, source=str(fmus / Path(c.source).name)) for c in system.components)
-    system = dataclasses.replace(system, components=components)
+    system = system.with_root(elements=components)
     if change == "missing fmu":
-        system = dataclasses.replace(system, components=tuple(
+        system = system.with_root(elements=tuple(
             dataclasses.replace(c, source=str(fmus / "Gone.fmu")) if c.name == "Driver" else c for c in components))
     elif change == "type mismatch":
-        system = dataclasses.replace(system, connections=tuple(
+        system = system.with_root(connections=tuple(
             dataclasses.replace(k, start_element="Inattention", start_connector="i_p")
             if k.end == "SteeringFeedback.warning" else k for k in system.connections))
     elif change == "overflow":
-        system = dataclasses.replace(system, connections=tuple(
+        system = system.with_root(connections=tuple(
             dataclasses.replace(k, transformation=LinearTransformation(factor=1e308))
             if k.end == "AssistController.x" else k for k in system.connections))
     (tmp_path / "parameters").symlink_to(SSP_MODELS / "parameters")

@@ -91,7 +91,7 @@ def test_non_finite_output_stops_the_run(built_fmus, tmp_path):
     connections = tuple(dataclasses.replace(k, transformation=huge)
                         if (k.start, k.end) == ("TruckKinematics.x", "AssistController.x") else k
                         for k in system.connections)
-    system = dataclasses.replace(system, connections=connections)
+    system = system.with_root(connections=connections)
     recorder = Recorder(["AssistController.u_ref"], tmp_path / "nan.csv")
     with pytest.raises(SlaveError, match=r"AssistController\.\w+ became (nan|inf|-inf) at t = 0.02 s"):
         simulate(system, RunConfig(stop_time=1.0), [recorder])
@@ -100,7 +100,7 @@ def test_non_finite_output_stops_the_run(built_fmus, tmp_path):
 
 @pytest.mark.parametrize("values, message", [
     ({"Driver.nope": "1"}, "component 'Driver' (Driver.fmu) has no variable 'nope'"),
-    ({"Nobody.seed": "1"}, "no component 'Nobody'"),
+    ({"Nobody.seed": "1"}, "no component or system connector 'Nobody.seed'"),
     ({"Driver.u_h": "1"}, "'Driver.u_h' is an output with initial calculated; only inputs and variables with "
                           "initial exact or approx can be set"),
     ({"Driver.seed": "two"}, "'two' is not a valid Integer"),
@@ -126,7 +126,7 @@ def day_system():
 
 
 def with_connection(system, old_end, **changes):
-    return dataclasses.replace(system, connections=tuple(
+    return system.with_root(connections=tuple(
         dataclasses.replace(k, **changes) if k.end == old_end else k for k in system.connections))
 
 
@@ -134,8 +134,9 @@ def test_missing_fmu(built_fmus):
     system = day_system()
     components = tuple(dataclasses.replace(c, source="../build/fmus/Gone.fmu") if c.name == "Driver" else c
                        for c in system.components)
-    with pytest.raises(OrchestratorError, match=r"day_assisted.ssd: component 'Driver': FMU '../build/fmus/Gone.fmu' not found"):
-        Execution(dataclasses.replace(system, components=components))
+    with pytest.raises(OrchestratorError, match=r"day_assisted.ssd, line \d+: component 'Driver': FMU "
+                                                r"'../build/fmus/Gone.fmu' not found"):
+        Execution(system.with_root(elements=components))
 
 
 @pytest.mark.parametrize("end, changes, message", [
@@ -143,7 +144,8 @@ def test_missing_fmu(built_fmus):
                                                 "'TruckKinematics' (TruckKinematics.fmu) has no variable 'speed'"),
     ("SteeringFeedback.warning", dict(start_element="Inattention", start_connector="i_p"),
      "connection Inattention.i_p -> SteeringFeedback.warning: connects a Real to a Boolean"),
-    ("Driver.u", dict(end_connector="u_h", end_element="Driver"), "'Driver.u_h' is an output, not an input"),
+    ("Driver.u", dict(end_connector="u_h", end_element="Driver"),
+     "connection TruckKinematics.u -> Driver.u_h: connects two sources of data (output and output)"),
 ])
 def test_bad_connections(built_fmus, end, changes, message):
     with pytest.raises(OrchestratorError, match=re.escape(message)):
@@ -152,11 +154,11 @@ def test_bad_connections(built_fmus, end, changes, message):
 
 def test_unconnected_input_without_start_value(built_fmus, monkeypatch):
     system = day_system()
-    system = dataclasses.replace(system, connections=tuple(k for k in system.connections if k.end != "Driver.u"))
+    system = system.with_root(connections=tuple(k for k in system.connections if k.end != "Driver.u"))
     original = FmuModel.__init__
 
-    def no_start(self, path):
-        original(self, path)
+    def no_start(self, *args):
+        original(self, *args)
         for v in self.description.modelVariables:
             if v.name == "u" and self.description.modelName == "Driver":
                 v.start = None
@@ -173,6 +175,6 @@ def test_unknown_parameter_in_a_parameter_file(built_fmus, tmp_path):
     bad = dataclasses.replace(binding, parameter_set=dataclasses.replace(
         binding.parameter_set, parameters=binding.parameter_set.parameters + (Parameter("agility", "Real", 1.0),)))
     components = tuple(dataclasses.replace(c, bindings=(bad,)) if c.name == "Driver" else c for c in system.components)
-    with pytest.raises(OrchestratorError, match=r"driver_day.ssv: parameter 'agility': component 'Driver' "
+    with pytest.raises(OrchestratorError, match=r"driver.ssv: parameter 'agility': component 'Driver' "
                                                 r"\(Driver.fmu\) has no variable 'agility'"):
-        Execution(dataclasses.replace(system, components=components))
+        Execution(system.with_root(elements=components))

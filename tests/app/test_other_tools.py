@@ -1,4 +1,9 @@
-"""The FMUs in other FMI tools: libcosim from the same SSP files, and a plain C host."""
+"""The FMUs in other FMI tools: libcosim on the flat export of the SSP systems, and a plain C host.
+
+libcosim reads one level of an SSD (no system connectors, the first binding of each
+component), so it runs ``write_flat_ssd`` of each project system, while the orchestrator
+runs the hierarchical SSD itself: the comparison covers the flattening too.
+"""
 import os
 import shutil
 import subprocess
@@ -13,6 +18,7 @@ from orchestrator.execution import RunConfig, simulate
 from orchestrator.observer import Recorder
 from orchestrator.single import SingleRun, simulate_single
 from orchestrator.ssp import read_system
+from orchestrator.ssp_writer import write_flat_ssd
 from truckapp.system import SCENARIOS
 
 pytestmark = pytest.mark.fmu
@@ -47,10 +53,17 @@ def libcosim_run(ssp_path, steps, step_ns=None):
     return {name: np.array(values) for name, values in columns.items()}
 
 
+@pytest.fixture(scope="module")
+def flat(built_fmus, tmp_path_factory):
+    """name -> the flat export of each project system, as libcosim reads it."""
+    folder = tmp_path_factory.mktemp("flat")
+    return {name: write_flat_ssd(read_system(SSP_MODELS / f"{name}.ssd"), folder / f"{name}.ssd") for name in SCENARIOS}
+
+
 @pytest.mark.parametrize("name", list(SCENARIOS))
-def test_libcosim_gives_the_orchestrators_trajectories(built_fmus, name):
+def test_libcosim_gives_the_orchestrators_trajectories(flat, name):
     ssd = SSP_MODELS / f"{name}.ssd"
-    theirs = libcosim_run(ssd, STEPS)
+    theirs = libcosim_run(flat[name], STEPS)
     recorder = Recorder()
     simulate(read_system(ssd), RunConfig(stop_time=STEPS * 0.02, algorithm="jacobi-delayed"), [recorder])
     ours = recorder.result
@@ -63,10 +76,10 @@ def test_libcosim_gives_the_orchestrators_trajectories(built_fmus, name):
 
 
 @pytest.mark.parametrize("name", list(SCENARIOS))
-def test_libcosim_equals_the_orchestrator_bit_for_bit_on_a_binary_step(built_fmus, name):
+def test_libcosim_equals_the_orchestrator_bit_for_bit_on_a_binary_step(flat, name):
     # at T0 = 1/64 s, exact in binary and in nanoseconds, libcosim passes the same step sizes as we do
     ssd = SSP_MODELS / f"{name}.ssd"
-    theirs = libcosim_run(ssd, 192, step_ns=15_625_000)
+    theirs = libcosim_run(flat[name], 192, step_ns=15_625_000)
     recorder = Recorder()
     simulate(read_system(ssd), RunConfig(stop_time=3.0, step=1 / 64, algorithm="jacobi-delayed"), [recorder])
     ours = recorder.result
@@ -74,10 +87,10 @@ def test_libcosim_equals_the_orchestrator_bit_for_bit_on_a_binary_step(built_fmu
         np.testing.assert_array_equal(values, ours[column][1:].astype(float), err_msg=column)
 
 
-def test_libcosim_runs_the_ssp_archive(built_fmus, tmp_path):
-    archive = pack_systems(tmp_path)["day_assisted"]
+def test_libcosim_runs_the_ssp_archive(flat, tmp_path):
+    archive = pack_systems(tmp_path)["day_assisted.flat"]
     from_archive = libcosim_run(archive, 50)
-    from_ssd = libcosim_run(SSP_MODELS / "day_assisted.ssd", 50)
+    from_ssd = libcosim_run(flat["day_assisted"], 50)
     for column, values in from_ssd.items():
         np.testing.assert_array_equal(from_archive[column], values, err_msg=column)
 

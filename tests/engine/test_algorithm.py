@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from orchestrator import OrchestratorError
-from orchestrator.algorithm import GaussSeidel, Jacobi, Link, Wiring, time_grid
+from orchestrator.algorithm import (DelayedJacobi, GaussSeidel, Jacobi, Link, LoopError, LoopSettings, Wiring,
+                                    strongly_connected, time_grid)
 
 
 class Integrator:
@@ -15,6 +16,7 @@ class Integrator:
         self.name, self.x = name, x0
         self.input_names, self.output_names = ["u"], ["x"]
         self.in_values, self.out_values = np.zeros(1), np.zeros(1)
+        self.in_texts, self.out_texts = [], []
         self.received, self.calls = 0.0, []
 
     def set_inputs(self):
@@ -35,6 +37,7 @@ class Gain:
         self.name, self.k, self.feedthrough = name, k, feedthrough
         self.input_names, self.output_names = ["u"], ["y"]
         self.in_values, self.out_values = np.zeros(1), np.zeros(1)
+        self.in_texts, self.out_texts = [], []
         self.received = self.held = 0.0
         self.calls = []
 
@@ -53,9 +56,9 @@ def wire(slaves, links):
     return Wiring(slaves, links, lambda dst, slot: slaves[dst].feedthrough)
 
 
-def run(algorithm, slaves, links, steps, h):
-    wiring = wire(slaves, links)
-    algorithm.initialize(wiring)
+def run(algorithm, slaves, links, steps, h, wiring=None):
+    wiring = wiring or wire(slaves, links)
+    algorithm.initialize(wiring, 0.0)
     n, times = time_grid(0.0, steps * h, h)
     history = [[s.out_values.copy() for s in slaves]]
     for k in range(1, n + 1):
@@ -106,15 +109,111 @@ def test_gauss_seidel_steps_in_the_order_of_the_connections():
 def test_initialization_propagates_start_values():
     x, g = Integrator("x", 5.0), Gain("g", 3.0)
     wiring = wire([x, g], [Link(0, 0, 1, 0, factor=2.0, offset=1.0), Link(1, 0, 0, 0)])
-    Jacobi().initialize(wiring)
+    Jacobi().initialize(wiring, 0.0)
     assert g.in_values[0] == 11.0 and g.out_values[0] == 33.0
     assert x.received == 33.0  # the integrator's input is set from the gain of the same point
 
 
-def test_algebraic_loop_is_refused():
-    a, b = Gain("a", 1.0), Gain("b", 2.0)
-    with pytest.raises(OrchestratorError, match="algebraic loop: the outputs of a, b"):
-        wire([a, b], [Link(0, 0, 1, 0), Link(1, 0, 0, 0)])
+class Affine:
+    """y = k u + c, at once (an algebraic loop when two are coupled both ways)."""
+
+    feedthrough = True
+
+    def __init__(self, name, k, c):
+        self.name, self.k, self.c = name, k, c
+        self.input_names, self.output_names = ["u"], ["y"]
+        self.in_values, self.out_values = np.zeros(1), np.zeros(1)
+        self.in_texts, self.out_texts = [], []
+        self.received, self.gets = 0.0, 0
+
+    def set_inputs(self):
+        self.received = self.in_values[0]
+
+    def get_outputs(self):
+        self.gets += 1
+        self.out_values[0] = self.k * self.received + self.c
+
+    def do_step(self, t, h):
+        pass
+
+
+def test_an_algebraic_loop_is_solved_at_every_communication_point():
+    # y1 = u1/2 + 1, y2 = u2/2, u1 = y2, u2 = y1: the fixed point y1 = 4/3, y2 = 2/3
+    a, b = Affine("a", 0.5, 1.0), Affine("b", 0.5, 0.0)
+    wiring = wire([a, b], [Link(0, 0, 1, 0), Link(1, 0, 0, 0)])
+    assert wiring.cycles == [[0, 1]]
+    history = run(Jacobi(), [a, b], [], 3, 0.5, wiring)
+    for outputs in history:
+        assert outputs[0][0] == pytest.approx(4.0 / 3.0, rel=1e-9)
+        assert outputs[1][0] == pytest.approx(2.0 / 3.0, rel=1e-9)
+    assert wiring.loop_solves == 1 + 3 and 2 <= wiring.loop_max_iterations <= 40  # initialization, 3 steps
+
+
+def test_a_loop_that_diverges_fails_naming_its_variables_and_the_time():
+    a, b = Affine("a", 2.0, 1.0), Affine("b", 1.5, 0.0)   # gain 3 around the loop
+    wiring = Wiring([a, b], [Link(0, 0, 1, 0), Link(1, 0, 0, 0)], lambda dst, slot: True,
+                    LoopSettings(tolerance=1e-10, max_iterations=30))
+    with pytest.raises(LoopError, match=r"the algebraic loop of a, b did not converge at t = 0 s: after 30 "
+                                        r"iterations a\.u, b\.u still change"):
+        Jacobi().initialize(wiring, 0.0)
+
+
+def test_delayed_algorithms_run_a_loop_that_jacobi_cannot_solve():
+    # the delay of a step breaks the loop: y1(k) = 2 y2(k-1) + 1, y2(k) = 1.5 y1(k-1)
+    for algorithm in (DelayedJacobi(), GaussSeidel()):
+        a, b = Affine("a", 2.0, 1.0), Affine("b", 1.5, 0.0)
+        wiring = Wiring([a, b], [Link(0, 0, 1, 0), Link(1, 0, 0, 0)], lambda dst, slot: True,
+                        LoopSettings(max_iterations=5))
+        history = run(algorithm, [a, b], [], 3, 1.0, wiring)
+        assert np.all(np.isfinite([h[0][0] for h in history]))
+
+
+def test_jacobi_sets_again_the_inputs_fed_by_a_later_slave():
+    # S.x -> A.u1 (A's y reacts at once), A.y -> B.v (B's w reacts at once), B.w -> A.u2 (A integrates it):
+    # at every point A must integrate the w of that point, not the one of the point before
+    class Source:
+        name, feedthrough = "S", False
+        input_names, output_names = [], ["x"]
+
+        def __init__(self):
+            self.in_values, self.out_values, self.in_texts, self.out_texts, self.t = np.zeros(0), np.zeros(1), [], [], 0.0
+
+        def set_inputs(self):
+            pass
+
+        def get_outputs(self):
+            self.out_values[0] = 2.0 + 4.0 * self.t   # 2, 3, 4, 5 at t = 0, 0.25, 0.5, 0.75
+
+        def do_step(self, t, h):
+            self.t = t + h
+
+    class Passer:
+        name = "A"
+        input_names, output_names = ["u1", "u2"], ["y", "z"]
+
+        def __init__(self):
+            self.in_values, self.out_values, self.in_texts, self.out_texts = np.zeros(2), np.zeros(2), [], []
+            self.u1 = self.u2 = self.z = 0.0
+
+        def set_inputs(self):
+            self.u1, self.u2 = self.in_values
+
+        def get_outputs(self):
+            self.out_values[:] = (self.u1, self.z)
+
+        def do_step(self, t, h):
+            self.z += h * self.u2
+
+    s, a, b = Source(), Passer(), Gain("B", 1.0)
+    links = [Link(0, 0, 1, 0), Link(1, 0, 2, 0), Link(2, 0, 1, 1)]
+    wiring = Wiring([s, a, b], links, lambda dst, slot: (dst, slot) in {(1, 0), (2, 0)})
+    history = run(Jacobi(), [s, a, b], links, 4, 0.25, wiring)
+    assert history[-1][1][1] == pytest.approx(0.25 * (2.0 + 3.0 + 4.0 + 5.0), abs=1e-12)   # 3.5, not 2.25
+
+
+def test_strongly_connected_groups_come_in_the_order_of_the_data():
+    # 0 -> (1 <-> 2) -> 3, and 4 alone
+    assert strongly_connected(5, {(0, 1), (1, 2), (2, 1), (2, 3)}) == [[0], [1, 2], [3], [4]]
 
 
 def test_time_is_counted_in_steps():
