@@ -226,6 +226,8 @@ class Wiring:
                 self.slaves[i].set_inputs()
                 self.slaves[i].get_outputs()
             values = self._loop_inputs(group)
+            if not np.all(np.isfinite(values)):
+                return  # nothing to converge to; the run reports the output that became NaN or infinite
             if previous is not None and np.all(np.abs(values - previous) <= self.loops.tolerance * (1.0 + np.abs(values))):
                 self.loop_solves += 1
                 self.loop_iterations += iteration

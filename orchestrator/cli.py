@@ -5,6 +5,7 @@
     python -m orchestrator info SSP [--stop-time T] [--step T0]
     python -m orchestrator check FMU... [--reference DIR]
     python -m orchestrator simulate FMU [--stop-time T] [--step T0] [--set NAME=VALUE]... [--input CSV] [--out CSV]
+    python -m orchestrator flatten SSP --out FILE.ssd
     python -m orchestrator sweep SSP --grid NAME=v1,v2,... [--seeds N --seed-variable NAME] [--stat NAME]...
                                      [--metrics MODULE:FUNCTION] [--set NAME=VALUE]... [--workers N | --scheduler ADDRESS]
 
@@ -97,6 +98,8 @@ def add_run_arguments(p: argparse.ArgumentParser, ssp_required: bool = True) -> 
     p.add_argument("--record", action="append", metavar="NAME", help="a variable to record (repeatable; default: "
                                                                      "every output)")
     p.add_argument("--out", default="out", help="output folder (default out)")
+    p.add_argument("--strict", action="store_true",
+                   help="a name in a parameter binding that matches nothing is an error (default: a warning)")
 
 
 def add_time_arguments(p: argparse.ArgumentParser) -> None:
@@ -108,7 +111,8 @@ def run_config(args: argparse.Namespace, values: dict[str, str] | None = None) -
     """The RunConfig of ``run``'s arguments; ``values`` are applied before those of ``--set``, which win."""
     merged = dict(values or {})
     merged.update(parse_assignments(args.set))
-    return RunConfig(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, values=merged)
+    return RunConfig(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, values=merged,
+                     strict=args.strict)
 
 
 @dataclass(frozen=True)
@@ -157,9 +161,9 @@ def run_system(ssp: Path, config: RunConfig, record: list[str] | None, out_dir: 
 
 
 def print_warnings(warnings: list[tuple[str, str]]) -> None:
-    """What FMUs logged as warnings, each once, on standard error."""
-    for instance, text in dict.fromkeys(warnings):
-        print(f"orchestrator: warning: {instance}: {text}", file=sys.stderr)
+    """The warnings of a run, each once, on standard error: the engine's, and what FMUs logged."""
+    for who, text in dict.fromkeys(warnings):
+        print(f"orchestrator: warning: {who + ': ' if who else ''}{text}", file=sys.stderr)
 
 
 def _cmd_run(args) -> int:
@@ -278,6 +282,24 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+# -- flatten ---------------------------------------------------------------------------------
+
+def _flatten_arguments(p):
+    p.add_argument("ssp", metavar="SSP", help=".ssd or .ssp file")
+    p.add_argument("--out", required=True, metavar="FILE.ssd", help="the flat SSD to write")
+
+
+def _cmd_flatten(args) -> int:
+    from .ssp_writer import write_flat_ssd
+
+    with read_system(args.ssp) as system:
+        if system.archive is not None:
+            raise OrchestratorError(f"{args.ssp}: flatten an .ssd (the flat SSD refers to the FMUs where they are)")
+        path = write_flat_ssd(system, args.out)
+    print(path)
+    return 0
+
+
 # -- sweep ----------------------------------------------------------------------------------
 
 def add_parallel_arguments(p: argparse.ArgumentParser) -> None:
@@ -350,6 +372,8 @@ ENGINE_COMMANDS: tuple[Command, ...] = (
             _info_arguments, _cmd_info),
     Command("check", "FMI compliance checks of FMUs, one line per problem", _check_arguments, _cmd_check),
     Command("simulate", "simulate one FMU alone with fmpy", _simulate_arguments, _cmd_simulate),
+    Command("flatten", "write a system as one level (FMUs, FMU-to-FMU connections, start values) for tools that "
+                       "read no more", _flatten_arguments, _cmd_flatten),
     Command("sweep", "grids of values times seeds, in parallel, into a resumable store", add_sweep_arguments,
             _cmd_sweep),
 )

@@ -46,6 +46,7 @@ class RunConfig:
     start_time: float | None = None
     loop_tolerance: float = LoopSettings.tolerance
     loop_iterations: int = LoopSettings.max_iterations
+    strict: bool = False     # a name in a parameter binding that matches nothing is an error, not a warning
 
 
 class Execution:
@@ -85,7 +86,7 @@ class Execution:
         return self.models[path]
 
     def _prepare(self, times_required: bool) -> None:
-        self.flat: FlatSystem = flatten(self.system, self._load)
+        self.flat: FlatSystem = flatten(self.system, self._load, self.config.strict)
         self.component_models = {name: c.model for name, c in self.flat.components.items()}
         self.experiment = self._experiment(times_required)
         self.start_time, self.stop_time, self.step = self.experiment.start, self.experiment.stop, self.experiment.step
@@ -301,8 +302,10 @@ class Execution:
                 raise SlaveError(problem)
 
     def warnings(self) -> list[tuple[str, str]]:
-        """(instance, text) of every warning the FMUs logged, in order."""
-        return [w for instance in self._all_instances for w in instance.log.of_status("warning")]
+        """(who, text) of every warning: what the system's files hold that was ignored (who: the engine, as
+        ""), then what the FMUs logged (who: the instance), in order."""
+        return [("", note) for note in self.flat.notes] + \
+            [w for instance in self._all_instances for w in instance.log.of_status("warning")]
 
     def close(self) -> None:
         self._free_instances()

@@ -14,6 +14,7 @@ ends a run normally.
 from __future__ import annotations
 
 import shutil
+import zipfile
 from ctypes import POINTER, byref, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
 from pathlib import Path
 
@@ -31,7 +32,7 @@ __all__ = ["FmuModel", "FmuInstance", "SlaveError", "SlaveTerminated", "finite_p
 # FMI 2.0 type -> (ctypes element, numpy buffer type, the fmi2Get/Set suffix)
 _CTYPES = {"Real": (c_double, np.float64, "Real"), "Integer": (c_int, np.int32, "Integer"),
            "Enumeration": (c_int, np.int32, "Integer"), "Boolean": (c_int, np.int32, "Boolean")}
-_FMI2_TERMINATED = 2  # fmi2StatusKind fmi2Terminated
+_FMI2_TERMINATED = 3  # fmi2StatusKind: fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated
 
 
 class SlaveError(OrchestratorError):
@@ -65,13 +66,14 @@ class FmuModel:
         self.shown = shown or str(path)   # the file as the user knows it (``archive.ssp:resources/x.fmu``)
         if not self.path.is_file():
             raise OrchestratorError(f"{self.shown}: FMU not found")
-        try:
-            self.description = fmpy.read_model_description(str(self.path))
+        try:  # what fmpy's validation finds (an undefined unit, ...) is for `check`; a run needs a readable FMU
+            self.description = fmpy.read_model_description(str(self.path), validate=False)
         except Exception as e:  # fmpy raises plain exceptions for broken archives
             raise OrchestratorError(f"{self.shown}: not a readable FMU ({e})") from None
         if self.description.fmiVersion != "2.0" or self.description.coSimulation is None:
-            kind = "model-exchange" if self.description.coSimulation is None else f"FMI {self.description.fmiVersion}"
-            raise OrchestratorError(f"{self.shown}: a {kind} FMU; only FMI 2.0 co-simulation FMUs are supported")
+            kind = "a model-exchange" if self.description.coSimulation is None else f"an FMI {self.description.fmiVersion}"
+            raise OrchestratorError(f"{self.shown}: {kind} FMU; only FMI 2.0 co-simulation FMUs are supported")
+        self._check_binary()
         self.variables = {v.name: v for v in self.description.modelVariables}
         self._unzip_dir: str | None = None
         # outputs -> the inputs they depend on at once (None: on every input)
@@ -84,6 +86,21 @@ class FmuModel:
     def depends_on(self, input_name: str) -> bool:
         """Whether some output reacts at once to this input."""
         return any(d is None or input_name in d for d in self.dependencies.values())
+
+    def _check_binary(self) -> None:
+        """The FMU must carry a binary for this platform (before anything is unpacked or loaded)."""
+        platform = fmpy.platform
+        identifier = self.description.coSimulation.modelIdentifier
+        extension = fmpy.sharedLibraryExtension
+        try:
+            with zipfile.ZipFile(self.path) as z:
+                names = z.namelist()
+        except (OSError, zipfile.BadZipFile) as e:
+            raise OrchestratorError(f"{self.shown}: not a readable FMU ({e})") from None
+        if f"binaries/{platform}/{identifier}{extension}" not in names:
+            platforms = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+            raise OrchestratorError(f"{self.shown}: no binary for {platform} (binaries/{platform}/{identifier}{extension}); "
+                                    f"it has {', '.join(platforms) or 'no binaries'}")
 
     @property
     def unzip_dir(self) -> str:

@@ -444,12 +444,9 @@ def _enumerations(node) -> tuple[Enumeration, ...]:
 
 
 def _parameter_set(reader: _Reader, node) -> ParameterSet:
-    parameters, seen = [], set()
-    for p in node.findall("ssv:Parameters/ssv:Parameter", NS):
+    parameters = []
+    for p in node.findall("ssv:Parameters/ssv:Parameter", NS):  # a name given twice: the later value applies
         name = p.get("name")
-        if name in seen:
-            reader.fail(p, f"parameter '{name}' is given twice")
-        seen.add(name)
         kind, typed = _typed(reader, p, f"parameter '{name}'")
         parameters.append(Parameter(name, kind, _value(reader, kind, typed, f"parameter '{name}'"), typed.get("unit"),
                                     reader.where(p)))
@@ -591,8 +588,9 @@ class _SsdReader(_Reader):
             self.fail(node, f"system '{name}' has two elements named '{duplicates[0]}'")
         connections = []
         for k in node.findall("ssd:Connections/ssd:Connection", NS):
-            connections.append(Connection(k.get("startElement"), k.get("startConnector"), k.get("endElement"),
-                                          k.get("endConnector"), _transformation(self, k),
+            # an empty element is the system itself, as a missing one (OMSimulator writes startElement="")
+            connections.append(Connection(k.get("startElement") or None, k.get("startConnector"),
+                                          k.get("endElement") or None, k.get("endConnector"), _transformation(self, k),
                                           k.get("suppressUnitConversion", "false") == "true", self.where(k)))
         return System(name, tuple(elements), self.connectors(node, f"system '{name}'"), tuple(connections),
                       self.bindings(node), node.get("description"), self.oms_step(node), self.where(node),

@@ -21,9 +21,10 @@ the standard says about the way is applied here, once:
   Values of system parameter connectors flow through their connections to the FMU
   parameters and inputs they are connected to. Every value is converted from its unit to
   its target's.
-- A name that matches nothing, a connector declared unlike its FMU variable (missing,
-  another type, another kind), a variable that cannot be set, or an input connected twice
-  is an error naming the file and line.
+- A connector declared unlike its FMU variable (missing, another type, another kind), a
+  variable that cannot be set, or an input connected twice is an error naming the file and
+  line. A name in a parameter binding that matches nothing is ignored, as SSP says (5.6.1),
+  with a warning in :attr:`FlatSystem.notes`; with ``strict`` it is an error.
 """
 from __future__ import annotations
 
@@ -112,14 +113,16 @@ class _Assignment:
     level: int          # 0 the root system, 1 its elements, ...; -1 the caller's own values
     order: int
     where: str
+    units: tuple = ()   # the unit definitions of the parameter set it comes from
 
 
 class FlatSystem:
     """The flattened system; see the module docstring. Built by :func:`flatten`."""
 
     def __init__(self, structure: SystemStructure, components: dict[str, FlatComponent], nodes: dict[str, _Node],
-                 units: UnitTable, assignments: dict[str, list[_Assignment]]):
+                 units: UnitTable, assignments: dict[str, list[_Assignment]], notes: list[str]):
         self.structure = structure
+        self.notes = notes   # what was ignored, as warnings
         self.components = components
         self._nodes = nodes
         self._units = units
@@ -261,7 +264,8 @@ class FlatSystem:
                                         f"({', '.join(items)})") from None
         value = convert_value("Integer" if kind == "Enumeration" else kind, value, where)
         if kind == "Real" and assignment.unit:
-            value = self._units.conversion(assignment.unit, origin.unit or fmu_unit(target), where)(value)
+            units = UnitTable(assignment.units, self._units) if assignment.units else self._units
+            value = units.conversion(assignment.unit, origin.unit or fmu_unit(target), where)(value)
         return value
 
     # -- what info shows ----------------------------------------------------------------
@@ -316,8 +320,11 @@ def _check_declared(connector: Connector, variable, component: str, path: Path) 
                                 f"but the FMU ({path.name}) has it as {variable.causality}")
 
 
-def flatten(structure: SystemStructure, load: Callable[[Path, str], object]) -> FlatSystem:
-    """The flat system of ``structure``; ``load(path, where)`` gives the FmuModel of an FMU file."""
+def flatten(structure: SystemStructure, load: Callable[[Path, str], object], strict: bool = False) -> FlatSystem:
+    """The flat system of ``structure``; ``load(path, where)`` gives the FmuModel of an FMU file.
+
+    With ``strict``, a binding's name that matches nothing is an error instead of a warning.
+    """
     components: dict[str, FlatComponent] = {}
     nodes: dict[str, _Node] = {}
     systems: list[tuple[System, str, int]] = []
@@ -348,19 +355,19 @@ def flatten(structure: SystemStructure, load: Callable[[Path, str], object]) -> 
             node.declared = k
             if node.unit is None and k.unit:
                 node.unit = k.unit
-    units = _unit_table(structure, components.values())
+    notes: list[str] = []
+    units = _unit_table(structure, components.values(), None if strict else notes)
     for system, own, _ in systems:
         for connection in system.connections:
             _connect(system, own, connection, nodes, components)
-    assignments = _assignments(structure, systems, components, nodes)
-    return FlatSystem(structure, components, nodes, units, assignments)
+    assignments = _assignments(structure, systems, components, nodes, None if strict else notes)
+    return FlatSystem(structure, components, nodes, units, assignments, notes)
 
 
-def _unit_table(structure: SystemStructure, components) -> UnitTable:
-    table = None
+def _unit_table(structure: SystemStructure, components, notes: list[str] | None) -> UnitTable:
+    table = UnitTable((), None, notes)
     for c in components:  # the FMUs' definitions, the SSD's over them
-        fmu = fmu_units(c.model.description)
-        table = UnitTable(fmu._units.values(), table)
+        table = UnitTable(fmu_units(c.model.description).definitions(), table)
     return UnitTable(structure.units, table)
 
 
@@ -412,14 +419,16 @@ def _connect(system: System, own: str, connection: Connection, nodes, components
     src.outbound.append(dst.name)
 
 
-def _assignments(structure: SystemStructure, systems, components, nodes) -> dict[str, list[_Assignment]]:
-    """Every value the bindings give, by the node it is given to."""
+def _assignments(structure: SystemStructure, systems, components, nodes,
+                 notes: list[str] | None) -> dict[str, list[_Assignment]]:
+    """Every value the bindings give, by the node it is given to; names that match nothing go to ``notes``
+    (an error when it is None)."""
     out: dict[str, list[_Assignment]] = {}
     order = 0
 
-    def put(node_name: str, parameter: Parameter, level: int, where: str):
+    def put(node_name: str, parameter: Parameter, level: int, where: str, units: tuple):
         nonlocal order
-        out.setdefault(node_name, []).append(_Assignment(parameter.value, parameter.unit, level, order, where))
+        out.setdefault(node_name, []).append(_Assignment(parameter.value, parameter.unit, level, order, where, units))
         order += 1
 
     def resolve(system: System, own: str, name: str) -> list[str]:
@@ -435,13 +444,24 @@ def _assignments(structure: SystemStructure, systems, components, nodes) -> dict
         return found
 
     def apply(binding: ParameterBinding, level: int, targets: Callable[[str], list[str]], owner: str, what: str):
-        for parameter, name in _bound(binding):
+        pairs, unmatched = _bound(binding)
+        if unmatched:
+            problem = (f"{binding.mapping.source}: {len(unmatched)} mapping entr{'y' if len(unmatched) == 1 else 'ies'} "
+                       f"name no parameter of {binding.parameter_set.source or binding.parameter_set.name} (first: "
+                       f"'{unmatched[0].source}' -> '{unmatched[0].target}')")
+            if notes is None:
+                raise OrchestratorError(problem)
+            notes.append(f"{problem}; ignored")
+        for parameter, name in pairs:
             where = f"{parameter.where or binding.parameter_set.source or structure.where()}: parameter '{name}'"
             matches = targets(name)
             if not matches:
-                raise OrchestratorError(f"{where}: {owner} has no {what} '{name}'")
+                problem = f"{where}: {owner} has no {what} '{name}'"
+                if notes is None:
+                    raise OrchestratorError(problem)
+                notes.append(f"{problem}; ignored (SSP 5.6.1)")
             for match in matches:
-                put(match, parameter, level, where)
+                put(match, parameter, level, where, binding.parameter_set.units)
 
     for system, own, depth in systems:
         label = f"system '{system.name}'"
@@ -456,18 +476,18 @@ def _assignments(structure: SystemStructure, systems, components, nodes) -> dict
     return out
 
 
-def _bound(binding: ParameterBinding) -> Iterable[tuple[Parameter, str]]:
-    """(parameter, name it applies to) of a binding: its prefix, then its mapping (only mapped ones then)."""
+def _bound(binding: ParameterBinding) -> tuple[list[tuple[Parameter, str]], list]:
+    """(parameter, name it applies to) of a binding: its prefix, then its mapping (only mapped ones then);
+    and the mapping's entries whose source names no parameter of the set."""
     if binding.mapping is None:
-        for p in binding.parameter_set.parameters:
-            yield p, binding.prefix + p.name
-        return
+        return [(p, binding.prefix + p.name) for p in binding.parameter_set.parameters], []
     by_name = {p.name: p for p in binding.parameter_set.parameters}
+    pairs, unmatched = [], []
     for entry in binding.mapping.entries:
         p = by_name.get(entry.source)
         if p is None:
-            raise OrchestratorError(f"{binding.mapping.source}: mapping entry '{entry.source}': the parameter set "
-                                    f"{binding.parameter_set.source or binding.parameter_set.name} has no such parameter")
+            unmatched.append(entry)
+            continue
         t = entry.transformation
         if isinstance(t, LinearTransformation):
             if p.type != "Real":
@@ -478,4 +498,5 @@ def _bound(binding: ParameterBinding) -> Iterable[tuple[Parameter, str]]:
             p = Parameter(p.name, p.type, t(p.value), p.unit, p.where)
         if entry.suppress_unit_conversion:
             p = Parameter(p.name, p.type, p.value, None, p.where)
-        yield p, binding.prefix + entry.target
+        pairs.append((p, binding.prefix + entry.target))
+    return pairs, unmatched

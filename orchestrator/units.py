@@ -72,9 +72,16 @@ class UnitTable:
         The enclosing scope (an SSV's units inside the SSD's).
     """
 
-    def __init__(self, definitions: Iterable[UnitDefinition] = (), parent: "UnitTable | None" = None):
+    def __init__(self, definitions: Iterable[UnitDefinition] = (), parent: "UnitTable | None" = None,
+                 undefined: list[str] | None = None):
         self._units = {u.name: u for u in definitions}
         self._parent = parent
+        # where unit names without a definition go (passed unconverted, said once); None: they are an error
+        self.undefined = undefined if undefined is not None else (parent.undefined if parent is not None else None)
+
+    def definitions(self) -> list[UnitDefinition]:
+        """This scope's own definitions."""
+        return list(self._units.values())
 
     def get(self, name: str) -> UnitDefinition | None:
         if name in self._units:
@@ -97,8 +104,11 @@ class UnitTable:
         a, b = self.get(source), (target_table or self).get(target)
         if a is None or b is None:
             missing = source if a is None else target
-            raise OrchestratorError(f"{where}: units '{source}' and '{target}' differ and '{missing}' has no "
-                                    f"definition to convert by")
+            problem = f"{where}: units '{source}' and '{target}' differ and '{missing}' has no definition to convert by"
+            if self.undefined is None:
+                raise OrchestratorError(problem)
+            self.undefined.append(f"{problem}; the value is passed unconverted")
+            return IDENTITY
         if a.exponents != b.exponents:
             raise OrchestratorError(f"{where}: unit '{source}' ({a.base_text()}) cannot be converted to '{target}' "
                                     f"({b.base_text()})")

@@ -27,6 +27,7 @@ What the application adds to the engine's commands (:mod:`orchestrator.cli`):
 """
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import truckassist  # noqa: F401  first in sys.modules: every FMU meets this copy of the core, or refuses to run
@@ -135,6 +136,8 @@ def _cmd_run(args) -> int:
         values = engine.parse_assignments(args.set)
         values = _one_step(ssp, args.step, {**_track_values(args), **values}, args.allow_step_mismatch)
         config = engine.run_config(args, values)
+        if _is_ours(ssp):  # the project's own files must say exactly what they mean
+            config = dataclasses.replace(config, strict=True)
         report = engine.run_system(ssp, config, args.record, out_dir)
         engine.print_warnings(report.warnings)
         print(report.summary())

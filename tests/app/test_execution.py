@@ -175,6 +175,10 @@ def test_unknown_parameter_in_a_parameter_file(built_fmus, tmp_path):
     bad = dataclasses.replace(binding, parameter_set=dataclasses.replace(
         binding.parameter_set, parameters=binding.parameter_set.parameters + (Parameter("agility", "Real", 1.0),)))
     components = tuple(dataclasses.replace(c, bindings=(bad,)) if c.name == "Driver" else c for c in system.components)
-    with pytest.raises(OrchestratorError, match=r"driver.ssv: parameter 'agility': component 'Driver' "
-                                                r"\(Driver.fmu\) has no variable 'agility'"):
-        Execution(system.with_root(elements=components))
+    message = r"driver.ssv: parameter 'agility': component 'Driver' \(Driver.fmu\) has no variable 'agility'"
+    with pytest.raises(OrchestratorError, match=message):  # strict, as the project runs its own systems
+        Execution(system.with_root(elements=components), RunConfig(strict=True))
+    lenient = Execution(system.with_root(elements=components))  # SSP 5.6.1: ignored, and said
+    assert [re.search(message, text) is not None and text.endswith("ignored (SSP 5.6.1)")
+            for who, text in lenient.warnings()] == [True]
+    lenient.close()

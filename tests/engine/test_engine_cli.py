@@ -91,3 +91,56 @@ def test_package_problems(tmp_path, plain_pythonfmu_fmu):
         "no modelDescription.xml at the root of the archive"]
     (tmp_path / "not.fmu").write_text("not a zip")
     assert check_package(tmp_path / "not.fmu")[0].startswith("not a zip archive")
+
+
+@pytest.fixture(scope="module")
+def loop_system(tmp_path_factory):
+    """Two native FMUs y = u/2 + c coupled both ways (an algebraic loop), in an SSD whose name would
+    leave the output folder."""
+    from cfmu import CModel, Var, build
+
+    folder = tmp_path_factory.mktemp("loop")
+    half = CModel("Half", [Var("u", causality="input", start=0.0), Var("c", causality="parameter", start=0.0),
+                           Var("y", causality="output")], outputs="V(y) = 0.5 * V(u) + V(c);",
+                  dependencies={"y": ["u"]}, stop_time=None, step_size=None)
+    build(half, folder)
+    (folder / "loop.ssd").write_text('''<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="../../escaped">
+  <ssd:System name="Root">
+    <ssd:Elements>
+      <ssd:Component name="A" source="Half.fmu"/>
+      <ssd:Component name="B" source="Half.fmu"/>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="A" startConnector="y" endElement="B" endConnector="u"/>
+      <ssd:Connection startElement="B" startConnector="y" endElement="A" endConnector="u"/>
+    </ssd:Connections>
+  </ssd:System>
+</ssd:SystemStructureDescription>
+''')
+    return folder / "loop.ssd"
+
+
+def test_info_lists_the_loop_and_what_a_run_needs(loop_system):
+    result = engine("info", str(loop_system))
+    assert result.returncode == 0, result.stderr
+    assert "experiment: start 0 s, stop none, step none" in result.stdout
+    assert "algebraic loops (outputs that depend on each other at once):\n  A, B: jacobi solves it" in result.stdout
+
+
+def test_run_solves_the_loop_and_keeps_the_results_inside_the_output_folder(loop_system, tmp_path):
+    out = tmp_path / "out"
+    result = engine("run", str(loop_system), "--stop-time", "1", "--step", "0.5", "--set", "A.c=1", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    written = list(out.iterdir())
+    assert [p.name for p in written] == ["escaped.csv"]   # name="../../escaped" does not leave --out
+    data = read_csv(written[0])
+    np.testing.assert_allclose(data["A.y"], 4.0 / 3.0, rtol=1e-9)
+
+
+def test_flatten_writes_what_libcosim_reads(loop_system, tmp_path):
+    result = engine("flatten", str(loop_system), "--out", str(tmp_path / "flat.ssd"))
+    assert result.returncode == 0, result.stderr
+    text = (tmp_path / "flat.ssd").read_text()
+    assert 'startElement="A"' in text and "ssd:Connectors" not in text.split("<ssd:Elements>")[0]

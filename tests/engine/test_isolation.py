@@ -32,7 +32,7 @@ def test_python_m_orchestrator_is_the_engines_command():
     child = subprocess.run([sys.executable, "-m", "orchestrator", "--help"], capture_output=True, text=True, cwd=ROOT)
     assert child.returncode == 0
     commands = re.findall(r"^    (\w+) ", child.stdout, re.M)
-    assert commands == ["run", "info", "check", "simulate", "sweep"]
+    assert commands == ["run", "info", "check", "simulate", "flatten", "sweep"]
 
 
 @pytest.mark.skipif(os.environ.get("ORCHESTRATOR_ENGINE_ONLY") == "1", reason="this test runs the folder so")

@@ -1,0 +1,433 @@
+"""Small FMI 2.0 co-simulation FMUs written in C, generated and compiled in the tests.
+
+The engine is generic, so its tests need FMUs that nobody here wrapped with the
+project's glue: native ones, of the kind tools export. A :class:`CModel` is a list of
+variables and two C fragments: ``outputs`` computes the outputs (and other calculated
+variables) from inputs, parameters and states, before every get; ``step`` advances the
+states over [t, t + h] and may return another status (``return fmi2Discard;``). In the
+fragments ``V(name)`` is a variable (a ``char[256]`` for Strings), ``t`` and ``h`` the
+step, ``m`` the instance. :func:`build` writes the C file (the FMI 2.0 API implemented
+here, with state checks, FMU state and serialization), compiles it with the system C
+compiler and zips it with its model description.
+
+``defects`` break an FMU on purpose, one way each, for the compliance checks: see
+:data:`DEFECTS`.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import uuid
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.etree.ElementTree import Element, SubElement, tostring
+
+__all__ = ["Var", "CModel", "build", "DEFECTS"]
+
+DEFECTS = {
+    "reset-keeps-state": "fmi2Reset does not restore the start values",
+    "serialize-loses-state": "fmi2SerializeFMUstate writes zeros",
+    "no-get-boolean-status": "fmi2GetBooleanStatus is not exported",
+    "wrong-guid": "the model description's GUID is not the binary's",
+    "no-state-checks": "calls in a wrong state return fmi2OK",
+    "unsafe-path": "the archive holds a file outside it (../outside.txt)",
+    "output-exact-without-start": "an output has initial=exact and no start value",
+}
+
+_TYPES = {"Real": ("r", "double"), "Integer": ("i", "int"), "Enumeration": ("i", "int"), "Boolean": ("b", "int"),
+          "String": ("s", "char*")}
+
+
+@dataclass
+class Var:
+    name: str
+    type: str = "Real"                  # Real, Integer, Boolean, String, Enumeration
+    causality: str = "local"
+    variability: str | None = None      # default: continuous for Reals, discrete else; fixed for parameters
+    initial: str | None = None
+    start: object = None
+    unit: str | None = None
+    declared_type: str | None = None    # a type definition: an enumeration, or a Real type with a unit
+
+
+@dataclass
+class CModel:
+    name: str
+    variables: list[Var]
+    outputs: str = ""
+    step: str = ""
+    dependencies: dict[str, list[str]] | None = None   # output -> inputs; None: no attribute (depends on all)
+    units: dict[str, dict] = field(default_factory=dict)        # name -> BaseUnit attributes
+    types: dict[str, dict] = field(default_factory=dict)        # enumeration -> {item: value}; real type -> {"unit": u}
+    stop_time: float | None = 1.0
+    step_size: float | None = 0.1
+    capabilities: dict[str, bool] = field(default_factory=lambda: {
+        "canGetAndSetFMUstate": True, "canSerializeFMUstate": True, "canHandleVariableCommunicationStepSize": True})
+    defects: set[str] = field(default_factory=set)
+
+
+_API = r'''
+typedef void* fmi2Component;
+typedef void* fmi2ComponentEnvironment;
+typedef void* fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer;
+typedef int fmi2Boolean;
+typedef char fmi2Char;
+typedef const fmi2Char* fmi2String;
+typedef char fmi2Byte;
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
+typedef enum { fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated } fmi2StatusKind;
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+typedef struct {
+    fmi2CallbackLogger logger;
+    void* (*allocateMemory)(size_t, size_t);
+    void (*freeMemory)(void*);
+    void (*stepFinished)(fmi2ComponentEnvironment, fmi2Status);
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+#define EXPORT __attribute__((visibility("default")))
+
+enum { INSTANTIATED, INITIALIZING, STEPPING, TERMINATED };
+
+typedef struct {
+    double r[NR + 1];
+    int i[NI + 1];
+    int b[NB + 1];
+    char s[NS + 1][256];
+    double time;
+    int phase;
+    int terminated;
+} Values;
+
+typedef struct {
+    Values v;
+    fmi2CallbackFunctions cb;
+    char name[128];
+} Model;
+
+#define V(n) V_##n
+static void set_defaults(Model* m);
+static void compute_outputs(Model* m, double t);
+static fmi2Status model_step(Model* m, double t, double h);
+
+static void say(Model* m, fmi2Status status, const char* text) {
+    if (m->cb.logger) m->cb.logger(m->cb.componentEnvironment, m->name, status, "log", "%s", text);
+}
+
+static int allowed(Model* m, int mask, const char* call) {
+#ifdef DEFECT_NO_STATE_CHECKS
+    return 1;
+#else
+    if (mask & (1 << m->v.phase)) return 1;
+    char text[200];
+    snprintf(text, sizeof text, "%s is not allowed in this state", call);
+    say(m, fmi2Error, text);
+    return 0;
+#endif
+}
+#define ANY ((1 << INSTANTIATED) | (1 << INITIALIZING) | (1 << STEPPING) | (1 << TERMINATED))
+#define SETTABLE ((1 << INSTANTIATED) | (1 << INITIALIZING) | (1 << STEPPING))
+
+EXPORT const char* fmi2GetTypesPlatform(void) { return "default"; }
+EXPORT const char* fmi2GetVersion(void) { return "2.0"; }
+EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) { return fmi2OK; }
+
+EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
+                                     const fmi2CallbackFunctions* cb, fmi2Boolean visible, fmi2Boolean logging) {
+    if (type != fmi2CoSimulation || strcmp(guid, GUID) != 0) {
+        if (cb && cb->logger) cb->logger(cb->componentEnvironment, name, fmi2Error, "log", "wrong GUID or type");
+        return NULL;
+    }
+    Model* m = calloc(1, sizeof(Model));
+    m->cb = *cb;
+    strncpy(m->name, name, sizeof m->name - 1);
+    set_defaults(m);
+    m->v.phase = INSTANTIATED;
+    return m;
+}
+
+EXPORT void fmi2FreeInstance(fmi2Component c) { free(c); }
+
+EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, fmi2Real tol, fmi2Real start,
+                                      fmi2Boolean stopDefined, fmi2Real stop) {
+    Model* m = c;
+    if (!allowed(m, 1 << INSTANTIATED, "fmi2SetupExperiment")) return fmi2Error;
+    m->v.time = start;
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    Model* m = c;
+    if (!allowed(m, 1 << INSTANTIATED, "fmi2EnterInitializationMode")) return fmi2Error;
+    m->v.phase = INITIALIZING;
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    Model* m = c;
+    if (!allowed(m, 1 << INITIALIZING, "fmi2ExitInitializationMode")) return fmi2Error;
+    m->v.phase = STEPPING;
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
+    Model* m = c;
+    if (!allowed(m, (1 << STEPPING) | (1 << INITIALIZING), "fmi2Terminate")) return fmi2Error;
+    m->v.phase = TERMINATED;
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2Reset(fmi2Component c) {
+    Model* m = c;
+#ifndef DEFECT_RESET_KEEPS_STATE
+    set_defaults(m);
+#endif
+    m->v.phase = INSTANTIATED;
+    m->v.terminated = 0;
+    return fmi2OK;
+}
+
+#define GETTER(T, KIND, FIELD)                                                                                \
+EXPORT fmi2Status fmi2Get##KIND(fmi2Component c, const fmi2ValueReference vr[], size_t n, T value[]) {       \
+    Model* m = c;                                                                                             \
+    if (!allowed(m, (1 << INITIALIZING) | (1 << STEPPING) | (1 << TERMINATED), "fmi2Get" #KIND)) return fmi2Error; \
+    compute_outputs(m, m->v.time);                                                                            \
+    for (size_t k = 0; k < n; k++) { if (vr[k] >= N_##FIELD) return fmi2Error; value[k] = m->v.FIELD[vr[k]]; } \
+    return fmi2OK;                                                                                            \
+}
+#define SETTER(T, KIND, FIELD)                                                                                \
+EXPORT fmi2Status fmi2Set##KIND(fmi2Component c, const fmi2ValueReference vr[], size_t n, const T value[]) { \
+    Model* m = c;                                                                                             \
+    if (!allowed(m, SETTABLE, "fmi2Set" #KIND)) return fmi2Error;                                             \
+    for (size_t k = 0; k < n; k++) { if (vr[k] >= N_##FIELD) return fmi2Error; m->v.FIELD[vr[k]] = value[k]; } \
+    return fmi2OK;                                                                                            \
+}
+#define N_r NR
+#define N_i NI
+#define N_b NB
+GETTER(fmi2Real, Real, r)
+GETTER(fmi2Integer, Integer, i)
+GETTER(fmi2Boolean, Boolean, b)
+SETTER(fmi2Real, Real, r)
+SETTER(fmi2Integer, Integer, i)
+SETTER(fmi2Boolean, Boolean, b)
+
+EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String value[]) {
+    Model* m = c;
+    if (!allowed(m, (1 << INITIALIZING) | (1 << STEPPING) | (1 << TERMINATED), "fmi2GetString")) return fmi2Error;
+    compute_outputs(m, m->v.time);
+    for (size_t k = 0; k < n; k++) { if (vr[k] >= NS) return fmi2Error; value[k] = m->v.s[vr[k]]; }
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String value[]) {
+    Model* m = c;
+    if (!allowed(m, SETTABLE, "fmi2SetString")) return fmi2Error;
+    for (size_t k = 0; k < n; k++) {
+        if (vr[k] >= NS) return fmi2Error;
+        strncpy(m->v.s[vr[k]], value[k] ? value[k] : "", 255);
+    }
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
+    Model* m = c;
+    if (!allowed(m, 1 << STEPPING, "fmi2DoStep")) return fmi2Error;
+    compute_outputs(m, t);
+    fmi2Status status = model_step(m, t, h);
+    if (status <= fmi2Warning) m->v.time = t + h;
+    return status;
+}
+
+EXPORT fmi2Status fmi2CancelStep(fmi2Component c) { return fmi2Error; }
+EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status* value) { return fmi2Discard; }
+EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value) {
+    if (s != fmi2LastSuccessfulTime) return fmi2Discard;
+    *value = ((Model*)c)->v.time;
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer* value) { return fmi2Discard; }
+#ifndef DEFECT_NO_GET_BOOLEAN_STATUS
+EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* value) {
+    if (s != fmi2Terminated) return fmi2Discard;
+    *value = ((Model*)c)->v.terminated;
+    return fmi2OK;
+}
+#endif
+EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String* value) { return fmi2Discard; }
+
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* state) {
+    Model* m = c;
+    if (*state == NULL) *state = malloc(sizeof(Values));
+    memcpy(*state, &m->v, sizeof(Values));
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    memcpy(&((Model*)c)->v, state, sizeof(Values));
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* state) { free(*state); *state = NULL; return fmi2OK; }
+EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t* size) {
+    *size = sizeof(Values);
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
+    if (size < sizeof(Values)) return fmi2Error;
+#ifdef DEFECT_SERIALIZE_LOSES_STATE
+    memset(bytes, 0, sizeof(Values));
+#else
+    memcpy(bytes, state, sizeof(Values));
+#endif
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate* state) {
+    if (size != sizeof(Values)) return fmi2Error;
+    *state = malloc(sizeof(Values));
+    memcpy(*state, bytes, sizeof(Values));
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                               const fmi2ValueReference z[], size_t nz, const fmi2Real dv[],
+                                               fmi2Real dz[]) { return fmi2Error; }
+EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                              const fmi2Integer order[], const fmi2Real value[]) { return fmi2Error; }
+EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                               const fmi2Integer order[], fmi2Real value[]) { return fmi2Error; }
+'''
+
+
+def _c_literal(var: Var) -> str:
+    if var.type == "String":
+        return '"' + str(var.start or "").replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if var.type == "Boolean":
+        return "1" if var.start else "0"
+    if var.type in ("Integer", "Enumeration"):
+        return str(int(var.start or 0))
+    return repr(float(var.start or 0.0))
+
+
+def _slots(model: CModel) -> dict[str, tuple[str, int]]:
+    counters = {"r": 0, "i": 0, "b": 0, "s": 0}
+    slots = {}
+    for v in model.variables:
+        kind = _TYPES[v.type][0]
+        slots[v.name] = (kind, counters[kind])
+        counters[kind] += 1
+    return slots
+
+
+def _source(model: CModel, guid: str) -> str:
+    slots = _slots(model)
+    count = {k: sum(1 for kind, _ in slots.values() if kind == k) for k in "ribs"}
+    lines = ["#include <math.h>", "#include <stdio.h>", "#include <stdlib.h>", "#include <string.h>",
+             f'#define GUID "{guid}"', *(f"#define N{k.upper()} {count[k]}" for k in "ribs")]
+    for d in model.defects:
+        lines.append(f"#define DEFECT_{d.upper().replace('-', '_')} 1")
+    lines.append(_API)
+    for name, (kind, index) in slots.items():
+        lines.append(f"#define V_{name} (m->v.{kind}[{index}])")
+    defaults = []
+    for v in model.variables:
+        if v.type == "String":
+            defaults.append(f"    strcpy(V({v.name}), {_c_literal(v)});")
+        else:
+            defaults.append(f"    V({v.name}) = {_c_literal(v)};")
+    lines.append("static void set_defaults(Model* m) {\n    memset(&m->v, 0, sizeof m->v);\n" + "\n".join(defaults) + "\n}")
+    lines.append(f"static void compute_outputs(Model* m, double t) {{\n    (void)t;\n{model.outputs}\n}}")
+    lines.append(f"static fmi2Status model_step(Model* m, double t, double h) {{\n    (void)t; (void)h;\n{model.step}\n"
+                 f"    return fmi2OK;\n}}")
+    return "\n".join(lines) + "\n"
+
+
+def _description(model: CModel, guid: str) -> bytes:
+    slots = _slots(model)
+    root = Element("fmiModelDescription", fmiVersion="2.0", modelName=model.name, guid=guid,
+                   generationTool="tests/cfmu.py", variableNamingConvention="structured")
+    SubElement(root, "CoSimulation", modelIdentifier=model.name, needsExecutionTool="false",
+               **{k: str(v).lower() for k, v in model.capabilities.items()})
+    if model.units:
+        units = SubElement(root, "UnitDefinitions")
+        for name, base in model.units.items():
+            unit = SubElement(units, "Unit", name=name)
+            SubElement(unit, "BaseUnit", {k: repr(v) if isinstance(v, float) else str(v) for k, v in base.items()})
+    if model.types:
+        types = SubElement(root, "TypeDefinitions")
+        for name, spec in model.types.items():
+            simple = SubElement(types, "SimpleType", name=name)
+            if "unit" in spec:
+                SubElement(simple, "Real", unit=spec["unit"])
+            else:
+                enumeration = SubElement(simple, "Enumeration")
+                for item, value in spec.items():
+                    SubElement(enumeration, "Item", name=item, value=str(value))
+    experiment = {}
+    if model.stop_time is not None:
+        experiment["stopTime"] = repr(model.stop_time)
+    if model.step_size is not None:
+        experiment["stepSize"] = repr(model.step_size)
+    if experiment:
+        SubElement(root, "DefaultExperiment", startTime="0.0", **experiment)
+    variables = SubElement(root, "ModelVariables")
+    index = {}
+    for position, v in enumerate(model.variables, start=1):
+        index[v.name] = position
+        variability = v.variability or ("fixed" if v.causality == "parameter" else
+                                        "continuous" if v.type == "Real" else "discrete")
+        attrs = {"name": v.name, "valueReference": str(slots[v.name][1]), "causality": v.causality,
+                 "variability": variability}
+        initial = v.initial
+        if initial is None and v.causality == "output":
+            initial = "exact" if "output-exact-without-start" in model.defects else "calculated"
+        if initial and v.causality not in ("input", "parameter"):
+            attrs["initial"] = initial
+        sv = SubElement(variables, "ScalarVariable", attrs)
+        typed = {}
+        if v.causality in ("input", "parameter") or initial in ("exact", "approx"):
+            if not (initial == "exact" and v.causality == "output" and "output-exact-without-start" in model.defects):
+                typed["start"] = {"Boolean": "true" if v.start else "false"}.get(v.type, _c_literal(v).strip('"')) \
+                    if v.type != "String" else str(v.start or "")
+        if v.unit:
+            typed["unit"] = v.unit
+        if v.declared_type:
+            typed["declaredType"] = v.declared_type
+        SubElement(sv, v.type, typed)
+    structure = SubElement(root, "ModelStructure")
+    outputs = [v for v in model.variables if v.causality == "output"]
+    if outputs:
+        node = SubElement(structure, "Outputs")
+        for v in outputs:
+            attrs = {"index": str(index[v.name])}
+            if model.dependencies is not None:
+                attrs["dependencies"] = " ".join(str(index[d]) for d in model.dependencies.get(v.name, []))
+            SubElement(node, "Unknown", attrs)
+        initial = [v for v in outputs if (v.initial or "calculated") in ("calculated", "approx")]
+        if initial and "output-exact-without-start" not in model.defects:
+            node = SubElement(structure, "InitialUnknowns")
+            for v in initial:
+                SubElement(node, "Unknown", index=str(index[v.name]))
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root)
+
+
+def build(model: CModel, folder: str | os.PathLike) -> Path:
+    """Compile ``model`` and write ``folder/<name>.fmu``; returns its path."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "cfmu:" + model.name)) + "}"
+    source = folder / f"{model.name}.c"
+    source.write_text(_source(model, guid))
+    binary = folder / f"{model.name}.so"
+    compiler = os.environ.get("CC", "cc")
+    subprocess.run([compiler, "-shared", "-fPIC", "-O1", "-fvisibility=hidden", "-o", str(binary), str(source), "-lm"],
+                   check=True, capture_output=True)
+    description_guid = "{00000000-0000-0000-0000-000000000000}" if "wrong-guid" in model.defects else guid
+    fmu = folder / f"{model.name}.fmu"
+    with zipfile.ZipFile(fmu, "w") as z:
+        z.writestr("modelDescription.xml", _description(model, description_guid))
+        z.write(binary, f"binaries/linux64/{model.name}.so")
+        if "unsafe-path" in model.defects:
+            z.writestr("../outside.txt", "outside the FMU")
+    return fmu

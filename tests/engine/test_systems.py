@@ -1,0 +1,506 @@
+"""What the SSP standard allows, on small native FMUs: hierarchy, parameters, units, types, loops, stopping, files.
+
+Every system here is an SSD written out in full, as a tool would write it, around FMUs
+compiled from C in the tests (``cfmu``); each expectation is worked out by hand.
+"""
+import shutil
+import textwrap
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cfmu import CModel, Var, build
+from orchestrator import OrchestratorError
+from orchestrator.execution import Execution, RunConfig, simulate
+from orchestrator.observer import Recorder
+from orchestrator.ssp import read_system
+
+HEAD = ('<?xml version="1.0" encoding="UTF-8"?>\n'
+        '<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+        'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+        'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+        'xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping" version="{version}" name="{name}">\n')
+TAIL = '</ssd:SystemStructureDescription>\n'
+
+
+def ssd(folder: Path, body: str, name: str = "t", version: str = "1.0", file: str = "system.ssd") -> Path:
+    path = folder / file
+    path.write_text(HEAD.format(name=name, version=version) + textwrap.dedent(body) + TAIL)
+    return path
+
+
+def run(path, **config):
+    recorder = Recorder()
+    with read_system(path) as system:
+        simulate(system, RunConfig(**config), [recorder])
+    return recorder.result
+
+
+# -- the FMUs --------------------------------------------------------------------------------
+
+GAIN = CModel("Gain", [Var("u", causality="input", start=0.0), Var("k", causality="parameter", start=1.0),
+                       Var("y", causality="output")], outputs="V(y) = V(k) * V(u);", dependencies={"y": ["u"]})
+CLOCK = CModel("Clock", [Var("y", causality="output")], outputs="V(y) = t;", dependencies={})
+INTEGRATOR = CModel("Integrator", [Var("u", causality="input", start=0.0), Var("x", causality="output", initial="exact",
+                                                                                   start=0.0)],
+                    step="V(x) += h * V(u);", dependencies={"x": []})
+# y = u/2 + c at once: two of them coupled both ways are an algebraic loop
+HALF = CModel("Half", [Var("u", causality="input", start=0.0), Var("c", causality="parameter", start=0.0),
+                       Var("y", causality="output")], outputs="V(y) = 0.5 * V(u) + V(c);", dependencies={"y": ["u"]})
+# the same, declaring no dependencies: FMI 2.0 then says y depends on every input
+HALF_UNDECLARED = CModel("HalfUndeclared", HALF.variables, outputs=HALF.outputs)
+# temperatures: an output in degC, an input in K
+THERMOMETER = CModel("Thermometer", [Var("celsius", causality="output", unit="degC")], outputs="V(celsius) = 20.0;",
+                     dependencies={}, units={"degC": {"K": 1, "offset": 273.15}})
+KELVIN = CModel("Kelvin", [Var("kelvin", causality="input", start=0.0, unit="K"), Var("seen", causality="output", unit="K")],
+                outputs="V(seen) = V(kelvin);", dependencies={"seen": ["kelvin"]}, units={"K": {"K": 1}})
+# a speed parameter in m/s, and a length input through a declared type in mm
+VEHICLE = CModel("Vehicle", [Var("speed", causality="parameter", start=1.0, unit="m/s"),
+                             Var("gap", causality="input", start=0.0, declared_type="Length"),
+                             Var("v", causality="output", unit="m/s"), Var("g", causality="output")],
+                 outputs="V(v) = V(speed); V(g) = V(gap);", dependencies={"v": [], "g": ["gap"]},
+                 units={"m/s": {"m": 1, "s": -1}, "mm": {"m": 1, "factor": 0.001}},
+                 types={"Length": {"unit": "mm"}})
+LABEL = CModel("Label", [Var("n", "Integer", "output", initial="exact", start=0), Var("text", "String", "output")],
+               outputs='snprintf(V(text), 256, "step %d", V(n));', step="V(n) += 1;", dependencies={"n": [], "text": []})
+ECHO = CModel("Echo", [Var("text_in", "String", "input", start="none"), Var("length", "Integer", "output")],
+              outputs="V(length) = (int)strlen(V(text_in));", dependencies={"length": ["text_in"]})
+GEAR = CModel("Gear", [Var("mode", "Enumeration", "parameter", start=1, declared_type="Mode"),
+                       Var("gear", "Enumeration", "output", declared_type="Mode")],
+              outputs="V(gear) = V(mode);", dependencies={"gear": []}, types={"Mode": {"slow": 1, "fast": 2}})
+STAIR = CModel("Stair", [Var("counter", "Integer", "output", initial="exact", start=1)],
+               step="if (t + h > 0.55) { m->v.terminated = 1; return fmi2Discard; }\n    V(counter) += 1;",
+               dependencies={"counter": []})
+FAILING = CModel("Failing", [Var("y", causality="output")], outputs="V(y) = 1.0;",
+                 step="if (t + h > 0.25) return fmi2Discard;", dependencies={"y": []})
+STATEFUL = CModel("Stateful", [Var("x", causality="local", initial="exact", start=1.0), Var("y", causality="output")],
+                  outputs="V(y) = V(x);", dependencies={"y": []})
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fmus")
+    models = (GAIN, CLOCK, INTEGRATOR, HALF, HALF_UNDECLARED, THERMOMETER, KELVIN, VEHICLE, LABEL, ECHO, GEAR, STAIR,
+              FAILING, STATEFUL)
+    return {m.name: build(m, folder) for m in models}
+
+
+@pytest.fixture
+def folder(tmp_path, fmus):
+    for path in fmus.values():
+        shutil.copy(path, tmp_path / path.name)
+    return tmp_path
+
+
+def component(name, fmu, connectors="", bindings=""):
+    return f'<ssd:Component name="{name}" source="{fmu}.fmu">{connectors}{bindings}</ssd:Component>'
+
+
+def connectors(*items):
+    return "<ssd:Connectors>" + "".join(f'<ssd:Connector name="{n}" kind="{k}"><ssc:{t}{attrs}/></ssd:Connector>'
+                                        for n, k, t, attrs in items) + "</ssd:Connectors>"
+
+
+def connection(start, end, inner=""):
+    def ends(x, side):
+        element, _, connector = x.rpartition(".")
+        return (f'{side}Element="{element}" ' if element else "") + f'{side}Connector="{connector}"'
+    return f"<ssd:Connection {ends(start, 'start')} {ends(end, 'end')}>{inner}</ssd:Connection>"
+
+
+def values(*params, units=""):
+    items = "".join(f'<ssv:Parameter name="{n}"><ssv:{t} value="{v}"{a}/></ssv:Parameter>' for n, t, v, a in params)
+    return (f'<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet version="1.0" '
+            f'name="p"><ssv:Parameters>{items}</ssv:Parameters>{units}</ssv:ParameterSet></ssd:ParameterValues>'
+            f'</ssd:ParameterBinding></ssd:ParameterBindings>')
+
+
+EXPERIMENT = '<ssd:DefaultExperiment startTime="0" stopTime="1"/>'
+
+
+# -- hierarchy and parameters --------------------------------------------------------------------
+
+def nested(folder):
+    # Root: a parameter connector "gain" = 3 bound here, fed into Sub's parameter connector "k", which sets
+    # Sub.G.k; Clock.y -> Sub.in -> Sub.G.u; Sub.G.y -> Sub.out -> root output "result"
+    inner = f'''
+      <ssd:System name="Sub">
+        {connectors(("k", "parameter", "Real", ""), ("in", "input", "Real", ""), ("out", "output", "Real", ""))}
+        <ssd:Elements>{component("G", "Gain")}</ssd:Elements>
+        <ssd:Connections>
+          {connection("k", "G.k")}{connection("in", "G.u")}{connection("G.y", "out")}
+        </ssd:Connections>
+      </ssd:System>'''
+    return ssd(folder, f'''
+    <ssd:System name="Root">
+      {connectors(("gain", "parameter", "Real", ""), ("result", "output", "Real", ""))}
+      {values(("gain", "Real", "3.0", ""))}
+      <ssd:Elements>{component("Clock", "Clock")}{inner}</ssd:Elements>
+      <ssd:Connections>
+        {connection("gain", "Sub.k")}{connection("Clock.y", "Sub.in")}{connection("Sub.out", "result")}
+      </ssd:Connections>
+    </ssd:System>
+    <ssd:DefaultExperiment startTime="0" stopTime="1"/>''')
+
+
+def test_nested_system_with_parameter_connectors(folder):
+    result = run(nested(folder), step=0.25)
+    t = np.arange(5) * 0.25
+    np.testing.assert_array_equal(result["Sub.G.y"], 3.0 * t)      # qualified names in the results
+    np.testing.assert_array_equal(result["result"], 3.0 * t)       # the root's output connector
+
+
+def test_values_set_by_qualified_name_and_system_parameter(folder):
+    path = nested(folder)
+    assert run(path, step=0.25, values={"gain": "5"})["result"][-1] == 5.0          # the system's parameter
+    assert run(path, step=0.25, values={"Sub.G.k": "7"})["result"][-1] == 7.0       # the FMU's, over everything
+
+
+def test_bindings_of_a_higher_level_win(folder):
+    # the component binds k = 2, the root binds Sub.G.k = 4 by its hierarchical name: the root wins (SSP 5.6.1)
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      {values(("Sub.G.k", "Real", "4.0", ""))}
+      <ssd:Elements>{component("Clock", "Clock")}
+        <ssd:System name="Sub">
+          {connectors(("in", "input", "Real", ""))}
+          <ssd:Elements>{component("G", "Gain", bindings=values(("k", "Real", "2.0", "")))}</ssd:Elements>
+          <ssd:Connections>{connection("in", "G.u")}</ssd:Connections>
+        </ssd:System>
+      </ssd:Elements>
+      <ssd:Connections>{connection("Clock.y", "Sub.in")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    assert run(path, step=0.5)["Sub.G.y"][-1] == 4.0
+
+
+def test_a_parameter_mapping_with_a_transformation(folder):
+    # the set says "gain_percent" = 250; the mapping renames it to k and scales it by 0.01
+    (folder / "p.ssv").write_text(
+        '<?xml version="1.0"?><ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
+        ' version="1.0" name="p"><ssv:Parameters><ssv:Parameter name="gain_percent"><ssv:Real value="250"/>'
+        '</ssv:Parameter><ssv:Parameter name="unused"><ssv:Real value="1"/></ssv:Parameter></ssv:Parameters>'
+        '</ssv:ParameterSet>')
+    (folder / "m.ssm").write_text(
+        '<?xml version="1.0"?><ssm:ParameterMapping xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameter'
+        'Mapping" xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0"><ssm:MappingEntry '
+        'source="gain_percent" target="k"><ssc:LinearTransformation factor="0.01" offset="0"/></ssm:MappingEntry>'
+        '</ssm:ParameterMapping>')
+    bindings = ('<ssd:ParameterBindings><ssd:ParameterBinding source="p.ssv"><ssd:ParameterMapping source="m.ssm"/>'
+                '</ssd:ParameterBinding></ssd:ParameterBindings>')
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("Clock", "Clock")}{component("G", "Gain", bindings=bindings)}</ssd:Elements>
+      <ssd:Connections>{connection("Clock.y", "G.u")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    assert run(path, step=0.5)["G.y"][-1] == pytest.approx(2.5)  # only mapped values apply: "unused" is no error
+
+
+def test_a_prefix_applies_a_components_set_at_the_systems_level(folder):
+    binding = ('<ssd:ParameterBindings><ssd:ParameterBinding prefix="G."><ssd:ParameterValues><ssv:ParameterSet '
+               'version="1.0" name="p"><ssv:Parameters><ssv:Parameter name="k"><ssv:Real value="6"/></ssv:Parameter>'
+               '</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>')
+    path = ssd(folder, f'''
+    <ssd:System name="Root">{binding}
+      <ssd:Elements>{component("Clock", "Clock")}{component("G", "Gain")}</ssd:Elements>
+      <ssd:Connections>{connection("Clock.y", "G.u")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    assert run(path, step=0.5)["G.y"][-1] == 6.0
+
+
+# -- units --------------------------------------------------------------------------------------
+
+def test_a_connection_converts_between_units_with_an_offset(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("T", "Thermometer")}{component("K", "Kelvin")}</ssd:Elements>
+      <ssd:Connections>{connection("T.celsius", "K.kelvin")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    assert run(path, step=0.5)["K.seen"][-1] == pytest.approx(293.15, abs=1e-12)
+
+
+def test_suppress_unit_conversion_passes_the_value_as_it_is(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("T", "Thermometer")}{component("K", "Kelvin")}</ssd:Elements>
+      <ssd:Connections><ssd:Connection startElement="T" startConnector="celsius" endElement="K" endConnector="kelvin"
+        suppressUnitConversion="true"/></ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    assert run(path, step=0.5)["K.seen"][-1] == 20.0
+
+
+def test_a_binding_in_km_per_h_and_an_input_declared_in_mm(folder):
+    units = ('<ssv:Units><ssc:Unit name="km/h"><ssc:BaseUnit m="1" s="-1" factor="0.2777777777777778"/></ssc:Unit>'
+             '</ssv:Units>')
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("C", "Clock")}{component("V", "Vehicle", bindings=values(("speed", "Real", "36", ' unit="km/h"'), units=units))}</ssd:Elements>
+      <ssd:Connections>{connection("C.y", "V.gap", '<ssc:LinearTransformation factor="1000"/>')}</ssd:Connections>
+    </ssd:System>
+    <ssd:Units><ssc:Unit name="m"><ssc:BaseUnit m="1"/></ssc:Unit></ssd:Units>{EXPERIMENT}''')
+    result = run(path, step=0.5)
+    assert result["V.v"][-1] == pytest.approx(10.0)   # 36 km/h
+    assert result["V.g"][1] == pytest.approx(500.0)  # the clock's 0.5 (no unit) times 1000, into an input in mm
+
+
+def test_incompatible_units_are_an_error_naming_both(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("T", "Thermometer")}{component("V", "Vehicle")}</ssd:Elements>
+      <ssd:Connections>{connection("T.celsius", "V.gap")}</ssd:Connections>
+    </ssd:System>
+    <ssd:Units><ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit></ssd:Units>{EXPERIMENT}''')
+    with pytest.raises(OrchestratorError, match=r"system.ssd, line \d+: connection T.celsius -> V.gap: unit 'degC' "
+                                                r"\(K\) cannot be converted to 'mm' \(m\)"):
+        run(path, step=0.5)
+
+
+# -- types -------------------------------------------------------------------------------------------
+
+def test_strings_are_exchanged_and_recorded(folder, tmp_path):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("L", "Label")}{component("E", "Echo")}</ssd:Elements>
+      <ssd:Connections>{connection("L.text", "E.text_in")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    csv = tmp_path / "strings.csv"
+    recorder = Recorder(None, csv)
+    with read_system(path) as system:
+        simulate(system, RunConfig(step=0.25), [recorder])
+    assert list(recorder.result["L.text"]) == [f"step {k}" for k in range(5)]
+    assert list(recorder.result["E.length"]) == [6] * 5
+    assert csv.read_text().splitlines()[1] == '0.0,0,"step 0",6'
+
+
+def test_an_enumeration_set_by_the_name_of_its_item(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("G", "Gear", bindings=values(("mode", "Enumeration", "fast", "")))}</ssd:Elements>
+    </ssd:System>{EXPERIMENT}''')
+    assert list(run(path, step=0.5)["G.gear"]) == [2, 2, 2]
+
+
+# -- loops ------------------------------------------------------------------------------------------
+
+def loop(folder, fmu):
+    return ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("A", fmu, bindings=values(("c", "Real", "1.0", "")))}{component("B", fmu)}</ssd:Elements>
+      <ssd:Connections>{connection("A.y", "B.u")}{connection("B.y", "A.u")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+
+
+def test_a_true_algebraic_loop_is_solved_to_its_fixed_point(folder):
+    # y1 = u1/2 + 1, y2 = u2/2, u1 = y2, u2 = y1: y1 = 4/3, y2 = 2/3 at every communication point
+    result = run(loop(folder, "Half"), step=0.25)
+    np.testing.assert_allclose(result["A.y"], 4.0 / 3.0, rtol=1e-9)
+    np.testing.assert_allclose(result["B.y"], 2.0 / 3.0, rtol=1e-9)
+
+
+@pytest.mark.parametrize("algorithm", ["jacobi", "jacobi-delayed", "gauss-seidel"])
+def test_fmus_without_declared_dependencies_coupled_both_ways_run(folder, algorithm):
+    result = run(loop(folder, "HalfUndeclared"), step=0.25, algorithm=algorithm)
+    assert len(result) == 5 and np.all(np.isfinite(result["A.y"]))
+    if algorithm == "jacobi":  # the loop is real (the outputs are computed at once): the same fixed point
+        np.testing.assert_allclose(result["A.y"], 4.0 / 3.0, rtol=1e-9)
+
+
+def test_info_lists_the_loop_and_how_it_is_run(folder):
+    with read_system(loop(folder, "Half")) as system:
+        execution = Execution(system, RunConfig(), times_required=False)
+        assert execution.cycles == [["A", "B"]]
+        execution.close()
+
+
+# -- stopping -------------------------------------------------------------------------------------
+
+def test_a_discard_asking_to_terminate_ends_the_run_normally(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root"><ssd:Elements>{component("S", "Stair")}</ssd:Elements></ssd:System>{EXPERIMENT}''')
+    recorder = Recorder()
+    with read_system(path) as system:
+        execution = Execution(system, RunConfig(step=0.1))
+        steps = execution.run([recorder])
+        execution.close()
+    assert steps == 5 and execution.terminated.instance == "S"       # the step 0.5 -> 0.6 was discarded
+    assert execution.terminated.time == pytest.approx(0.5)
+    assert list(recorder.result["S.counter"]) == [1, 2, 3, 4, 5, 6]
+
+
+def test_a_discard_without_terminate_is_a_failure_naming_instance_and_time(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root"><ssd:Elements>{component("F", "Failing")}</ssd:Elements></ssd:System>{EXPERIMENT}''')
+    with pytest.raises(OrchestratorError, match=r"F: fmi2DoStep returned discard at t = 0.2 s"):
+        run(path, step=0.1)
+
+
+# -- what can be set --------------------------------------------------------------------------------
+
+def test_a_local_with_initial_exact_can_be_set(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root"><ssd:Elements>{component("S", "Stateful")}</ssd:Elements></ssd:System>{EXPERIMENT}''')
+    assert run(path, step=0.5, values={"S.x": "3"})["S.y"][-1] == 3.0
+    with pytest.raises(OrchestratorError, match=r"'S.y' is an output with initial calculated; only inputs and "
+                                                r"variables with initial exact or approx can be set"):
+        run(path, step=0.5, values={"S.y": "3"})
+
+
+# -- what a connection is -----------------------------------------------------------------------------
+
+def test_data_flows_by_the_connectors_kinds_not_by_start_and_end(folder):
+    # written from the input to the output
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("Clock", "Clock")}{component("G", "Gain", bindings=values(("k", "Real", "2.0", "")))}</ssd:Elements>
+      <ssd:Connections>{connection("G.u", "Clock.y")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    assert list(run(path, step=0.5)["G.y"]) == [0.0, 1.0, 2.0]
+
+
+@pytest.mark.parametrize("declared, message", [
+    (("u", "input", "Integer", ""), "connector 'G.u' is declared Integer, but the FMU (Gain.fmu) has a Real"),
+    (("u", "output", "Real", ""), "connector 'G.u' is declared output, but the FMU (Gain.fmu) has it as input"),
+    (("w", "input", "Real", ""), "component 'G' (Gain.fmu) has no variable 'w' for its connector"),
+])
+def test_connectors_are_checked_against_the_fmu(folder, declared, message):
+    path = ssd(folder, f'''
+    <ssd:System name="Root"><ssd:Elements>{component("G", "Gain", connectors(declared))}</ssd:Elements></ssd:System>
+    {EXPERIMENT}''')
+    with pytest.raises(OrchestratorError, match=r"system.ssd, line \d+: " + message.replace("(", r"\(").replace(")", r"\)")):
+        run(path, step=0.5)
+
+
+def test_an_input_fed_twice_is_an_error(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("A", "Clock")}{component("B", "Clock")}{component("G", "Gain")}</ssd:Elements>
+      <ssd:Connections>{connection("A.y", "G.u")}{connection("B.y", "G.u")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    with pytest.raises(OrchestratorError, match=r"connection B.y -> G.u: 'G.u' is fed twice \(also by 'A.y'\)"):
+        run(path, step=0.5)
+
+
+def test_geometry_graphics_and_unknown_annotations_are_ignored(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>
+        <ssd:Component name="Clock" source="Clock.fmu"><ssd:ElementGeometry x1="0" y1="0" x2="1" y2="1"/></ssd:Component>
+        {component("G", "Gain")}
+      </ssd:Elements>
+      <ssd:Connections>
+        <ssd:Connection startElement="Clock" startConnector="y" endElement="G" endConnector="u">
+          <ssd:ConnectionGeometry pointsX="0 1" pointsY="0 1"/>
+        </ssd:Connection>
+      </ssd:Connections>
+      <ssd:Annotations><ssc:Annotation type="com.example.layout"><anything xmlns="urn:x"/></ssc:Annotation></ssd:Annotations>
+    </ssd:System>{EXPERIMENT}''')
+    assert run(path, step=0.5)["G.y"][-1] == 1.0
+
+
+# -- defaults -------------------------------------------------------------------------------------------
+
+def test_start_and_stop_from_the_fmus_default_experiment(folder):
+    # no DefaultExperiment in the SSD: the FMUs' own (stop 1 s, step 0.1 s)
+    path = ssd(folder, f'<ssd:System name="Root"><ssd:Elements>{component("C", "Clock")}</ssd:Elements></ssd:System>')
+    result = run(path)
+    assert len(result) == 11 and result["time"][-1] == pytest.approx(1.0)
+
+
+# -- files -----------------------------------------------------------------------------------------------
+
+def test_sources_are_uris(folder):
+    (folder / "with space").mkdir()
+    shutil.copy(folder / "Clock.fmu", folder / "with space" / "Clock.fmu")
+    absolute = (folder / "Gain.fmu").resolve().as_uri()
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements><ssd:Component name="C" source="with%20space/Clock.fmu"/><ssd:Component name="G" source="{absolute}"/></ssd:Elements>
+      <ssd:Connections>{connection("C.y", "G.u")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    assert run(path, step=0.5)["G.y"][-1] == 1.0
+
+
+def test_an_unsupported_uri_scheme_is_named(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root"><ssd:Elements><ssd:Component name="C" source="proxyfmu://localhost?file=Clock.fmu"/>
+    </ssd:Elements></ssd:System>{EXPERIMENT}''')
+    with pytest.raises(OrchestratorError, match=r"the URI scheme 'proxyfmu' is not supported"):
+        run(path, step=0.5)
+
+
+def test_an_error_inside_an_ssp_names_the_archive_and_member_and_no_copy_stays(folder, tmp_path):
+    path = ssd(folder, f'''
+    <ssd:System name="Root"><ssd:Elements>{component("C", "resources/Clock")}{component("G", "resources/Gain")}
+    </ssd:Elements><ssd:Connections>{connection("C.y", "G.missing")}</ssd:Connections></ssd:System>{EXPERIMENT}''')
+    archive = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(archive, "w") as z:
+        z.write(path, "SystemStructure.ssd")
+        z.write(folder / "Clock.fmu", "resources/Clock.fmu")
+        z.write(folder / "Gain.fmu", "resources/Gain.fmu")
+    before = set(Path(tempfile_dir()).glob("ssp_*"))
+    with pytest.raises(OrchestratorError, match=r"bad.ssp:SystemStructure.ssd, line \d+: connection C.y -> G.missing: "
+                                                r"component 'G' \(Gain.fmu\) has no variable 'missing'"):
+        run(archive, step=0.5)
+    assert set(Path(tempfile_dir()).glob("ssp_*")) == before
+
+
+def tempfile_dir():
+    import tempfile
+
+    return tempfile.gettempdir()
+
+
+def test_a_system_referencing_another_ssd_runs_it_as_a_sub_system(folder):
+    inner = ssd(folder, f'''
+    <ssd:System name="Inner">
+      {connectors(("in", "input", "Real", ""), ("out", "output", "Real", ""))}
+      <ssd:Elements>{component("G", "Gain", bindings=values(("k", "Real", "2.0", "")))}</ssd:Elements>
+      <ssd:Connections>{connection("in", "G.u")}{connection("G.y", "out")}</ssd:Connections>
+    </ssd:System>''', file="inner.ssd")
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("C", "Clock")}
+        <ssd:Component name="Sub" type="application/x-ssp-definition" source="{inner.name}"/></ssd:Elements>
+      <ssd:Connections>{connection("C.y", "Sub.in")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    assert list(run(path, step=0.5)["Sub.G.y"]) == [0.0, 1.0, 2.0]
+
+
+def test_ssp_2_files_are_read(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("C", "Clock", connectors(("y", "output", "Float64", "")))}{component("G", "Gain")}</ssd:Elements>
+      <ssd:Connections>{connection("C.y", "G.u")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''', version="2.0")
+    assert run(path, step=0.5)["G.y"][-1] == 1.0
+
+
+@pytest.mark.parametrize("body, message", [
+    ("<ssd:System", "not well-formed XML"),
+    ('<ssd:System><ssd:Elements/></ssd:System>', "not valid SSP 1.0"),
+    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.xyz" type="text/plain"/></ssd:Elements>'
+     '</ssd:System>', "component 'A' of type 'text/plain' is not supported"),
+    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu"><ssd:ParameterBindings>'
+     '<ssd:ParameterBinding source="missing.ssv"/></ssd:ParameterBindings></ssd:Component></ssd:Elements></ssd:System>',
+     "parameter file 'missing.ssv' not found"),
+    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu" implementation="ModelExchange"/>'
+     '</ssd:Elements></ssd:System>', "implementation 'ModelExchange' is not supported"),
+    ('<ssd:System name="s"><ssd:SignalDictionaries><ssd:SignalDictionary name="d"/></ssd:SignalDictionaries>'
+     '</ssd:System>', "SignalDictionaries is not supported"),
+    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu">' +
+     values(("b", "Binary", "00", "")).replace(' value="00"', ' value="00"') + '</ssd:Component></ssd:Elements></ssd:System>',
+     "Binary values are not supported"),
+])
+def test_broken_or_unsupported_content_is_named_with_its_place(tmp_path, body, message):
+    path = tmp_path / "bad.ssd"
+    path.write_text(HEAD.format(name="t", version="1.0") + body + TAIL)
+    with pytest.raises(OrchestratorError, match=message) as info:
+        read_system(path)
+    assert str(path) in str(info.value) and "line" in str(info.value)
+
+
+def test_an_unknown_ssp_version_is_named(tmp_path):
+    path = ssd(tmp_path, '<ssd:System name="s"/>', version="3.0")
+    with pytest.raises(OrchestratorError, match=r"SSP version '3.0' is not supported \(1.0 and 2.0 are\)"):
+        read_system(path)
