@@ -2,12 +2,15 @@
 
     python tools/omsimulator_compare.py SSP [--stop-time T] [--step T0] [--algorithm jacobi]
 
-Needs OMSimulator's Python package (``from OMSimulator import OMSimulator``) in the
-environment; it is not on PyPI in a form that installs here, so the script is not part of
-the tests. Both runs use the same stop time and fixed macro step; OMSimulator writes a CSV
-result at every step, and for every variable both record (OMSimulator names it
-``<model>.<root>.<Component>.<variable>``) the script prints the largest absolute and
-relative difference at the common communication points, largest first.
+Needs OMSimulator 3.0's Python package (``from OMSimulator import SSP``) on the path; it is
+not on PyPI in a form that installs here (its package downloads binaries at install time),
+so the script is not part of the tests. OMSimulator 3.0's Python API reads ``.ssp``
+archives: give one (``orchestrator build`` packs the project's systems as
+``build/ssp/<name>.ssp``). Both runs use the same stop time and fixed macro step;
+OMSimulator writes a CSV result at every step, and for every variable both record
+(OMSimulator names it ``<root>.<Component>.<variable>``) the script prints the largest
+absolute and relative difference at the common communication points (OMSimulator writes a row
+before and one after the exchange at each; the one after is taken), largest first.
 """
 from __future__ import annotations
 
@@ -25,28 +28,23 @@ from orchestrator.ssp import read_system
 
 
 def omsimulator_run(ssp: Path, stop: float, step: float, folder: Path) -> np.ndarray:
-    from OMSimulator import OMSimulator
+    from OMSimulator import SSP, Settings
 
-    oms = OMSimulator()
-    oms.setTempDirectory(str(folder / "oms_temp"))
-    model, status = oms.importFile(str(ssp))
-    if status != 0:
-        raise SystemExit(f"OMSimulator could not import {ssp} (status {status})")
-    with read_system(ssp) as system:
-        root = system.system.name
+    Settings.suppressPath = True
+    model = SSP(str(ssp), temp_dir=str(folder / "oms_temp"))
+    instance = model.instantiate()
     result = folder / "omsimulator.csv"
-    oms.setResultFile(model, str(result), 1)
-    oms.setStopTime(model, stop)
-    oms.setFixedStepSize(f"{model}.{root}", step)
-    for call in ("instantiate", "initialize", "simulate", "terminate"):
-        status = getattr(oms, call)(model)
-        if status not in (0, 1):  # ok, warning
-            raise SystemExit(f"OMSimulator: {call} returned status {status}")
-    oms.delete(model)
+    instance.setResultFile(str(result))
+    instance.setStopTime(stop)
+    instance.setFixedStepSize(step)
+    instance.initialize()
+    instance.simulate()
+    instance.terminate()
+    instance.delete()
     data = read_csv(result)
-    prefix = f"{model}.{root}."
-    names = [n[len(prefix):] if n.startswith(prefix) else n for n in data.dtype.names]
-    data.dtype.names = names
+    with read_system(ssp) as system:
+        prefix = system.system.name + "."
+    data.dtype.names = [n[len(prefix):] if n.startswith(prefix) else n for n in data.dtype.names]
     return data
 
 
@@ -68,9 +66,10 @@ def main(argv=None) -> int:
         theirs = omsimulator_run(args.ssp, stop, step, Path(tmp))
     common = [n for n in ours.dtype.names if n != "time" and n in theirs.dtype.names and ours[n].dtype != object]
     rows = []
+    # OMSimulator writes a row before and a row after the exchange at a communication point: take the last
+    t_theirs = theirs["time"]
+    picked = [int(np.searchsorted(t_theirs, t + 1e-9 * max(1.0, abs(t)), side="right")) - 1 for t in ours["time"]]
     for name in common:
-        t_theirs = theirs["time"]
-        picked = [int(np.argmin(np.abs(t_theirs - t))) for t in ours["time"]]
         a, b = ours[name].astype(float), theirs[name].astype(float)[picked]
         diff = np.abs(a - b)
         scale = np.maximum(np.abs(a), 1e-300)
