@@ -96,6 +96,16 @@ def check_model_description(path: Path) -> list[str]:
 
 # -- the checks that load the FMU, run in a child process --------------------------------
 
+CHECK_STEP = 0.01  # s: the step of the API checks when the FMU's default experiment gives none
+
+
+def check_step(md) -> float:
+    """The communication step of the API checks: the FMU's default experiment's, else :data:`CHECK_STEP`."""
+    from .experiment import Times, fmu_times, resolve_experiment
+
+    step = resolve_experiment(Times(), Times(), {md.modelName: fmu_times(md)}, md.modelName).step
+    return step if step is not None else CHECK_STEP
+
 class _Slave:
     """A minimal fmpy-driven instance for the checks."""
 
@@ -108,8 +118,7 @@ class _Slave:
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         self.outputs = [v.valueReference for v in self.md.modelVariables if v.causality == "output" and v.type == "Real"]
         self.inputs = [v.valueReference for v in self.md.modelVariables if v.causality == "input" and v.type == "Real"]
-        self.step = float(self.md.defaultExperiment.stepSize) if self.md.defaultExperiment and \
-            self.md.defaultExperiment.stepSize else 0.01
+        self.step = check_step(self.md)
         self.k = 0
 
     def start(self):
