@@ -77,16 +77,41 @@ class LoopError(OrchestratorError):
     """An algebraic loop did not converge."""
 
 
-def time_grid(start: float, stop: float, step: float) -> tuple[int, np.ndarray]:
+MAX_STEPS = 10**10
+"""Macro steps of one run at most (a stop time beyond is a typo more often than not)."""
+
+
+class TimeGrid:
+    """The communication points t_k = start + k * step, k = 0..n, computed when asked for (not stored)."""
+
+    def __init__(self, start: float, step: float, n: int):
+        self.start, self.step, self.n = start, step, n
+
+    def __len__(self) -> int:
+        return self.n + 1
+
+    def __getitem__(self, k: int) -> float:
+        if not 0 <= k <= self.n:
+            raise IndexError(k)
+        return self.start + k * self.step
+
+    def __array__(self, dtype=None, copy=None):
+        return self.start + np.arange(self.n + 1, dtype=float) * self.step
+
+
+def time_grid(start: float, stop: float, step: float) -> tuple[int, TimeGrid]:
     """Number of steps and the communication points t_k = start + k * step."""
     if not step > 0.0:
         raise OrchestratorError(f"step {step:g}: the macro step must be positive")
     if not stop > start:
         raise OrchestratorError(f"stop time {stop:g} s: must be after the start time {start:g} s")
     n = int(round((stop - start) / step))
+    if n > MAX_STEPS:
+        raise OrchestratorError(f"stop time {stop:g} s at a step of {step:g} s would be {n:.3g} steps (at most "
+                                f"{MAX_STEPS:.0e})")
     if abs(start + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
         raise OrchestratorError(f"stop time {stop:g} s is not a whole number of steps of {step:g} s from {start:g} s")
-    return n, start + np.arange(n + 1) * step
+    return n, TimeGrid(start, step, n)
 
 
 def strongly_connected(n: int, edges: set[tuple[int, int]]) -> list[list[int]]:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -32,11 +33,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
-from . import OrchestratorError
+from . import OrchestratorError, RunFailed
 from .execution import Execution, RunConfig
-from .instance import SlaveError
 from .observer import Recorder
-from .results import read_csv, write_csv
+from .results import read_csv
 from .single import SingleRun, simulate_single
 from .ssp import read_system
 
@@ -140,8 +140,24 @@ def result_name(name: str, fallback: str) -> str:
     return safe or fallback
 
 
+def output_folder(path: Path, option: str = "--out") -> Path:
+    """``path`` as a folder results can be written to (made if need be), or one line saying why not."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OrchestratorError(f"{option} {path}: is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OrchestratorError(f"{option} {path}: cannot be made ({e.strerror})") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise OrchestratorError(f"{option} {path}: cannot be written to")
+    return path
+
+
 def run_system(ssp: Path, config: RunConfig, record: list[str] | None, out_dir: Path) -> RunReport:
-    """Run one system, recording ``record`` (default every output) into ``out_dir/<name>.csv``."""
+    """Run one system, recording ``record`` (default every output) into ``out_dir/<name>.csv``
+    (``<name>.partial.csv`` until the run is complete)."""
+    out_dir = output_folder(out_dir)
     with read_system(ssp) as system:
         name = result_name(system.name, Path(ssp).stem)
         csv = Path(out_dir) / f"{name}.csv"
@@ -150,9 +166,9 @@ def run_system(ssp: Path, config: RunConfig, record: list[str] | None, out_dir: 
         started = time.perf_counter()
         try:
             execution.run([recorder])
-        except SlaveError as e:
+        except RunFailed as e:
             print_warnings(execution.warnings())
-            raise SlaveError(f"{e} (results up to then in {csv})", e.fatal) from None
+            raise RunFailed(f"{e} (results up to then in {recorder.written or recorder.file.partial})") from None
         finally:
             execution.close()
         if execution.terminated is not None:
@@ -274,10 +290,12 @@ def _cmd_simulate(args) -> int:
         inputs = read_csv(args.input) if args.input else None
     except ValueError as e:
         raise OrchestratorError(f"--input: {e}") from None
-    run = SingleRun(stop_time=args.stop_time, step=args.step, start_values=parse_assignments(args.set), inputs=inputs)
-    result = simulate_single(args.fmu, run)
     out = Path(args.out) if args.out else Path("out") / f"{Path(args.fmu).stem}.csv"
-    write_csv(out, result)
+    if out.is_dir():
+        raise OrchestratorError(f"--out {out}: is a folder; give the result file's name")
+    output_folder(out.parent)
+    run = SingleRun(stop_time=args.stop_time, step=args.step, start_values=parse_assignments(args.set), inputs=inputs)
+    result = simulate_single(args.fmu, run, out)
     print(f"{len(result) - 1} steps to t = {result['time'][-1]:g} s: {out}")
     return 0
 
@@ -323,6 +341,8 @@ def add_sweep_arguments(p: argparse.ArgumentParser, seed_variable: str | None = 
                         + (f" (default {metrics})" if metrics else ""))
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a value for every run (repeatable)")
     add_time_arguments(p)
+    p.add_argument("--strict", action="store_true",
+                   help="a name in a parameter binding that matches nothing is an error (default: a warning)")
     add_parallel_arguments(p)
 
 
@@ -338,32 +358,32 @@ def sweep_spec(args: argparse.Namespace, values: dict[str, str] | None = None):
         raise OrchestratorError("--seeds needs --seed-variable (the Integer variable the seeds go to)")
     return SweepSpec(ssp=str(Path(args.ssp).resolve()), grid=parse_grid(args.grid), seeds=args.seeds,
                      seed_variable=args.seed_variable, stats=tuple(args.stat), metrics=args.metrics,
-                     stop_time=args.stop_time, step=args.step, fixed=tuple(fixed.items()))
+                     stop_time=args.stop_time, step=args.step, fixed=tuple(fixed.items()), strict=args.strict)
 
 
-def run_sweep_command(spec, out_dir: Path, args) -> list[dict]:
-    """Run a sweep into ``out_dir/<system>.sweep.sqlite`` and its CSV; print a summary; the stored rows."""
-    from .sweep import SweepStore, run_sweep, runs_of
+def run_sweep_command(spec, out_dir: Path, args) -> tuple[list[dict], bool]:
+    """Run a sweep into ``out_dir/<system>.sweep.sqlite`` and its CSV; print a summary; (its rows, whether
+    every run finished)."""
+    from .sweep import SweepStore, run_sweep
 
-    stem = Path(spec.ssp).stem
+    stem = result_name(Path(spec.ssp).stem, "sweep")
     store = SweepStore(out_dir / f"{stem}.sweep.sqlite")
-    order = [run_id for run_id, _ in runs_of(spec)]  # the table in the sweep's order, not as runs finished
     try:
         summary = run_sweep(spec, store, workers=args.workers, scheduler=args.scheduler)
-        csv = store.export_csv(out_dir / f"{stem}.sweep.csv", order)
-        rows = store.rows(order)
+        csv = store.export_csv(out_dir / f"{stem}.sweep.csv", summary.order)
+        rows = store.rows(summary.order)
     finally:
         store.close()
-    print(f"{stem}: {summary.total} runs, {summary.skipped} already done, {summary.ok} ran, {summary.failed} failed"
-          f" in {summary.wall:.1f} s: {csv}")
+    print(f"{stem}: {summary.total} runs, {summary.reused} reused from the store, {summary.ok} ran, "
+          f"{summary.failed} failed, {summary.lost} lost in {summary.wall:.1f} s: {csv}")
     for error in summary.errors[:5]:
-        print(f"  failed: {error}")
-    return rows
+        print(f"  not done: {error}")
+    return rows, summary.complete
 
 
 def _cmd_sweep(args) -> int:
-    run_sweep_command(sweep_spec(args), Path(args.out), args)
-    return 0
+    _, complete = run_sweep_command(sweep_spec(args), Path(args.out), args)
+    return 0 if complete else EXIT_FAILED
 
 
 ENGINE_COMMANDS: tuple[Command, ...] = (
@@ -410,25 +430,48 @@ def _internal_error(error: BaseException, debug: bool) -> int:
     return EXIT_INTERNAL
 
 
+class _Signals:
+    """SIGTERM and SIGHUP are an interruption like SIGINT; a second signal while the first is being
+    handled (files closed, FMUs freed, temporary folders removed) is ignored, so that cleanup finishes."""
+
+    def __init__(self):
+        self.received = None
+
+    def __call__(self, number, frame):
+        if self.received is None:
+            self.received = number
+            raise KeyboardInterrupt
+
+    def install(self) -> None:
+        for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+            if hasattr(signal, name):
+                signal.signal(getattr(signal, name), self)
+
+
 def main(argv: Sequence[str] | None = None, commands: Sequence[Command] = ENGINE_COMMANDS,
          prog: str = "python -m orchestrator", description: str = "A generic SSP/FMI co-simulation master on fmpy",
-         user_errors: tuple[type[BaseException], ...] = ()) -> int:
+         user_errors: tuple[type[BaseException], ...] = (), handle_signals: bool = False) -> int:
     """Parse ``argv``, run the command, and turn what goes wrong into one line and an exit status.
 
     ``user_errors`` are an application's own exception types for bad input (exit 2, like
-    :class:`~orchestrator.OrchestratorError`).
+    :class:`~orchestrator.OrchestratorError`). ``handle_signals`` (the command-line entry
+    points) makes SIGTERM and SIGHUP an interruption like SIGINT.
     """
     args = build_parser(commands, prog, description).parse_args(argv)
+    signals = _Signals()
+    if handle_signals:
+        signals.install()
     try:
         return args.run(args)
-    except SlaveError as e:
+    except RunFailed as e:
         print(f"orchestrator: error: {e}", file=sys.stderr)
         return EXIT_FAILED
     except (OrchestratorError, *user_errors) as e:
         print(f"orchestrator: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("orchestrator: interrupted", file=sys.stderr)
+        name = signal.Signals(signals.received).name if signals.received else "SIGINT"
+        print(f"orchestrator: interrupted ({name})", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         # the reader of our output went away (`orchestrator info ... | head`): not an error
@@ -453,4 +496,4 @@ def exit_with(status: int) -> None:
 
 
 if __name__ == "__main__":
-    exit_with(main())
+    exit_with(main(handle_signals=True))

@@ -233,6 +233,14 @@ class Execution:
         k = 0
         error = None
         started = []
+        for o in observers:   # what an observer cannot do is found before anything is instantiated
+            try:
+                o.prepare(self)
+            except BaseException as e:
+                for p in started:
+                    p.finished(0, e)
+                raise
+            started.append(o)
         errors = np.seterr(all="ignore")  # non-finite values are reported by name below, not as warnings
         try:
             try:  # a failure before the first step is a problem of the input, not of the run
@@ -258,7 +266,6 @@ class Execution:
                 raise OrchestratorError(f"{self._where}: initialization failed: {e}") from None
             for o in observers:
                 o.started(self, self.times)
-                started.append(o)
                 o.observed(0, self.times[0])
             for k in range(1, self.n_steps + 1):
                 t = self.times[k - 1]
@@ -273,7 +280,7 @@ class Execution:
                     o.observed(k, self.times[k])
             else:
                 k = self.n_steps
-        except OrchestratorError as e:
+        except BaseException as e:  # also an interruption: observers must know the run did not end normally
             error = e
             raise
         finally:

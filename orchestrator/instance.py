@@ -24,7 +24,7 @@ from fmpy import calloc, free
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, \
     fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
-from . import OrchestratorError
+from . import OrchestratorError, RunFailed
 from .messages import STATUS_NAMES, MessageLog
 
 __all__ = ["FmuModel", "FmuInstance", "SlaveError", "SlaveTerminated", "finite_problem"]
@@ -35,7 +35,7 @@ _CTYPES = {"Real": (c_double, np.float64, "Real"), "Integer": (c_int, np.int32, 
 _FMI2_TERMINATED = 3  # fmi2StatusKind: fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated
 
 
-class SlaveError(OrchestratorError):
+class SlaveError(RunFailed):
     """An FMU call failed, or an output is not finite."""
 
     def __init__(self, message: str, fatal: bool = False):
@@ -101,6 +101,10 @@ class FmuModel:
             platforms = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
             raise OrchestratorError(f"{self.shown}: no binary for {platform} (binaries/{platform}/{identifier}{extension}); "
                                     f"it has {', '.join(platforms) or 'no binaries'}")
+        tool = self.description.generationTool or ""
+        if tool.startswith("PythonFMU") and not any(n.startswith("resources/") and n.endswith(".py") for n in names):
+            # pythonfmu's binary loads its script from there, and crashes the process (SIGSEGV) when it is not
+            raise OrchestratorError(f"{self.shown}: a pythonfmu FMU without its Python script in resources/")
 
     @property
     def unzip_dir(self) -> str:

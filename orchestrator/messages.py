@@ -23,7 +23,10 @@ class MessageLog:
         self.messages: collections.deque[tuple[str, str, str]] = collections.deque(maxlen=keep)  # (instance, status, text)
 
     def __call__(self, component_environment, instance_name, status, category, message):
+        # the message is a printf format whose arguments a Python callback cannot see; FMUs that pass their text
+        # as the format double its '%' signs
         text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+        text = text.replace("%%", "%")
         name = instance_name.decode("utf-8", "replace") if isinstance(instance_name, bytes) else str(instance_name)
         self.messages.append((name, STATUS_NAMES.get(int(status), str(status)), text))
 

@@ -7,16 +7,24 @@ the same doubles; Strings are written double-quoted (CSV quoting).
 
 :func:`read_csv` reads such files, and those of other tools: Booleans also as
 true/false, String columns (a column that is not all numbers) as text.
+
+:class:`ResultFile` writes such a file as a run goes: rows go to ``<name>.partial.csv``,
+flushed at least every second of wall time, and only a run that ends normally renames it
+to ``<name>.csv`` (atomically). So a file named ``<name>.csv`` always holds a complete
+run; a ``.partial.csv`` holds the rows of a run that failed, was interrupted or killed,
+up to its last flush; and starting a run removes the complete file of an earlier one, so
+that it cannot look current.
 """
 from __future__ import annotations
 
 import csv
 import os
+import time
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_csv", "read_csv", "read_options", "write_options", "RESULT_DTYPES"]
+__all__ = ["write_csv", "read_csv", "read_options", "write_options", "RESULT_DTYPES", "ResultFile", "partial_path"]
 
 RESULT_DTYPES = {"Boolean": "?", "Integer": "i8", "Enumeration": "i8", "String": "O"}
 """numpy dtype of a recorded column by FMI type (Reals and the rest: float64)."""
@@ -42,6 +50,95 @@ def write_csv(path: str | os.PathLike, result: np.ndarray, columns: list[str] | 
         for row in result:
             f.write(",".join(_format(row[n]) for n in names) + "\n")
     return path
+
+
+def partial_path(path: str | os.PathLike) -> Path:
+    """Where a result file is written until its run is complete: ``<name>.partial.csv``."""
+    path = Path(path)
+    return path.with_name((path.name[:-4] if path.name.endswith(".csv") else path.name) + ".partial.csv")
+
+
+class ResultFile:
+    """A cross-check CSV file written as a run goes; see the module docstring.
+
+    Raises
+    ------
+    RunFailed
+        From :meth:`write` or :meth:`complete`, naming the file, when it cannot be written
+        (a full disk): the rows written until then stay in the partial file.
+    OrchestratorError
+        When the file cannot be created (a folder that is a file, no permission).
+    """
+
+    def __init__(self, path: str | os.PathLike, names: list[str], flush_seconds: float = 1.0):
+        from . import OrchestratorError
+
+        self.path = Path(path)
+        self.partial = partial_path(self.path)
+        self.names = list(names)
+        self.rows = 0
+        self._pending: list[str] = []
+        self._flush_seconds = flush_seconds
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            if self.path.exists():
+                self.path.unlink()   # an earlier run's result must not look like this one's
+            self._file = open(self.partial, "wb", buffering=0)   # unbuffered: what failed is known to the byte
+            self._write_all((",".join(f'"{n}"' for n in self.names) + "\n").encode())
+        except OSError as e:
+            raise OrchestratorError(f"{self.partial}: cannot be written ({e.strerror})") from None
+        self._whole = self._file.tell()   # the file up to here holds whole rows
+        self._last_flush = time.monotonic()
+
+    def write(self, row) -> None:
+        """Append one row (values in the order of the names)."""
+        self._pending.append(",".join(_format(v) for v in row) + "\n")
+        if time.monotonic() - self._last_flush >= self._flush_seconds:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the rows kept so far, in chunks, so that a full disk costs at most the last chunk."""
+        from . import RunFailed
+
+        if self._file.closed:
+            return
+        pending, self._pending = self._pending, []
+        for first in range(0, len(pending), 256):
+            chunk = pending[first:first + 256]
+            try:
+                self._write_all("".join(chunk).encode())
+            except OSError as e:
+                try:  # no half row at the end: back to the rows written whole (shrinking needs no space)
+                    os.ftruncate(self._file.fileno(), self._whole)
+                    self._file.close()
+                except OSError:
+                    pass
+                raise RunFailed(f"{self.partial}: {e.strerror} after {self.rows} rows; those are kept") from None
+            self.rows += len(chunk)
+            self._whole = self._file.tell()
+        self._last_flush = time.monotonic()
+
+    def _write_all(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            view = view[self._file.write(view):]
+
+    def complete(self) -> Path:
+        """The run ended normally: the file gets its final name; returns it."""
+        self.flush()
+        self._file.close()
+        os.replace(self.partial, self.path)
+        return self.path
+
+    def abandon(self) -> Path:
+        """The run did not end normally: what was written stays in the partial file; returns it."""
+        try:
+            self.flush()
+        except Exception:  # the disk may be full: keep what is there
+            pass
+        finally:
+            self._file.close()
+        return self.partial
 
 
 _BOOLEANS = {"true": 1.0, "false": 0.0}
@@ -76,6 +173,8 @@ def read_csv(path: str | os.PathLike) -> np.ndarray:
         raise ValueError(f"{path}: the first column must be 'time', not '{names[0]}'")
     if len(set(names)) != len(names):
         raise ValueError(f"{path}: a column name is given twice")
+    if not all(names):
+        raise ValueError(f"{path}: column {names.index('') + 1} of the header has no name")
     body = rows[1:]
     for i, row in enumerate(body, start=2):
         if len(row) != len(names):

@@ -235,6 +235,7 @@ class SystemStructure:
     units: tuple[Unit, ...] = ()
     enumerations: tuple[Enumeration, ...] = ()
     version: str = "1.0"
+    files: tuple[Path, ...] = field(default=(), compare=False)   # every file read: SSDs, SSVs, SSMs
     archive: Path | None = None                    # the .ssp it came from
     extraction: "_Extraction | None" = field(default=None, repr=False, compare=False)
 
@@ -267,6 +268,33 @@ class SystemStructure:
         if self.archive is not None:
             return f"{self.archive}:SystemStructure.ssd"
         return str(self.path) if self.path is not None else self.name
+
+    def fmu_files(self) -> list[Path]:
+        """The FMU file of every component, at every level."""
+        def walk(system: System):
+            for e in system.elements:
+                if isinstance(e, System):
+                    yield from walk(e)
+                else:
+                    yield self.resolve_component(e)
+        return list(dict.fromkeys(walk(self.system)))
+
+    def digest(self) -> str:
+        """SHA-256 over everything that determines what a run of this system gives: the bytes of the
+        archive, or of the SSD, every file it references and every FMU."""
+        import hashlib
+
+        h = hashlib.sha256()
+        files = [self.archive] if self.archive is not None else [*self.files, *self.fmu_files()]
+        for path in files:
+            h.update(Path(path).name.encode())
+            try:
+                with open(path, "rb") as f:
+                    for block in iter(lambda: f.read(1 << 20), b""):
+                        h.update(block)
+            except OSError:
+                h.update(b"<missing>")
+        return h.hexdigest()
 
     def resolve_component(self, component: Component) -> Path:
         """The FMU file of a component (sources of a referenced SSD resolve against that SSD's folder)."""
@@ -491,6 +519,7 @@ class _SsdReader(_Reader):
     def __init__(self, path: Path, shown, display):
         super().__init__(path, shown)
         self.display = display  # Path -> text, for files inside an archive
+        self.files: list[Path] = [path]
 
     def referenced(self, node, uri: str, what: str) -> Path:
         if uri.startswith("#"):
@@ -511,6 +540,7 @@ class _SsdReader(_Reader):
             source = b.get("source")
             if source is not None:
                 path = self.referenced(b, source, "parameter file")
+                self.files.append(path)
                 parameter_set = read_ssv(path, self.display(path))
             else:
                 values = b.find("ssd:ParameterValues/ssv:ParameterSet", NS)
@@ -525,6 +555,7 @@ class _SsdReader(_Reader):
                 mapping_source = m.get("source")
                 if mapping_source is not None:
                     path = self.referenced(m, mapping_source, "parameter mapping")
+                    self.files.append(path)
                     mapping = read_ssm(path, self.display(path))
                 else:
                     inline = m.find("ssm:ParameterMapping", NS)
@@ -566,6 +597,7 @@ class _SsdReader(_Reader):
             raise OrchestratorError(f"{self.where(c)}: component '{name}': an .ssp inside an SSP is not supported "
                                     f"(reference its SystemStructure.ssd)")
         inner = read_ssd(path, self.display(path), self.display)
+        self.files.extend(inner.files)
         root = inner.system
         return replace(root, name=name, bindings=root.bindings + self.bindings(c), where=self.where(c))
 
@@ -632,7 +664,8 @@ def read_ssd(path: str | os.PathLike, shown: str | None = None, display=str) -> 
     if experiment.step_size is None and system.step_size is not None:
         experiment = replace(experiment, step_size=system.step_size)
     return SystemStructure(root.get("name"), system, experiment, path, _units(root.find("ssd:Units", NS)),
-                           _enumerations(root.find("ssd:Enumerations", NS)), root.get("version"))
+                           _enumerations(root.find("ssd:Enumerations", NS)), root.get("version"),
+                           tuple(dict.fromkeys(reader.files)))
 
 
 def read_system(path: str | os.PathLike) -> SystemStructure:

@@ -1,27 +1,43 @@
-"""Sweeps: many runs of one SSP system, in worker processes or on a Dask cluster.
+"""Sweeps: many runs of one SSP system, in worker processes or on a Dask cluster, into a store that keeps them.
 
-A :class:`SweepSpec` names the system, the grids of ``Component.variable`` values and
-the number of seeds; its runs are the cartesian product of the grids times the seeds,
-each with a stable id. :func:`run_sweep` sends the runs still missing from the store
-to an executor (a local process pool, or a Dask cluster's executor: the same
-``submit``/``as_completed`` path), and writes every finished run to an SQLite store in
-its own transaction, so that a killed sweep loses no finished run and the same
-command resumes with the missing ones. A run that fails is stored with its error.
+A :class:`SweepSpec` names the system, the grids of values and the number of seeds; its
+runs are the cartesian product of the grids times the seeds. A run's identity is a digest
+of everything that determines its result: the system (the bytes of the SSD, of every
+file it references and of every FMU, :meth:`~orchestrator.ssp.SystemStructure.digest`),
+the run's values, stop time, step, algorithm, strictness and what is asked of it
+(statistics, metrics function). A changed input is a new run, never a stale one; every
+stored row carries its identity and its run configuration.
 
-Every worker process keeps one :class:`~orchestrator.execution.Execution` per system
-and resets its FMU instances between runs (fmi2Reset) instead of instantiating them
-again. What a run reports is a flat dict: the metrics of an optional user function
-(``module:function`` taking the recorded result), and min, max, mean and RMS of each
-variable asked for.
+:func:`run_sweep` sends the runs missing from the store to workers, and stores every
+finished run in its own transaction (SQLite), so that a killed sweep loses no finished
+run and the same command resumes with the missing ones. Outcomes:
+
+- ``ok``: the run finished; its metrics are stored;
+- ``failed``: the run itself failed (an FMU error, a bad value); deterministic, so it is
+  not run again for the same identity;
+- ``lost``: the infrastructure failed it (the worker process died, a cluster lost it),
+  after :data:`MAX_ATTEMPTS` tries on fresh workers; a resume tries it again.
+
+Local workers are processes the sweep manages itself: one run each at a time, so a
+worker that dies (killed, out of memory) costs only the run it had, which is tried again
+on a new worker. One store serves one sweep at a time: a second sweep on the same store
+is refused while the first holds its lock.
+
+Every worker keeps one :class:`~orchestrator.execution.Execution` per system and resets
+its FMU instances between runs (fmi2Reset) instead of instantiating them again. What a
+run reports is a flat dict: the metrics of an optional user function (``module:function``
+taking the recorded result), and min, max, mean and RMS of each variable asked for.
 """
 from __future__ import annotations
 
 import atexit
-import concurrent.futures
+import fcntl
 import hashlib
 import importlib
 import itertools
 import json
+import multiprocessing
+import multiprocessing.connection
 import os
 import sqlite3
 import time
@@ -32,7 +48,10 @@ import numpy as np
 
 from . import OrchestratorError
 
-__all__ = ["SweepSpec", "runs_of", "SweepStore", "run_sweep", "run_one", "SweepSummary"]
+__all__ = ["SweepSpec", "Run", "runs_of", "SweepStore", "run_sweep", "run_one", "SweepSummary", "statistics",
+           "MAX_ATTEMPTS"]
+
+MAX_ATTEMPTS = 3   # tries of a run whose worker was lost
 
 
 @dataclass(frozen=True)
@@ -48,11 +67,23 @@ class SweepSpec:
     stop_time: float | None = None
     step: float | None = None
     algorithm: str = "jacobi"
-    fixed: tuple[tuple[str, str], ...] = ()   # Component.variable=value for every run
+    fixed: tuple[tuple[str, str], ...] = ()   # name=value for every run
+    strict: bool = False
+
+    def configuration(self) -> dict:
+        """What, besides its values and the system, determines a run's result and report."""
+        return {"stop_time": self.stop_time, "step": self.step, "algorithm": self.algorithm, "strict": self.strict,
+                "stats": list(self.stats), "metrics": self.metrics}
 
 
-def runs_of(spec: SweepSpec) -> list[tuple[str, dict[str, str]]]:
-    """(id, values) of every run: grids times seeds; the id hashes the system and the values."""
+@dataclass(frozen=True)
+class Run:
+    id: str
+    values: dict
+
+
+def runs_of(spec: SweepSpec, system_digest: str) -> list[Run]:
+    """Every run of the spec: grids times seeds, each identified by the digest of all that determines it."""
     names = [n for n, _ in spec.grid]
     combos = itertools.product(*(values for _, values in spec.grid)) if spec.grid else [()]
     seeds = [str(s) for s in range(1, spec.seeds + 1)] or [None]
@@ -63,45 +94,89 @@ def runs_of(spec: SweepSpec) -> list[tuple[str, dict[str, str]]]:
             values.update(zip(names, combo))
             if seed is not None:
                 values[spec.seed_variable] = seed
-            key = json.dumps({"ssp": Path(spec.ssp).name, "stop": spec.stop_time, "step": spec.step,
-                              "algorithm": spec.algorithm, "values": values}, sort_keys=True)
-            runs.append((hashlib.sha256(key.encode()).hexdigest()[:16], values))
+            key = json.dumps({"system": system_digest, "values": values, **spec.configuration()}, sort_keys=True)
+            runs.append(Run(hashlib.sha256(key.encode()).hexdigest()[:24], values))
     return runs
 
 
+_SCHEMA = ("CREATE TABLE IF NOT EXISTS runs (id TEXT PRIMARY KEY, system TEXT, system_digest TEXT, configuration TEXT, "
+           "params TEXT, status TEXT, error TEXT, metrics TEXT, wall REAL, attempts INTEGER, finished REAL)")
+
+
 class SweepStore:
-    """An SQLite file of finished runs, one transaction per run."""
+    """An SQLite file of finished runs, one transaction per run, held by one sweep at a time.
+
+    Raises
+    ------
+    OrchestratorError
+        When another sweep holds the store, or the file cannot be opened.
+    """
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.db = sqlite3.connect(str(self.path))
-        self.db.execute("PRAGMA journal_mode=WAL")
-        self.db.execute("CREATE TABLE IF NOT EXISTS runs (id TEXT PRIMARY KEY, ssp TEXT, params TEXT, status TEXT, "
-                        "error TEXT, metrics TEXT, wall REAL, finished REAL)")
-        self.db.commit()
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._lock = open(self.path.with_name(self.path.name + ".lock"), "a+")
+        except OSError as e:
+            raise OrchestratorError(f"{self.path}: cannot be opened ({e.strerror})") from None
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._lock.seek(0)
+            holder = self._lock.read().strip() or "another process"
+            self._lock.close()
+            raise OrchestratorError(f"{self.path} is in use by another sweep ({holder}); wait for it to finish or give "
+                                    f"another output folder") from None
+        self._lock.seek(0)
+        self._lock.truncate()
+        self._lock.write(f"pid {os.getpid()}, since {time.strftime('%Y-%m-%d %H:%M:%S')}")
+        self._lock.flush()
+        try:
+            self.db = sqlite3.connect(str(self.path))
+            self.db.execute("PRAGMA journal_mode=WAL")
+            columns = {row[1] for row in self.db.execute("PRAGMA table_info(runs)")}
+            if columns and "system_digest" not in columns:  # a store of before runs had identities: kept aside
+                self.db.execute("ALTER TABLE runs RENAME TO runs_without_identity")
+            self.db.execute(_SCHEMA)
+            self.db.commit()
+        except sqlite3.Error as e:
+            self.close()
+            raise OrchestratorError(f"{self.path}: not a sweep store ({e})") from None
 
-    def done(self) -> set[str]:
-        return {row[0] for row in self.db.execute("SELECT id FROM runs")}
+    def finished(self) -> set[str]:
+        """Ids of runs that need not run again: those that finished, or failed by themselves."""
+        return {row[0] for row in self.db.execute("SELECT id FROM runs WHERE status IN ('ok', 'failed')")}
 
-    def add(self, run_id: str, ssp: str, params: dict, status: str, error: str | None, metrics: dict,
-            wall: float) -> None:
+    def attempts(self, run_id: str) -> int:
+        row = self.db.execute("SELECT attempts FROM runs WHERE id = ?", (run_id,)).fetchone()
+        return row[0] if row else 0
+
+    def add(self, run_id: str, system: str, system_digest: str, configuration: dict, params: dict, status: str,
+            error: str | None, metrics: dict, wall: float, attempts: int) -> None:
         with self.db:  # one transaction: the run is stored whole or not at all
-            self.db.execute("INSERT OR REPLACE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                            (run_id, ssp, json.dumps(params), status, error, json.dumps(metrics), wall, time.time()))
+            self.db.execute("INSERT OR REPLACE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                            (run_id, system, system_digest, json.dumps(configuration), json.dumps(params), status, error,
+                             json.dumps(metrics), wall, attempts, time.time()))
 
     def rows(self, order: list[str] | None = None) -> list[dict]:
-        """The stored runs, in the order of the run ids ``order`` (others last), else as they finished."""
-        position = {run_id: k for k, run_id in enumerate(order or ())}
-        stored = sorted(self.db.execute("SELECT * FROM runs ORDER BY finished"),
-                        key=lambda row: position.get(row[0], len(position)))
-        return [{"id": run_id, "ssp": ssp, **json.loads(params), "status": status, "error": error or "",
-                 **json.loads(metrics), "wall_s": wall}
-                for run_id, ssp, params, status, error, metrics, wall, _ in stored]
+        """The stored runs with the ids ``order``, in that order (all stored runs when None, as they finished)."""
+        stored = {row[0]: row for row in self.db.execute("SELECT * FROM runs ORDER BY finished")}
+        ids = order if order is not None else list(stored)
+        out = []
+        for run_id in ids:
+            if run_id not in stored:
+                continue
+            _, system, digest, configuration, params, status, error, metrics, wall, attempts, _ = stored[run_id]
+            config = json.loads(configuration)
+            out.append({"id": run_id, "system": system, "system_digest": digest[:16],
+                        **{k: v for k, v in config.items() if k in ("stop_time", "step", "algorithm")},
+                        **json.loads(params), "status": status, "error": error or "", "attempts": attempts,
+                        **json.loads(metrics), "wall_s": wall})
+        return out
 
-    def export_csv(self, path: str | Path, order: list[str] | None = None) -> Path:
-        """All stored runs as CSV (ordered as :meth:`rows`): id, system, parameters, status, error, metrics,
-        wall time."""
+    def export_csv(self, path: str | Path, order: list[str]) -> Path:
+        """The runs ``order`` (a sweep's, in its order) as CSV: identity, configuration, parameters, outcome,
+        metrics, wall time. Written aside, then renamed, so the file is always whole."""
         import csv
 
         rows = self.rows(order)
@@ -109,19 +184,27 @@ class SweepStore:
         for row in rows:
             columns += [c for c in row if c not in columns]
         path = Path(path)
-        with open(path, "w", newline="", encoding="utf-8") as f:
+        partial = path.with_name(path.name + ".partial")
+        with open(partial, "w", newline="", encoding="utf-8") as f:
             writer = csv.DictWriter(f, fieldnames=columns)
             writer.writeheader()
             writer.writerows(rows)
+        os.replace(partial, path)
         return path
 
     def close(self) -> None:
-        self.db.close()
+        db = getattr(self, "db", None)
+        if db is not None:
+            db.close()
+            self.db = None
+        if not self._lock.closed:
+            fcntl.flock(self._lock, fcntl.LOCK_UN)
+            self._lock.close()
 
 
 # -- the worker side ----------------------------------------------------------------------
 
-_executions: dict = {}   # per worker process: (ssp, config) -> Execution with its instances kept
+_executions: dict = {}   # per worker process: (ssp, config) -> (system, Execution) with its instances kept
 
 
 def _execution(spec: SweepSpec):
@@ -132,21 +215,34 @@ def _execution(spec: SweepSpec):
     if not _executions:
         atexit.register(_close_all)  # remove the FMUs this worker unpacked
     if key not in _executions:
-        _executions[key] = Execution(read_system(spec.ssp), RunConfig(stop_time=spec.stop_time, step=spec.step,
-                                                                      algorithm=spec.algorithm))
-    return _executions[key]
+        system = read_system(spec.ssp)
+        config = RunConfig(stop_time=spec.stop_time, step=spec.step, algorithm=spec.algorithm, strict=spec.strict)
+        try:
+            _executions[key] = (system, Execution(system, config))
+        except BaseException:
+            system.close()
+            raise
+    return _executions[key][1]
 
 
 def _key(spec: SweepSpec) -> tuple:
-    return (spec.ssp, spec.stop_time, spec.step, spec.algorithm)
+    return (spec.ssp, spec.stop_time, spec.step, spec.algorithm, spec.strict)
+
+
+def _drop(key) -> None:
+    system, execution = _executions.pop(key, (None, None))
+    if execution is not None:
+        execution.close()
+        system.close()
 
 
 def _close_all() -> None:
     while _executions:
-        _executions.popitem()[1].close()
+        _drop(next(iter(_executions)))
 
 
-def _statistics(result: np.ndarray, names) -> dict:
+def statistics(result: np.ndarray, names) -> dict:
+    """min, max, mean and RMS of each named column of a result."""
     out = {}
     for name in names:
         values = result[name].astype(float)
@@ -168,16 +264,100 @@ def run_one(spec: SweepSpec, run_id: str, values: dict[str, str]) -> tuple[str, 
         execution = _execution(spec)
         recorder = Recorder(None)
         execution.run([recorder], values=values, keep=True)
-        metrics = _statistics(recorder.result, spec.stats)
+        metrics = statistics(recorder.result, spec.stats)
         if metrics_function is not None:
             metrics.update(metrics_function(recorder.result))
         return run_id, "ok", None, metrics, time.perf_counter() - started
     except Exception as e:  # a failed run is a result of the sweep, not its end
-        failed = _executions.pop(_key(spec), None)  # start the next run of this worker afresh
-        if failed is not None:
-            failed.close()
+        _drop(_key(spec))  # start the next run of this worker afresh
         return run_id, "failed", f"{type(e).__name__}: {e}" if not isinstance(e, OrchestratorError) else str(e), \
             {}, time.perf_counter() - started
+
+
+def _worker_main(connection, spec: SweepSpec) -> None:
+    """A local worker: runs what it is sent, one at a time, until it is sent None."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the sweep decides when its workers stop
+    while True:
+        task = connection.recv()
+        if task is None:
+            break
+        connection.send(run_one(spec, *task))
+    _close_all()
+
+
+class _LocalPool:
+    """Worker processes, each running one run at a time; a worker that dies is replaced and costs only its run."""
+
+    def __init__(self, spec: SweepSpec, count: int):
+        self.spec = spec
+        self.count = count
+        self._context = multiprocessing.get_context("spawn")
+        self._workers: list[list] = []   # [process, connection, task or None]
+
+    def _start(self) -> list:
+        parent, child = self._context.Pipe()
+        process = self._context.Process(target=_worker_main, args=(child, self.spec), daemon=True)
+        process.start()
+        child.close()
+        worker = [process, parent, None]
+        self._workers.append(worker)
+        return worker
+
+    def run(self, tasks: list[Run], attempts: dict[str, int], on_done) -> None:
+        """Run every task; ``on_done(run, outcome, attempts)``; outcome None when its worker was lost
+        :data:`MAX_ATTEMPTS` times."""
+        queue = list(tasks)
+        for _ in range(min(self.count, len(queue))):
+            self._start()
+        try:
+            while queue or any(w[2] is not None for w in self._workers):
+                for worker in self._workers:
+                    if worker[2] is None and queue:
+                        worker[2] = queue.pop(0)
+                        worker[1].send((worker[2].id, worker[2].values))
+                busy = [w for w in self._workers if w[2] is not None]
+                ready = multiprocessing.connection.wait([w[1] for w in busy] + [w[0].sentinel for w in busy])
+                for worker in busy:
+                    process, connection, task = worker
+                    if connection in ready:
+                        try:
+                            outcome = connection.recv()
+                        except (EOFError, OSError):
+                            outcome = None
+                        if outcome is not None:
+                            worker[2] = None
+                            on_done(task, outcome, attempts.get(task.id, 0) + 1)
+                            continue
+                    if process.sentinel in ready or not process.is_alive():
+                        process.join()
+                        self._workers.remove(worker)
+                        connection.close()
+                        attempts[task.id] = attempts.get(task.id, 0) + 1
+                        if attempts[task.id] < MAX_ATTEMPTS:
+                            queue.insert(0, task)  # again, on a fresh worker
+                        else:
+                            on_done(task, None, attempts[task.id], process.exitcode)
+                        if queue:
+                            self._start()
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        for process, connection, _ in self._workers:
+            try:
+                connection.send(None)
+            except (OSError, BrokenPipeError):
+                pass
+        deadline = time.time() + 10.0
+        for process, connection, _ in self._workers:
+            process.join(max(0.0, deadline - time.time()))
+            if process.is_alive():
+                process.terminate()
+                process.join()
+            connection.close()
+        self._workers = []
 
 
 # -- the driving side ---------------------------------------------------------------------
@@ -185,11 +365,17 @@ def run_one(spec: SweepSpec, run_id: str, values: dict[str, str]) -> tuple[str, 
 @dataclass
 class SweepSummary:
     total: int
-    skipped: int                 # already in the store
+    reused: int                  # already in the store with the same identity
     ok: int = 0
     failed: int = 0
+    lost: int = 0
     wall: float = 0.0
     errors: list[str] = field(default_factory=list)
+    order: list[str] = field(default_factory=list)   # the sweep's run ids, in its order
+
+    @property
+    def complete(self) -> bool:
+        return self.failed == 0 and self.lost == 0
 
 
 def _worker_count(workers: int | None) -> int:
@@ -198,83 +384,116 @@ def _worker_count(workers: int | None) -> int:
 
 def run_sweep(spec: SweepSpec, store: SweepStore, workers: int | None = None, scheduler: str | None = None,
               progress: bool = True) -> SweepSummary:
-    """Run the missing runs of ``spec`` and store them; returns what happened.
+    """Run the runs of ``spec`` the store does not hold yet, and store them; returns what happened.
 
     ``scheduler`` is the address of an existing Dask distributed scheduler; without
     it the runs go to ``workers`` local processes.
     """
+    from .ssp import read_system
+
     if not Path(spec.ssp).exists():
         raise OrchestratorError(f"{spec.ssp}: no such file")
     if spec.seeds and not spec.seed_variable:
         raise OrchestratorError("a sweep over seeds needs the variable the seeds go to (seed_variable)")
-    _check_spec(spec)
-    runs = runs_of(spec)
-    done = store.done()
-    todo = [(run_id, values) for run_id, values in runs if run_id not in done]
-    summary = SweepSummary(total=len(runs), skipped=len(runs) - len(todo))
+    with read_system(spec.ssp) as system:
+        digest = system.digest()
+        _check_spec(spec, system)
+    runs = runs_of(spec, digest)
+    done = store.finished()
+    todo = [r for r in runs if r.id not in done]
+    summary = SweepSummary(total=len(runs), reused=len(runs) - len(todo), order=[r.id for r in runs])
     if not todo:
         return summary
-    started = time.perf_counter()
-    client = None
     if scheduler:
-        from distributed import Client
-
-        client = Client(scheduler, timeout="20s")
-        executor = client.get_executor(pure=False)
-    else:
-        import multiprocessing
-
-        executor = concurrent.futures.ProcessPoolExecutor(
-            max_workers=min(_worker_count(workers), len(todo)), mp_context=multiprocessing.get_context("spawn"))
+        _reachable(scheduler)
+    started = time.perf_counter()
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(runs), initial=summary.skipped, unit="run", desc=Path(spec.ssp).stem, dynamic_ncols=True)
+        bar = tqdm(total=len(runs), initial=summary.reused, unit="run", desc=Path(spec.ssp).stem, dynamic_ncols=True)
+
+    def store_outcome(run: Run, outcome, attempts: int, exitcode=None):
+        if outcome is None:
+            status, error, metrics, wall = "lost", f"worker lost {attempts} times (last exit status {exitcode})", {}, 0.0
+        else:
+            _, status, error, metrics, wall = outcome
+        store.add(run.id, str(spec.ssp), digest, spec.configuration(), run.values, status, error, metrics, wall, attempts)
+        setattr(summary, status, getattr(summary, status) + 1)
+        if status != "ok":
+            summary.errors.append(f"{run.values}: {error}")
+        if bar is not None:
+            bar.set_postfix(failed=summary.failed, lost=summary.lost)
+            bar.update(1)
+
     try:
-        futures = {executor.submit(run_one, spec, run_id, values): (run_id, values) for run_id, values in todo}
-        for future in concurrent.futures.as_completed(futures):
-            run_id, values = futures[future]
-            try:
-                _, status, error, metrics, wall = future.result()
-            except Exception as e:  # the worker itself died
-                status, error, metrics, wall = "failed", f"worker lost: {e}", {}, 0.0
-            store.add(run_id, str(spec.ssp), values, status, error, metrics, wall)
-            if status == "ok":
-                summary.ok += 1
-            else:
-                summary.failed += 1
-                summary.errors.append(f"{values}: {error}")
-            if bar is not None:
-                bar.set_postfix(failed=summary.failed)
-                bar.update(1)
+        if scheduler:
+            _on_cluster(spec, todo, scheduler, store_outcome)
+        else:
+            _LocalPool(spec, min(_worker_count(workers), len(todo))).run(todo, {}, store_outcome)
     finally:
         if bar is not None:
             bar.close()
-        executor.shutdown(wait=True, cancel_futures=True) if client is None else None
-        if client is not None:
-            client.close()
     summary.wall = time.perf_counter() - started
     return summary
 
 
-def _check_spec(spec: SweepSpec) -> None:
-    """Refuse a sweep whose names are wrong before any worker starts."""
+def _on_cluster(spec: SweepSpec, todo: list[Run], scheduler: str, store_outcome) -> None:
+    """The runs on a Dask distributed cluster: its executor's submit / as_completed; a run whose workers
+    the cluster lost (KilledWorker, after the cluster's own retries) is stored as lost."""
+    import concurrent.futures
+
+    from distributed import Client
+    from distributed.scheduler import KilledWorker
+
+    try:
+        client = Client(scheduler, timeout="20s")
+    except (OSError, TimeoutError) as e:
+        raise OrchestratorError(f"scheduler {scheduler}: cannot connect ({e})") from None
+    try:
+        executor = client.get_executor(pure=False)
+        futures = {executor.submit(run_one, spec, r.id, r.values): r for r in todo}
+        for future in concurrent.futures.as_completed(futures):
+            run = futures[future]
+            try:
+                store_outcome(run, future.result(), 1)
+            except KilledWorker as e:
+                store_outcome(run, None, MAX_ATTEMPTS, str(e))
+    finally:
+        client.close()
+
+
+def _reachable(scheduler: str) -> None:
+    """Fail at once, in one line, when nothing listens at the scheduler's address."""
+    import socket
+    import urllib.parse
+
+    address = urllib.parse.urlsplit(scheduler if "://" in scheduler else f"tcp://{scheduler}")
+    try:
+        with socket.create_connection((address.hostname, address.port), timeout=10.0):
+            pass
+    except (OSError, ValueError, TypeError) as e:
+        reason = getattr(e, "strerror", None) or str(e) or type(e).__name__
+        raise OrchestratorError(f"scheduler {scheduler}: cannot connect ({reason})") from None
+
+
+def _check_spec(spec: SweepSpec, system) -> None:
+    """Refuse a sweep whose names or values are wrong before any worker starts."""
     from .execution import Execution, RunConfig
-    from .ssp import read_system
 
     values = dict(spec.fixed)
     values.update({name: vals[0] for name, vals in spec.grid})
     if spec.seeds:
         values[spec.seed_variable] = "1"
-    with read_system(spec.ssp) as system:
-        execution = Execution(system, RunConfig(stop_time=spec.stop_time, step=spec.step, algorithm=spec.algorithm,
-                                                values=values))
-        try:
-            for name in spec.stats:
-                execution.variable(name, f"statistic of {name}")
-            for name, vals in spec.grid:
-                for v in vals:
-                    execution.flat.start_values({**values, name: v})
-        finally:
-            execution.close()
+    execution = Execution(system, RunConfig(stop_time=spec.stop_time, step=spec.step, algorithm=spec.algorithm,
+                                            values=values, strict=spec.strict))
+    try:
+        for name in spec.stats:
+            execution.variable(name, f"statistic of {name}")
+        for name, vals in spec.grid:
+            for v in vals:
+                execution.flat.start_values({**values, name: v})
+        if spec.seeds:
+            execution.flat.start_values({**values, spec.seed_variable: str(spec.seeds)})
+    finally:
+        execution.close()

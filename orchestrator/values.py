@@ -35,8 +35,31 @@ def settable_problem(variable) -> str | None:
             f"can be set")
 
 
+# the range of each FMI integer type (FMI 2.0's Integer and enumerations are 32-bit)
+INTEGER_RANGES = {"Integer": 32, "Enumeration": 32, "Int8": 8, "Int16": 16, "Int32": 32, "Int64": 64,
+                  "UInt8": -8, "UInt16": -16, "UInt32": -32, "UInt64": -64}
+
+
+def _in_range(kind: str, value: int, where: str) -> int:
+    bits = INTEGER_RANGES.get(kind)
+    if bits is None:
+        return value
+    low, high = (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if bits > 0 else (0, (1 << -bits) - 1)
+    if not low <= value <= high:
+        raise OrchestratorError(f"{where}: {value} is outside the range of an FMI {kind} ({low} to {high})")
+    return value
+
+
 def convert_value(kind: str, value, where: str):
-    """A value (text, or typed from an SSV) as the FMI type ``kind``; an OrchestratorError naming ``where`` if it is none."""
+    """A value (text, or typed from an SSV) as the FMI type ``kind``; an OrchestratorError naming ``where`` if it
+    is none, or if it does not fit the type (an integer beyond 32 bits for an FMI 2.0 Integer)."""
+    result = _convert(kind, value, where)
+    if isinstance(result, int) and not isinstance(result, bool):
+        return _in_range(kind, result, where)
+    return result
+
+
+def _convert(kind: str, value, where: str):
     if isinstance(value, str):
         try:
             if kind in ("Real", "Float64", "Float32"):

@@ -114,8 +114,8 @@ static void set_defaults(Model* m);
 static void compute_outputs(Model* m, double t);
 static fmi2Status model_step(Model* m, double t, double h);
 
-static void say(Model* m, fmi2Status status, const char* text) {
-    if (m->cb.logger) m->cb.logger(m->cb.componentEnvironment, m->name, status, "log", "%s", text);
+static void say(Model* m, fmi2Status status, const char* text) {  /* text without '%': it is the format */
+    if (m->cb.logger) m->cb.logger(m->cb.componentEnvironment, m->name, status, "log", text);
 }
 
 static int allowed(Model* m, int mask, const char* call) {

@@ -193,12 +193,16 @@ def _cmd_sweep(args) -> int:
     ssp = Path(args.ssp)
     _build_if_ours(ssp)
     values = _one_step(ssp, args.step, {**_track_values(args), **engine.parse_assignments(args.set)}, False)
-    engine.run_sweep_command(engine.sweep_spec(args, values), Path(args.out), args)
-    return 0
+    spec = engine.sweep_spec(args, values)
+    if _is_ours(ssp):
+        spec = dataclasses.replace(spec, strict=True)
+    _, complete = engine.run_sweep_command(spec, Path(args.out), args)
+    return 0 if complete else engine.EXIT_FAILED
 
 
 def _study_arguments(p):
     p.add_argument("--seeds", type=int, default=100, help="driver seeds per configuration (default 100)")
+    p.add_argument("--stop-time", type=float, help="stop time of every run, s (default: the full roads, the SSDs')")
     engine.add_parallel_arguments(p)
 
 
@@ -211,15 +215,17 @@ def _cmd_study(args) -> int:
 
     build_fmus()
     out_dir = Path(args.out)
-    rows = []
+    rows, complete = [], True
     for name in ("day_assisted", "night_assisted"):
         ssp = SSP_MODELS / f"{name}.ssd"
         spec = SweepSpec(ssp=str(ssp), grid=(("AssistController.assist_enabled", ("false", "true")),),
-                         seeds=args.seeds, seed_variable=SEED_VARIABLE, metrics=KPI_METRICS)
+                         seeds=args.seeds, seed_variable=SEED_VARIABLE, metrics=KPI_METRICS, strict=True,
+                         stop_time=args.stop_time)
         with read_system(ssp) as system:
             scene = scene_of(system)
-        rows += [{**r, "scene": scene} for r in engine.run_sweep_command(spec, out_dir, args)
-                 if int(r[SEED_VARIABLE]) <= args.seeds]
+        sweep_rows, sweep_complete = engine.run_sweep_command(spec, out_dir, args)
+        complete = complete and sweep_complete
+        rows += [{**r, "scene": scene} for r in sweep_rows]
     results = summarize(rows)
     table = study_table(results)
     (out_dir / "study.md").write_text(table + "\n")
@@ -227,7 +233,7 @@ def _cmd_study(args) -> int:
     print()
     print(table)
     print(f"\ntable: {out_dir / 'study.md'}, figure: {figure}")
-    return 0
+    return 0 if complete else engine.EXIT_FAILED
 
 
 def _stability_arguments(p):
@@ -311,15 +317,15 @@ COMMANDS: tuple[engine.Command, ...] = (
 )
 
 
-def main(argv=None) -> int:
+def main(argv=None, handle_signals: bool = False) -> int:
     return engine.main(argv, COMMANDS, prog="orchestrator",
                        description="FMI co-simulation of the inattention-aware truck assistant",
-                       user_errors=(InputError,))
+                       user_errors=(InputError,), handle_signals=handle_signals)
 
 
 def entry() -> None:
     """The ``orchestrator`` console script: :func:`main`, then the process ends with its status."""
-    engine.exit_with(main())
+    engine.exit_with(main(handle_signals=True))
 
 
 if __name__ == "__main__":

@@ -17,9 +17,8 @@ import numpy as np
 
 from .kpi import RunKpis
 
-__all__ = ["GroupResult", "wilson_interval", "mean_interval", "summarize", "study_table", "study_figure"]
-
-_T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 10: 2.228, 20: 2.086, 30: 2.042, 60: 2.000, 120: 1.980}
+__all__ = ["GroupResult", "wilson_interval", "mean_interval", "t_quantile", "summarize", "study_table", "study_figure",
+           "scene_of"]
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -32,12 +31,11 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def _t95(dof: int) -> float:
-    keys = sorted(_T95)
-    for k in keys:
-        if dof <= k:
-            return _T95[k]
-    return 1.960
+def t_quantile(p: float, dof: int) -> float:
+    """The p quantile of Student's t distribution with ``dof`` degrees of freedom."""
+    from scipy.stats import t
+
+    return float(t.ppf(p, dof))
 
 
 def mean_interval(values: np.ndarray) -> tuple[float, float, float]:
@@ -46,7 +44,7 @@ def mean_interval(values: np.ndarray) -> tuple[float, float, float]:
     mean = float(np.mean(values))
     if n < 2:
         return mean, math.nan, math.nan
-    half = _t95(n - 1) * float(np.std(values, ddof=1)) / math.sqrt(n)
+    half = t_quantile(0.975, n - 1) * float(np.std(values, ddof=1)) / math.sqrt(n)
     return mean, mean - half, mean + half
 
 

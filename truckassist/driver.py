@@ -28,7 +28,7 @@ the limit) and eases off in curves to a comfortable lateral acceleration.
 
 Replay. With ``replay_file`` set, head yaw, steering-wheel angle and speed come
 from a recorded CSV trace (columns ``time, head_yaw, steering_wheel_angle, speed``
-in s, rad, rad, m/s), interpolated linearly and held after its end.
+in s, rad, rad, m/s; others are ignored), interpolated linearly and held after its end.
 """
 from __future__ import annotations
 
@@ -72,7 +72,7 @@ class Glance:
 class DriverParameters:
     track: str = track_field()
     replay_file: str = quantity("", None, "CSV trace (time, head_yaw, steering_wheel_angle, speed) to replay; empty: synthetic driver")
-    seed: int = quantity(1, None, "Seed of the glance schedule", low=0)
+    seed: int = quantity(1, None, "Seed of the glance schedule", low=0, high=2**31 - 1)
     wheelbase: float = wheelbase_field()
     steering_ratio: float = steering_ratio_field()
     max_wheel_angle: float = lock_angle_field()
@@ -109,24 +109,44 @@ def glance(params: DriverParameters, index: int) -> Glance:
     return Glance(float(gap), float(duration), yaw)
 
 
+TRACE_COLUMNS = ("time", "head_yaw", "steering_wheel_angle", "speed")
+
+
 @functools.lru_cache(maxsize=16)
 def _cached_trace(filename: str, mtime: float) -> np.ndarray:
+    import csv
+
     try:
-        with open(filename, encoding="utf-8") as f:
-            header = f.readline()
-            data = np.loadtxt(f, delimiter=",", ndmin=2)
+        with open(filename, encoding="utf-8", newline="") as f:
+            rows = list(csv.reader(f))
     except OSError as e:
         raise InputError(f"replay file '{filename}': {e.strerror}") from None
-    except ValueError as e:
-        raise InputError(f"replay file '{filename}': {e}") from None
-    names = [n.strip().strip('"') for n in header.split(",")]
-    wanted = ["time", "head_yaw", "steering_wheel_angle", "speed"]
-    missing = [n for n in wanted if n not in names]
+    except (UnicodeDecodeError, csv.Error):
+        raise InputError(f"replay file '{filename}': not a CSV text file") from None
+    if not rows:
+        raise InputError(f"replay file '{filename}': empty, expected a header line")
+    names = [n.strip().strip('"') for n in rows[0]]
+    missing = [n for n in TRACE_COLUMNS if n not in names]
     if missing:
         raise InputError(f"replay file '{filename}': missing column(s) {', '.join(missing)} in the header")
-    trace = data[:, [names.index(n) for n in wanted]]
-    if len(trace) < 1 or np.any(np.diff(trace[:, 0]) < 0.0) or not np.all(np.isfinite(trace)):
-        raise InputError(f"replay file '{filename}': needs finite rows with non-decreasing time")
+    columns = [names.index(n) for n in TRACE_COLUMNS]
+    values = []
+    for number, row in enumerate(rows[1:], start=2):
+        if not any(cell.strip() for cell in row):
+            continue
+        try:
+            picked = [float(row[j]) for j in columns]
+        except (ValueError, IndexError):
+            raise InputError(f"replay file '{filename}', line {number}: expected {len(names)} numbers, got "
+                             f"'{','.join(row)}'") from None
+        if not all(math.isfinite(v) for v in picked):
+            raise InputError(f"replay file '{filename}', line {number}: the values must be finite")
+        values.append(picked)
+    if not values:
+        raise InputError(f"replay file '{filename}': no rows after the header")
+    trace = np.array(values)
+    if np.any(np.diff(trace[:, 0]) < 0.0):
+        raise InputError(f"replay file '{filename}': time must not decrease")
     trace.setflags(write=False)
     return trace
 

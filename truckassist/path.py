@@ -17,6 +17,8 @@ from .model import InputError
 
 __all__ = ["Path", "PathPoint", "TrackingErrors", "curvature_eq4", "wrap_angle", "tracking_errors"]
 
+MAX_COORDINATE = 1e9  # m: beyond, the squares and cubes of eq. 4 leave the range of doubles
+
 # Window of the progress-following search, in metres of arc length around the last hit.
 SEARCH_BEHIND = 10.0
 SEARCH_AHEAD = 40.0
@@ -94,6 +96,9 @@ class Path:
             raise InputError(f"track '{name}': needs at least 3 points given as x, y")
         if not np.all(np.isfinite(p)):
             raise InputError(f"track '{name}': points must be finite numbers")
+        if np.any(np.abs(p) > MAX_COORDINATE):
+            raise InputError(f"track '{name}': coordinates beyond {MAX_COORDINATE:g} m (roads lie within a few "
+                             f"thousand kilometres of their origin)")
         seg = (np.roll(p, -1, axis=0) - p) if closed else np.diff(p, axis=0)
         seg_len = np.hypot(seg[:, 0], seg[:, 1])
         if np.any(seg_len <= 0.0):

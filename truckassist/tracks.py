@@ -20,6 +20,7 @@ __all__ = ["BUILTIN_TRACKS", "resolve_track", "track_field", "lane_width_field",
            "load_track_csv", "resample"]
 
 SPACING = 1.0  # m between the points of the built-in tracks
+MAX_POINTS = 2_000_000  # points of a track after resampling at most (2000 km at 1 m)
 
 
 def track_field():
@@ -150,15 +151,20 @@ def load_track_csv(filename: str) -> Path:
             lines = [line.strip() for line in f if line.strip()]
     except OSError as e:
         raise InputError(f"track file '{filename}': {e.strerror}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"track file '{filename}': not a text file of x,y points") from None
     rows = []
     for number, line in enumerate(lines, start=1):
         fields = line.replace(";", ",").split(",")
         try:
-            rows.append([float(fields[0]), float(fields[1])])
+            x, y = float(fields[0]), float(fields[1])
         except (ValueError, IndexError):
             if number == 1 and not rows:
                 continue  # header
             raise InputError(f"track file '{filename}', line {number}: expected two numbers x,y, got '{line}'") from None
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise InputError(f"track file '{filename}', line {number}: x,y must be finite numbers, got '{line}'")
+        rows.append([x, y])
     points = np.array(rows)
     if len(points) < 3:
         raise InputError(f"track file '{filename}': needs at least 3 points, has {len(points)}")
@@ -169,7 +175,12 @@ def load_track_csv(filename: str) -> Path:
     if np.any(steps <= 0.0):
         i = int(np.argmax(steps <= 0.0))
         raise InputError(f"track file '{filename}': points on lines {i + 1} and {i + 2} coincide")
-    return Path(resample(points, float(np.median(steps)), closed), closed=closed, name=os.path.basename(filename))
+    spacing = float(np.median(steps))
+    total = float(np.sum(steps)) + (float(np.hypot(*(points[0] - points[-1]))) if closed else 0.0)
+    if not math.isfinite(total) or total / spacing > MAX_POINTS:
+        raise InputError(f"track file '{filename}': resampled at its median spacing of {spacing:g} m the track would "
+                         f"be {total / spacing:.3g} points (at most {MAX_POINTS}); its points are too unevenly spaced")
+    return Path(resample(points, spacing, closed), closed=closed, name=os.path.basename(filename))
 
 
 @functools.lru_cache(maxsize=32)

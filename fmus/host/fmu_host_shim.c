@@ -195,15 +195,24 @@ typedef struct {
     fmi2CallbackFunctions callbacks;
 } Instance;
 
+/* The message goes to the logger already formatted, as its format string with every '%' doubled: a logger
+   that formats prints it as it is, and one that cannot (a Python callback gets no varargs) sees the text
+   instead of a bare "%s". */
 static void say(Instance* c, fmi2Status status, const char* format, ...)
 {
     if (!c->callbacks.logger) return;
-    char message[1024];
+    char message[1024], escaped[2048];
     va_list args;
     va_start(args, format);
     vsnprintf(message, sizeof message, format, args);
     va_end(args);
-    c->callbacks.logger(c->callbacks.componentEnvironment, c->name, status, "logStatusError", "%s", message);
+    size_t j = 0;
+    for (size_t i = 0; message[i] && j + 2 < sizeof escaped; i++) {
+        if (message[i] == '%') escaped[j++] = '%';
+        escaped[j++] = message[i];
+    }
+    escaped[j] = 0;
+    c->callbacks.logger(c->callbacks.componentEnvironment, c->name, status, "logStatusError", escaped);
 }
 
 /* bit mask of the states in which a call is allowed */

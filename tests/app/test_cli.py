@@ -161,7 +161,9 @@ def test_failing_run_is_one_line_exit_1_and_keeps_its_results(built_fmus, tmp_pa
     result = child("run", str(broken_ssd(tmp_path, "overflow")), "--stop-time", "1", "--out", str(tmp_path))
     assert result.returncode == 1 and result.stderr.count("\n") == 1
     assert "became" in result.stderr and "at t = 0.02 s" in result.stderr
-    assert (tmp_path / "day_assisted.csv").read_text().count("\n") == 2  # header and t = 0
+    assert "day_assisted.partial.csv" in result.stderr
+    assert not (tmp_path / "day_assisted.csv").exists()   # only a complete run has the result's own name
+    assert (tmp_path / "day_assisted.partial.csv").read_text().count("\n") == 2  # header and t = 0
 
 
 def test_run_a_system_of_someone_elses_fmus(tmp_path):
@@ -177,3 +179,50 @@ def test_run_a_system_of_someone_elses_fmus(tmp_path):
     # the FMU declares no output dependencies, so y may depend on u: the master reads clock first,
     # and the doubler's y (computed in do_step) is 2 u of the step before
     np.testing.assert_array_equal(run_result["gain.y"], np.concatenate([[0.0], 2.0 * t[:-1]]))
+
+
+def test_set_wins_over_track(built_fmus, tmp_path, capsys):
+    code, _, _ = run(capsys, "run", "ssp_models/day_assisted.ssd", "--track", "straight", "--set",
+                     "TruckKinematics.y0=2.0", "--stop-time", "0.1", "--record", "TruckKinematics.y_rear",
+                     "--out", str(tmp_path))
+    assert code == 0
+    assert read_csv(tmp_path / "day_assisted.csv")["TruckKinematics.y_rear"][0] == 2.0   # the track says 0
+
+
+def test_the_main_job_at_small_size_writes_results_kpis_and_figures(built_fmus, tmp_path, capsys):
+    code, out, _ = run(capsys, "run", "--stop-time", "2", "--out", str(tmp_path))
+    assert code == 0
+    assert "day_unassisted: 100 steps to t = 2 s" in out and "day_assisted: 100 steps to t = 2 s" in out
+    assert [line.split()[0] for line in out.splitlines() if line.startswith("day_")][-2:] == ["day_unassisted",
+                                                                                          "day_assisted"]
+    figures = sorted(p.name for p in (tmp_path / "figures").glob("*.png"))
+    assert figures == ["fig10_paths.png", "fig11_inattention.png", "fig12_steering_wheel.png", "fig13_speed.png",
+                       "fig14_path_error.png", "steering_torque.png"]
+
+
+def test_the_study_at_small_size(built_fmus, tmp_path):
+    result = child("study", "--seeds", "2", "--stop-time", "2", "--workers", "2", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    table = (tmp_path / "study.md").read_text().splitlines()
+    assert [line.split("|")[1:4] for line in table[2:]] == [[" day ", " off ", " 2 "], [" day ", " on ", " 2 "],
+                                                             [" night ", " off ", " 2 "], [" night ", " on ", " 2 "]]
+    assert (tmp_path / "study.png").stat().st_size > 10_000
+
+
+def test_an_fmu_next_to_another_copy_of_the_core_refuses_to_run(built_fmus, tmp_path):
+    # a Driver.fmu whose fingerprint says it bundles another truckassist than the one this process imported
+    import zipfile
+
+    fmu = tmp_path / "Driver.fmu"
+    with zipfile.ZipFile(built_fmus["Driver"]) as source, zipfile.ZipFile(fmu, "w") as target:
+        for info in source.infolist():
+            data = source.read(info)
+            if info.filename == "resources/fingerprint.txt":
+                data = b"truckassist=0000\n" + b"".join(line + b"\n" for line in data.splitlines()[1:])
+            target.writestr(info, data)
+    code = ("import truckassist, sys\n"
+            "from orchestrator.single import SingleRun, simulate_single\n"
+            f"simulate_single({str(fmu)!r}, SingleRun(stop_time=0.1))\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert "OrchestratorError" in result.stderr and "fmi2Instantiate failed" in result.stderr
+    assert "this FMU bundles another version of truckassist/truckfmu than the one already imported" in result.stderr

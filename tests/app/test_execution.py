@@ -13,7 +13,8 @@ from orchestrator.observer import Recorder
 from orchestrator.results import read_csv
 from orchestrator.ssp import LinearTransformation, Parameter, read_system
 from truckapp.kpi import run_kpis
-from truckapp.system import SCENARIOS, simulate_system
+from truckapp.components import COMPONENTS
+from truckapp.system import CONNECTIONS, EVALUATION_ORDER, SCENARIOS, simulate_system
 
 pytestmark = pytest.mark.fmu
 
@@ -43,12 +44,40 @@ def test_set_values_override_the_bindings(built_fmus):
     np.testing.assert_allclose(result["TruckKinematics.y"], reference["TruckKinematics.y"], atol=1e-9)
 
 
-def test_gauss_seidel_runs_and_stays_close(built_fmus):
-    jacobi = cosimulate("day_assisted", stop_time=5.0)
+def gauss_seidel_core(config, stop, step, order):
+    """Gauss-Seidel written out over the core models, apart from the engine: at every step each component in
+    ``order`` takes the newest outputs of the others, steps, and gives its outputs."""
+    models = {c.name: c.model(config.of(c.name)) for c in COMPONENTS}
+    states = {name: m.initial_state() for name, m in models.items()}
+    inbound = {name: [(src, out, inp) for src, out, dst, inp in CONNECTIONS if dst == name] for name in models}
+
+    def inputs_of(name, outputs):
+        return models[name].Inputs(**{inp: getattr(outputs[src], out) for src, out, inp in inbound[name]})
+
+    outputs = {}
+    for name in EVALUATION_ORDER:  # consistent start values, as every algorithm initializes
+        outputs[name] = models[name].outputs(states[name], inputs_of(name, outputs) if models[name].feedthrough
+                                             else None)
+    rows = [{n: getattr(outputs["TruckKinematics"], n) for n in ("x", "y")}]
+    for k in range(int(round(stop / step))):
+        t = k * step
+        for name in order:
+            inputs = inputs_of(name, outputs)
+            states[name] = models[name].step(states[name], inputs, t, (k + 1) * step - t)
+            outputs[name] = models[name].outputs(states[name], inputs)
+        rows.append({n: getattr(outputs["TruckKinematics"], n) for n in ("x", "y")})
+    return rows
+
+
+def test_gauss_seidel_steps_the_components_one_after_another_on_the_newest_outputs(built_fmus):
     seidel = cosimulate("day_assisted", stop_time=5.0, algorithm="gauss-seidel")
-    difference = np.hypot(jacobi["TruckKinematics.x"] - seidel["TruckKinematics.x"],
-                          jacobi["TruckKinematics.y"] - seidel["TruckKinematics.y"])
-    assert 0.0 < difference.max() < 0.1  # the truck's command comes at other times, the motion hardly differs
+    # the engine's connection order of this system (cycles cut at the first component listed)
+    order = ["Driver", "Inattention", "AssistController", "TruckKinematics", "SteeringFeedback"]
+    expected = gauss_seidel_core(SCENARIOS["day_assisted"].config, 5.0, 0.02, order)
+    np.testing.assert_allclose(seidel["TruckKinematics.x"], [r["x"] for r in expected], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(seidel["TruckKinematics.y"], [r["y"] for r in expected], rtol=1e-9, atol=1e-9)
+    jacobi = cosimulate("day_assisted", stop_time=5.0)
+    assert np.max(np.abs(jacobi["TruckKinematics.x"] - seidel["TruckKinematics.x"])) > 1e-3  # another algorithm
 
 
 @pytest.fixture(scope="module")
@@ -76,11 +105,12 @@ def test_failure_midway_stops_the_run_and_keeps_the_results(built_fmus, tmp_path
         original(self, t, h)
 
     monkeypatch.setattr(FmuInstance, "do_step", failing)
-    csv = tmp_path / "partial.csv"
+    csv = tmp_path / "failing.csv"
     recorder = Recorder(["TruckKinematics.x", "Inattention.i_p"], csv)
     with pytest.raises(SlaveError, match=r"Inattention: fmi2DoStep returned error at t = 0.1 s"):
         simulate(read_system(SSP_MODELS / "day_assisted.ssd"), RunConfig(stop_time=1.0), [recorder])
-    saved = read_csv(csv)
+    assert not csv.exists() and recorder.written == tmp_path / "failing.partial.csv"
+    saved = read_csv(recorder.written)
     assert list(saved.dtype.names) == ["time", "TruckKinematics.x", "Inattention.i_p"]
     assert saved["time"][-1] == pytest.approx(0.1)  # the point the failing step started from
 
@@ -95,7 +125,7 @@ def test_non_finite_output_stops_the_run(built_fmus, tmp_path):
     recorder = Recorder(["AssistController.u_ref"], tmp_path / "nan.csv")
     with pytest.raises(SlaveError, match=r"AssistController\.\w+ became (nan|inf|-inf) at t = 0.02 s"):
         simulate(system, RunConfig(stop_time=1.0), [recorder])
-    assert len(read_csv(tmp_path / "nan.csv")) == 1
+    assert len(read_csv(tmp_path / "nan.partial.csv")) == 1
 
 
 @pytest.mark.parametrize("values, message", [

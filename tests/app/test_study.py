@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from truckapp.kpi import RunKpis
-from truckapp.study import mean_interval, study_table, summarize, wilson_interval
+from truckapp.study import mean_interval, study_table, summarize, t_quantile, wilson_interval
 
 
 @pytest.mark.parametrize("k, n, low, high", [
@@ -21,8 +21,29 @@ def test_wilson_interval(k, n, low, high):
 def test_mean_interval_of_a_known_sample():
     values = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
     mean, low, high = mean_interval(values)
-    half = 2.776 * math.sqrt(2.5) / math.sqrt(5)  # t(0.975, 4) * s / sqrt(n)
-    assert (mean, low, high) == pytest.approx((3.0, 3.0 - half, 3.0 + half))
+    half = 2.7764 * math.sqrt(2.5) / math.sqrt(5)  # t(0.975, 4) * s / sqrt(n), t from a printed table
+    assert (mean, low, high) == pytest.approx((3.0, 3.0 - half, 3.0 + half), rel=1e-4)
+
+
+def t_cdf(x, dof, n=200_000):
+    """Student's t CDF by Simpson's rule over its density: independent of the quantile function under test."""
+    c = math.exp(math.lgamma((dof + 1) / 2) - math.lgamma(dof / 2)) / math.sqrt(dof * math.pi)
+    xs = np.linspace(0.0, x, n + 1)
+    f = c * (1.0 + xs ** 2 / dof) ** (-(dof + 1) / 2)
+    return 0.5 + x / n / 3.0 * (f[0] + f[-1] + 4.0 * f[1:-1:2].sum() + 2.0 * f[2:-1:2].sum())
+
+
+@pytest.mark.parametrize("dof", [1, 7, 13, 99, 400])
+def test_the_t_quantiles_are_exact_between_the_tabulated_ones(dof):
+    # 7, 13, 99 and 400 fall between the rows a short table holds; a table's next row was too narrow
+    assert t_cdf(t_quantile(0.975, dof), dof) == pytest.approx(0.975, abs=1e-9)
+
+
+def test_a_mean_interval_of_a_hundred_runs_uses_t_of_99():
+    values = np.linspace(0.0, 1.0, 100)
+    mean, low, high = mean_interval(values)
+    quantile = (high - mean) / (np.std(values, ddof=1) / 10.0)
+    assert t_cdf(quantile, 99) == pytest.approx(0.975, abs=1e-9) and quantile == pytest.approx(1.9842, abs=1e-4)
 
 
 def kpis(time_out_of_lane, max_path_error):

@@ -1,5 +1,7 @@
 """Sweeps: the runs of a spec, the resumable store, local processes and a Dask cluster, reuse by reset."""
+import math
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
@@ -16,7 +18,9 @@ from orchestrator.execution import Execution, RunConfig
 from orchestrator.observer import Recorder
 from orchestrator.ssp import read_system
 from orchestrator.cli import parse_grid
-from orchestrator.sweep import SweepSpec, SweepStore, run_sweep, runs_of
+from orchestrator.execution import simulate
+from orchestrator.sweep import MAX_ATTEMPTS, SweepSpec, SweepStore, run_sweep, runs_of
+from sweep_faults import MARKER
 
 ROOT = Path(__file__).resolve().parents[2]
 DAY = str(SSP_MODELS / "day_assisted.ssd")
@@ -31,11 +35,41 @@ def spec(**kw):
 
 
 def test_runs_are_the_grid_times_the_seeds_with_stable_ids():
-    runs = runs_of(spec(grid=parse_grid(["A.x=1,2,3", "B.y=a,b"]), seeds=4))
-    assert len(runs) == 24 and len({i for i, _ in runs}) == 24
-    assert runs == runs_of(spec(grid=parse_grid(["A.x=1,2,3", "B.y=a,b"]), seeds=4))
-    assert {v["Driver.seed"] for _, v in runs} == {"1", "2", "3", "4"}
-    assert runs_of(spec(seeds=0, grid=()))[0][1] == {}
+    runs = runs_of(spec(grid=parse_grid(["A.x=1,2,3", "B.y=a,b"]), seeds=4), "digest")
+    assert len(runs) == 24 and len({r.id for r in runs}) == 24
+    assert runs == runs_of(spec(grid=parse_grid(["A.x=1,2,3", "B.y=a,b"]), seeds=4), "digest")
+    assert {r.values["Driver.seed"] for r in runs} == {"1", "2", "3", "4"}
+    assert runs_of(spec(seeds=0, grid=()), "digest")[0].values == {}
+
+
+@pytest.mark.parametrize("change", [
+    dict(stop_time=2.0), dict(step=0.01), dict(algorithm="gauss-seidel"), dict(stats=("TruckKinematics.x",)),
+    dict(metrics=None), dict(strict=True), dict(fixed=(("Driver.preferred_speed", "20"),)),
+])
+def test_a_run_is_identified_by_everything_that_determines_it(change):
+    ids = {r.id for r in runs_of(spec(), "digest")}
+    assert not ids & {r.id for r in runs_of(spec(**change), "digest")}
+    assert not ids & {r.id for r in runs_of(spec(), "another system digest")}
+
+
+@pytest.mark.fmu
+def test_an_edited_parameter_file_or_another_system_of_the_same_name_is_a_new_run(built_fmus, tmp_path):
+    copy = tmp_path / "copy"
+    shutil.copytree(SSP_MODELS / "parameters", copy / "parameters")
+    (copy / "day_assisted.ssd").write_text((SSP_MODELS / "day_assisted.ssd").read_text()
+                                           .replace("../build/fmus/", str(ROOT / "build" / "fmus") + "/"))
+
+    def ids(path):
+        with read_system(path) as system:
+            return {r.id for r in runs_of(spec(ssp=str(path)), system.digest())}
+
+    original, copied = ids(SSP_MODELS / "day_assisted.ssd"), ids(copy / "day_assisted.ssd")
+    assert original.isdisjoint(copied)       # another file of the same name
+    ssv = copy / "parameters" / "driver.ssv"
+    text = ssv.read_text()
+    assert '<ssv:Real value="24.0" unit="m/s"/>' in text
+    ssv.write_text(text.replace('<ssv:Real value="24.0" unit="m/s"/>', '<ssv:Real value="23.0" unit="m/s"/>'))
+    assert ids(copy / "day_assisted.ssd").isdisjoint(copied)   # an edited parameter file
 
 
 @pytest.mark.parametrize("item", ["A.b", "A.b=", "=1,2", "A.b=1,,2"])
@@ -48,17 +82,30 @@ def test_bad_grid(item):
 def test_local_sweep_stores_every_run_and_resumes(built_fmus, tmp_path):
     store = SweepStore(tmp_path / "s.sqlite")
     summary = run_sweep(spec(), store, workers=2, progress=False)
-    assert (summary.total, summary.ok, summary.failed, summary.skipped) == (4, 4, 0, 0)
-    rows = store.rows()
+    assert (summary.total, summary.ok, summary.failed, summary.lost, summary.reused) == (4, 4, 0, 0, 0)
+    rows = store.rows(summary.order)
     assert {r["status"] for r in rows} == {"ok"}
-    assert all(r["TruckKinematics.u.min"] <= r["TruckKinematics.u.mean"] <= r["TruckKinematics.u.max"] for r in rows)
     assert all("rms_path_error" in r for r in rows)
+    # the statistics of each run against the recorded result of the same run computed here
+    for row in rows:
+        recorder = Recorder(["TruckKinematics.u"])
+        with read_system(DAY) as system:
+            simulate(system, RunConfig(stop_time=1.0, strict=True, values={"AssistController.w_y": row[
+                "AssistController.w_y"], "Driver.seed": row["Driver.seed"]}), [recorder])
+        u = recorder.result["TruckKinematics.u"]
+        assert row["TruckKinematics.u.rms"] == pytest.approx(math.sqrt(sum(x * x for x in u) / len(u)), rel=1e-12)
+        assert (row["TruckKinematics.u.min"], row["TruckKinematics.u.max"]) == (min(u), max(u))
+        assert row["TruckKinematics.u.mean"] == pytest.approx(sum(u) / len(u), rel=1e-12)
     again = run_sweep(spec(), store, workers=2, progress=False)
-    assert (again.skipped, again.ok) == (4, 0)
-    order = [run_id for run_id, _ in runs_of(spec())]
-    csv = store.export_csv(tmp_path / "s.csv", order).read_text().splitlines()
-    assert len(csv) == 5 and csv[0].startswith("id,ssp,AssistController.w_y,Driver.seed,status,error")
-    assert [line.split(",")[0] for line in csv[1:]] == order  # the sweep's order, whichever run finished first
+    assert (again.reused, again.ok) == (4, 0)
+    csv = store.export_csv(tmp_path / "s.csv", summary.order).read_text().splitlines()
+    assert len(csv) == 5 and csv[0].startswith("id,system,system_digest,stop_time,step,algorithm,AssistController.w_y,"
+                                               "Driver.seed,status,error,attempts")
+    assert [line.split(",")[0] for line in csv[1:]] == summary.order  # the sweep's order, whichever finished first
+    # another sweep on the same store (another stop time): its CSV holds its own runs only
+    other = run_sweep(spec(stop_time=0.5, grid=parse_grid(["AssistController.w_y=0.05"]), seeds=1), store, workers=1,
+                      progress=False)
+    assert len(store.export_csv(tmp_path / "o.csv", other.order).read_text().splitlines()) == 2
     store.close()
 
 
@@ -67,7 +114,7 @@ def test_a_failing_run_is_recorded_and_the_sweep_goes_on(built_fmus, tmp_path):
     store = SweepStore(tmp_path / "s.sqlite")
     summary = run_sweep(spec(grid=parse_grid(["AssistController.w_y=0.05,2"]), seeds=1), store, workers=1,
                         progress=False)
-    assert (summary.ok, summary.failed) == (1, 1)
+    assert (summary.ok, summary.failed, summary.complete) == (1, 1, False)
     failed = [r for r in store.rows() if r["status"] == "failed"]
     assert failed[0]["AssistController.w_y"] == "2"
     assert "parameter 'w_y' = 2 is outside its valid range" in failed[0]["error"]
@@ -99,7 +146,7 @@ def test_killed_sweep_loses_no_finished_run_and_resumes(built_fmus, tmp_path):
     assert kept == 6
     line = finished.stdout.splitlines()[0]
     done = int(line.split(", ")[1].split()[0])
-    assert done >= stored and f"{6 - done} ran" in line
+    assert "reused from the store" in line and done >= stored and f"{6 - done} ran" in line
 
 
 @pytest.mark.fmu
@@ -114,6 +161,7 @@ def test_dask_cluster_runs_the_same_sweep(built_fmus, tmp_path):
     local = SweepStore(tmp_path / "local.sqlite")
     run_sweep(spec(), local, workers=2, progress=False)
     by_id = {r["id"]: r for r in local.rows()}
+    assert set(by_id) == {r["id"] for r in remote.rows()}
     for row in remote.rows():
         assert row["rms_path_error"] == by_id[row["id"]]["rms_path_error"]
         assert row["TruckKinematics.u.rms"] == by_id[row["id"]]["TruckKinematics.u.rms"]
@@ -138,3 +186,43 @@ def test_reset_run_equals_a_fresh_run_bit_for_bit(built_fmus):
         np.testing.assert_array_equal(results[0][name], recorder.result[name], err_msg=name)
         np.testing.assert_array_equal(results[2][name], recorder.result[name], err_msg=name)
     assert not np.array_equal(results[1]["Driver.head_yaw"], results[0]["Driver.head_yaw"])
+
+
+
+@pytest.mark.fmu
+def test_a_lost_worker_costs_only_its_run_which_is_tried_again(built_fmus, tmp_path, monkeypatch):
+    monkeypatch.setenv(MARKER, str(tmp_path / "died"))
+    store = SweepStore(tmp_path / "s.sqlite")
+    summary = run_sweep(spec(grid=(), seeds=4, metrics="sweep_faults:die_once"), store, workers=2, progress=False)
+    assert (summary.ok, summary.lost, summary.failed) == (4, 0, 0)
+    assert sorted(r["attempts"] for r in store.rows(summary.order)) == [1, 1, 1, 2]   # one run, once more
+    store.close()
+
+
+@pytest.mark.fmu
+def test_a_run_whose_worker_always_dies_is_lost_and_tried_again_on_resume(built_fmus, tmp_path):
+    store = SweepStore(tmp_path / "s.sqlite")
+    dying = spec(grid=(), seeds=1, metrics="sweep_faults:always_die")
+    summary = run_sweep(dying, store, workers=1, progress=False)
+    assert (summary.ok, summary.lost, summary.complete) == (0, 1, False)
+    row = store.rows(summary.order)[0]
+    assert row["status"] == "lost" and row["attempts"] == MAX_ATTEMPTS and "worker lost 3 times" in row["error"]
+    assert store.finished() == set()   # a resume runs it again
+    store.close()
+
+
+def test_a_second_sweep_on_the_same_store_is_refused(tmp_path):
+    first = SweepStore(tmp_path / "s.sqlite")
+    with pytest.raises(OrchestratorError, match=r"s.sqlite is in use by another sweep \(pid \d+"):
+        SweepStore(tmp_path / "s.sqlite")
+    first.close()
+    SweepStore(tmp_path / "s.sqlite").close()   # free again
+
+
+@pytest.mark.fmu
+def test_the_sweep_command_exits_1_when_runs_failed(built_fmus, tmp_path):
+    command = [sys.executable, "-m", "truckapp.cli", "sweep", DAY, "--grid", "AssistController.w_y=0.05,2",
+               "--stop-time", "0.5", "--workers", "1", "--out", str(tmp_path)]
+    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+    assert result.returncode == 1, result.stderr
+    assert "2 runs, 0 reused from the store, 1 ran, 1 failed, 0 lost" in result.stdout

@@ -81,7 +81,12 @@ def test_in_a_curve_the_attentive_gaze_is_into_the_curve():
     out = monitor.outputs(monitor.initial_state(), InattentionInputs(0.0, x, y, theta, 20.0))
     assert out.i_p > 0.02
     assert out.attentive_yaw > 0.0  # into the (left) curve
-    assert index(monitor, s, out.attentive_yaw) == pytest.approx(0.0, abs=1e-12)
+    # the gaze it names sees more road than gazes 10 deg to either side, by an independent raster count
+    eye = point_ahead(x, y, theta, monitor.params.eye_offset)
+    polygon, _ = monitor.visible_road(eye, None)
+    half, reach = monitor.params.sector_half_angle, monitor.params.sector_range
+    seen = {d: raster_area(polygon, eye, theta + out.attentive_yaw + math.radians(d), half, reach) for d in (-10, 0, 10)}
+    assert seen[0] > seen[-10] and seen[0] > seen[10]
 
 
 @pytest.mark.parametrize("track", list(BUILTIN_TRACKS))
@@ -95,7 +100,9 @@ def test_area_max_against_brute_force(track, s):
     yaws = np.radians(np.arange(-90.0, 90.0 + 1e-9, 0.01))
     brute = SectorAreas(polygon, eye, monitor.params.sector_half_angle, monitor.params.sector_range, theta)(theta + yaws)
     assert a_max == pytest.approx(brute.max(), rel=1e-3)
-    assert a_max >= a_i
+    # the area at head yaw 0 against an independent raster count of polygon and sector
+    assert a_i == pytest.approx(raster_area(polygon, eye, theta, monitor.params.sector_half_angle,
+                                            monitor.params.sector_range), rel=0.02)
 
 
 def run_gaze(monitor, yaws, speed, dt=0.02):

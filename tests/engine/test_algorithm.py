@@ -217,16 +217,18 @@ def test_strongly_connected_groups_come_in_the_order_of_the_data():
 
 
 def test_time_is_counted_in_steps():
-    n, times = time_grid(0.0, 10.0, 0.1)
-    assert n == 100
-    assert np.array_equal(times, np.arange(101) * 0.1)
+    # the k-th step starts at exactly start + k * h (an integer counter), never at an accumulated sum
+    start, h, n = 0.3, 0.1, 1000
+    steps, times = time_grid(start, start + n * h, h)
+    assert steps == n and len(times) == n + 1
+    assert np.array_equal(np.asarray(times), start + np.arange(n + 1) * h)
     x = Integrator("x")
-    run(Jacobi(), [x], [], 100, 0.1)
-    assert [t for _, t, _ in x.calls] == list(times[:-1])
-    accumulated = 0.0
-    for _ in range(100):
-        accumulated += 0.1
-    assert times[-1] == 10.0 and accumulated != 10.0
+    wiring = wire([x], [])
+    Jacobi().initialize(wiring, times[0])
+    for k in range(1, steps + 1):
+        Jacobi().step(wiring, times[k - 1], times[k] - times[k - 1])
+    assert [t for _, t, _ in x.calls] == [start + k * h for k in range(n)]
+    assert times[n] == start + n * h
 
 
 @pytest.mark.parametrize("start, stop, step, message", [

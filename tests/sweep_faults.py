@@ -1,0 +1,19 @@
+"""Metrics functions for sweep tests that make the worker running them die, as a killed or out-of-memory
+worker would (imported by the workers, so they live in a module on the tests' path)."""
+import os
+from pathlib import Path
+
+MARKER = "SWEEP_FAULT_MARKER"
+
+
+def die_once(result):
+    """The first call in a sweep kills its worker (a marker file says it happened); later calls report."""
+    marker = Path(os.environ[MARKER])
+    if not marker.exists():
+        marker.write_text("died once")
+        os._exit(9)
+    return {"samples": float(len(result))}
+
+
+def always_die(result):
+    os._exit(9)
