@@ -16,7 +16,8 @@ def pytest_sessionfinish(session, exitstatus):
 
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
-    if "value" in _exit_status:
+    # not inside a tool that runs pytest in its own process (mutmut does), which would end with it
+    if "value" in _exit_status and "MUTANT_UNDER_TEST" not in os.environ:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(_exit_status["value"])

@@ -13,6 +13,21 @@ def test_desired_speed_eq3():
     assert desired_speed(22.0, 0.5, 60.0, -2.0, 0.01) == pytest.approx(22.0 / (1.0 + 1.0 + 0.6))
 
 
+@pytest.mark.parametrize("turn", [1.0, -1.0], ids=["left", "right"])
+def test_a_right_hand_curve_slows_like_a_left_hand_one(tmp_path, turn):
+    # a circle of radius 150 m, turning left or right; on it, eq. 3 with rho = 0: v_max / (1 + k2 / R)
+    radius, k2, v_max = 150.0, 60.0, 22.0
+    angle = np.linspace(0.0, 1.5 * np.pi, 800)
+    track = tmp_path / "circle.csv"
+    np.savetxt(track, np.column_stack([radius * np.sin(angle), turn * radius * (1.0 - np.cos(angle))]),
+               delimiter=",", header="x,y", comments="")
+    ctrl = AssistController(ControllerParameters(track=str(track), k2=k2, v_max=v_max))
+    p = ctrl.path.point_at(100.0)
+    out = ctrl.outputs(ctrl.initial_state(), ControllerInputs(p.x, p.y, p.heading, 0.0, 20.0, 0.0))
+    assert out.curvature == pytest.approx(turn / radius, rel=2e-3)
+    assert out.v_d == pytest.approx(v_max / (1.0 + k2 / radius), rel=1e-3)
+
+
 @pytest.mark.parametrize("i_p", [0.0, 0.3, 1.0])
 @pytest.mark.parametrize("theta", [0.0, 0.8, -2.0])
 def test_shared_control_solves_eq9(i_p, theta):
@@ -43,6 +58,15 @@ def test_inattentive_driver_the_assistant_steers_back():
     assert out.u_ref == pytest.approx(v_d)                                 # along the path at v_d
     assert out.omega_ref == pytest.approx((0.1 / 1.3) * 0.3 / 0.02 / 1.5)  # toward it: left
     assert out.lateral_error == pytest.approx(-0.3) and not out.out_of_lane  # 0.3 < (3.5 - 2.55) / 2
+
+
+@pytest.mark.parametrize("lateral, out_of_lane", [(0.47, False), (0.48, True), (-0.47, False), (-0.48, True)])
+def test_out_of_lane_when_the_side_of_the_truck_crosses_the_lane_edge(lateral, out_of_lane):
+    # lane 3.5 m, truck 2.55 m: its side leaves the lane 0.475 m off the centre line
+    ctrl = on_straight(lane_width=3.5, truck_width=2.55)
+    out = ctrl.outputs(ctrl.initial_state(), ControllerInputs(50.0, lateral, 0.0, 0.0, 20.0, 0.0))
+    assert out.lateral_error == pytest.approx(lateral, abs=1e-12)
+    assert out.out_of_lane is out_of_lane
 
 
 def test_speed_above_v_d_is_brought_down_keeping_the_curvature():

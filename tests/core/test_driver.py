@@ -116,3 +116,19 @@ def test_corrections_stay_within_the_lateral_acceleration_the_truck_holds(speed)
     capped = lateral_accelerations(p)
     assert capped.max() == pytest.approx(3.5, rel=1e-12) and capped.min() >= 0.0
     assert lateral_accelerations(dataclasses.replace(p, max_lateral_acceleration=100.0)).max() > 4.0
+
+
+@pytest.mark.parametrize("reaction_time", [0.0, 0.3, 0.76])
+def test_the_hands_answer_what_the_eyes_saw_one_reaction_time_earlier(reaction_time):
+    # eyes always on a straight road, the truck on it until t = 2 s, then 1 m right of it
+    dt, jump = 0.02, 2.0
+    driver = Driver(DriverParameters(track="straight", gap_min=1e4, gap_mean=1e4, reaction_time=reaction_time))
+    state, wheel = driver.initial_state(), {}
+    for k in range(200):
+        t = k * dt
+        inputs = DriverInputs(x_rear=20.0 * t, y_rear=-1.0 if t >= jump - 1e-9 else 0.0, theta=0.0, u=20.0)
+        state = driver.step(state, inputs, t, dt)
+        wheel[k] = driver.outputs(state).steering_wheel_angle
+    first = next(k for k, w in wheel.items() if w != 0.0)
+    assert first * dt == pytest.approx(jump + reaction_time, abs=1e-9)
+    assert wheel[first] > 0.0  # to the left, toward the road

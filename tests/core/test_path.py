@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from truckassist.path import Path, curvature_eq4, tracking_errors
-from truckassist.tracks import BUILTIN_TRACKS, load_track_csv, resolve_track
+from truckassist.tracks import BUILTIN_TRACKS, lane_margin, load_track_csv, resolve_track
 
 
 def circle_points(radius, n, closed=True):
@@ -96,3 +96,8 @@ def test_bad_csv_track_names_the_file(tmp_path, content, message):
 def test_unknown_track():
     with pytest.raises(ValueError, match="neither a built-in track"):
         resolve_track("moon")
+
+
+@pytest.mark.parametrize("lane, width, margin", [(3.5, 2.55, 0.475), (3.75, 2.5, 0.625), (2.55, 2.55, 0.0)])
+def test_lane_margin_is_half_the_room_beside_the_vehicle(lane, width, margin):
+    assert lane_margin(lane, width) == pytest.approx(margin, abs=1e-12)
