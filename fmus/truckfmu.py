@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import operator
 import os
 import sys
 from typing import Any
@@ -104,7 +105,8 @@ class CoreModelSlave(Fmi2Slave):
         self._fields: dict[str, tuple[str, Any, dict]] = {}  # name -> (kind, default, metadata)
         self._model = None
         self._state = None
-        self._out = None
+        self._inputs_now = None   # the Inputs record of the current input values, built when first needed
+        self._outputs_now = None  # the outputs at the current state and inputs, as a tuple in field order
         self._initialized = False
         self._stepped = False
         for kind, cls in (("parameter", m.Parameters), ("input", m.Inputs), ("output", m.Outputs)):
@@ -115,6 +117,15 @@ class CoreModelSlave(Fmi2Slave):
                 self._register(kind, f.name, f.default, f.metadata)
         self._input_names = [n for n, (k, _, _) in self._fields.items() if k == "input"]
         self._parameter_names = [n for n, (k, _, _) in self._fields.items() if k == "parameter"]
+        output_names = [n for n, (k, _, _) in self._fields.items() if k == "output"]
+        self._output_position = {name: i for i, name in enumerate(output_names)}
+        self._output_tuple = operator.attrgetter(*output_names) if len(output_names) > 1 else \
+            (lambda out, name=output_names[0]: (getattr(out, name),))
+        # value reference -> (FMI type, kind, name or position in the outputs' tuple)
+        self._by_reference = {}
+        for vr, v in self.vars.items():
+            kind, default, _ = self._fields[v.name]
+            self._by_reference[vr] = (value_kind(default), kind, self._output_position.get(v.name, v.name))
 
     # -- variables ---------------------------------------------------------------
     def _register(self, kind: str, name: str, default: Any, meta) -> None:
@@ -142,36 +153,92 @@ class CoreModelSlave(Fmi2Slave):
             raise ValueError(f"parameter '{name}' is fixed and cannot change after initialization")
         self._values[name] = value
         self._model = None
-        self._out = None
+        self._outputs_now = None
 
     def _set_input(self, name: str, value: Any) -> None:
-        self._values[name] = value
-        self._out = None
+        if self._values[name] != value:   # an importer that sets the same value again changes nothing
+            self._values[name] = value
+            self._inputs_now = self._outputs_now = None
 
     def _inputs(self):
-        values = self._values
-        return self.model_class.Inputs(**{n: values[n] for n in self._input_names})
+        if self._inputs_now is None:
+            values = self._values
+            self._inputs_now = self.model_class.Inputs(*[values[n] for n in self._input_names])
+        return self._inputs_now
 
     def _configure(self) -> None:
         params = self.model_class.Parameters(**{n: self._values[n] for n in self._parameter_names})
         self._model = self.model_class(params)  # raises ValueError naming every invalid parameter
         if not self._initialized:
             self._state = self._model.initial_state()
-        self._out = None
+        self._outputs_now = None
 
-    def _output(self, name: str) -> Any:
-        if self._out is None:
+    def _outputs(self) -> tuple:
+        if self._outputs_now is None:
             if self._model is None:
                 self._configure()
-            self._out = self._model.outputs(self._state, self._inputs())
-        return getattr(self._out, name)
+            self._outputs_now = self._output_tuple(self._model.outputs(self._state, self._inputs()))
+        return self._outputs_now
+
+    def _output(self, name: str) -> Any:
+        return self._outputs()[self._output_position[name]]
+
+    # -- values: one pass over the references, outputs evaluated once ---------------
+    def _get(self, vrs, fmi_type: str) -> list:
+        values, outputs = [], None
+        for vr in vrs:
+            kind_of_value, kind, key = self._by_reference[vr]
+            if kind_of_value != fmi_type:
+                raise TypeError(f"variable with valueReference={vr} is not of type {fmi_type}")
+            if kind == "output":
+                outputs = outputs or self._outputs()
+                values.append(outputs[key])
+            else:
+                values.append(self._values[key])
+        return values
+
+    def _set(self, vrs, values, fmi_type: str) -> None:
+        for vr, value in zip(vrs, values):
+            kind_of_value, kind, name = self._by_reference[vr]
+            if kind_of_value != fmi_type:
+                raise TypeError(f"variable with valueReference={vr} is not of type {fmi_type}")
+            if kind == "input":
+                self._set_input(name, value)
+            elif kind == "parameter":
+                self._set_parameter(name, value)
+            else:
+                raise TypeError(f"variable with valueReference={vr} is an output and cannot be set")
+
+    def get_real(self, vrs):
+        return [float(v) for v in self._get(vrs, "Real")]
+
+    def get_integer(self, vrs):
+        return [int(v) for v in self._get(vrs, "Integer")]
+
+    def get_boolean(self, vrs):
+        return [bool(v) for v in self._get(vrs, "Boolean")]
+
+    def get_string(self, vrs):
+        return [str(v) for v in self._get(vrs, "String")]
+
+    def set_real(self, vrs, values):
+        self._set(vrs, values, "Real")
+
+    def set_integer(self, vrs, values):
+        self._set(vrs, values, "Integer")
+
+    def set_boolean(self, vrs, values):
+        self._set(vrs, values, "Boolean")
+
+    def set_string(self, vrs, values):
+        self._set(vrs, values, "String")
 
     # -- FMI calls ---------------------------------------------------------------
     def exit_initialization_mode(self):
         if self._model is None:
             self._configure()
         self._initialized = True
-        self._out = None
+        self._outputs_now = None
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if not self._stepped:
@@ -180,7 +247,7 @@ class CoreModelSlave(Fmi2Slave):
                 self.log(warning, Fmi2Status.warning)
             self._stepped = True
         self._state = self._model.step(self._state, self._inputs(), current_time, step_size)
-        self._out = None
+        self._outputs_now = None
         return True
 
     def _get_fmu_state(self) -> dict:
@@ -191,6 +258,7 @@ class CoreModelSlave(Fmi2Slave):
         if state["values"] != self._values:
             self._values = dict(state["values"])
             self._model = None
+            self._inputs_now = None
         self._initialized = False  # so that the parameters may be restored
         if self._model is None:
             self._configure()
@@ -198,7 +266,7 @@ class CoreModelSlave(Fmi2Slave):
         self._stepped = state["stepped"]
         if state["state"] is not None:
             self._state = state_from_plain(self.model_class.State, state["state"])
-        self._out = None
+        self._outputs_now = None
 
     # -- model description -------------------------------------------------------
     def to_xml(self, model_options: dict[str, str] = dict()) -> Element:

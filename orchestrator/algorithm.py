@@ -181,6 +181,14 @@ def topological_order(n: int, edges: set[tuple[int, int]], names: list[str], cyc
     return order
 
 
+def _slots(slots) -> slice | np.ndarray:
+    """Slots as a slice where they are consecutive (cheaper to copy through), else an index array."""
+    slots = list(slots)
+    if slots == list(range(slots[0], slots[0] + len(slots))):
+        return slice(slots[0], slots[0] + len(slots))
+    return np.array(slots)
+
+
 class Wiring:
     """The links of a system grouped by destination, with the orders the algorithms need.
 
@@ -208,8 +216,10 @@ class Wiring:
             else:
                 groups.setdefault((link.dst, link.src), []).append(link)
         for (dst, src), group in groups.items():
-            self._into[dst].append((src, np.array([g.src_slot for g in group]), np.array([g.dst_slot for g in group]),
-                                    np.array([g.factor for g in group]), np.array([g.offset for g in group])))
+            identity = all(g.factor == 1.0 and g.offset == 0.0 for g in group)
+            self._into[dst].append((src, _slots(g.src_slot for g in group), _slots(g.dst_slot for g in group),
+                                    None if identity else np.array([g.factor for g in group]),
+                                    None if identity else np.array([g.offset for g in group])))
         feeds = {(l.src, l.dst) for l in self.links if l.text or depends(l.dst, l.dst_slot)}
         self.groups = strongly_connected(n, feeds)   # evaluation order of Jacobi: single slaves and loops
         self.cycles = [g for g in self.groups if len(g) > 1 or (g[0], g[0]) in feeds]
@@ -230,7 +240,10 @@ class Wiring:
         """Copy the connected outputs into ``in_values`` and ``in_texts`` of slave ``dst``."""
         values = self.slaves[dst].in_values
         for src, src_slots, dst_slots, factor, offset in self._into[dst]:
-            values[dst_slots] = self.slaves[src].out_values[src_slots] * factor + offset
+            if factor is None:
+                values[dst_slots] = self.slaves[src].out_values[src_slots]
+            else:
+                values[dst_slots] = self.slaves[src].out_values[src_slots] * factor + offset
         for link in self._slow[dst]:
             source = self.slaves[link.src]
             if link.text:

@@ -15,6 +15,7 @@ Everything wrong with the system is found before the first step, and reported as
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -153,20 +154,40 @@ class Execution:
         return self.variable(qualified, "recorded variable")[1].type
 
     def value_source(self, qualified: str):
-        """(container, slot, map) where the current value of a variable (or of a root output connector) is
-        kept: ``container[slot]``, to be passed through ``map`` (an Affine) unless it is None."""
+        """Where the current value of a variable (or of a root output connector) is kept:
+        ``(position, None, map)`` for a number, at ``values[position]``, to be passed through
+        ``map`` (an Affine) unless it is None; ``(None, (list, slot), None)`` for a String."""
         scale = None
         if qualified in self.flat.outputs:
             component, variable, scale = self.flat.outputs[qualified]
             qualified = f"{component}.{variable}"
         component, v = self.variable(qualified, "recorded variable")
         instance = self._instance[component]
-        for names, container in ((instance.output_names, instance.out_values), (instance.input_names, instance.in_values),
-                                 (instance.text_output_names, instance.out_texts),
-                                 (instance.text_input_names, instance.in_texts)):
+        scale = None if scale is None or scale.is_identity else scale
+        for names, offset in ((instance.output_names, self._offsets[component][0]),
+                              (instance.input_names, self._offsets[component][1])):
             if v.name in names:
-                return container, names.index(v.name), None if scale is None or scale.is_identity else scale
+                return offset + names.index(v.name), None, scale
+        for names, texts in ((instance.text_output_names, instance.out_texts),
+                             (instance.text_input_names, instance.in_texts)):
+            if v.name in names:
+                return None, (texts, names.index(v.name)), None
         raise OrchestratorError(f"recorded variable '{qualified}' is not exchanged")  # pragma: no cover
+
+    def _share_values(self) -> None:
+        """Every number exchanged, in one array: the outputs of all instances, then their inputs.
+        Each instance keeps views of it, so that an observer reads a communication point with one
+        indexing operation and one sum finds a NaN or infinity anywhere."""
+        n_out = sum(len(i.output_names) for i in self.instances)
+        self.values = np.zeros(n_out + sum(len(i.input_names) for i in self.instances))
+        self._outputs = self.values[:n_out]
+        self._offsets = {}
+        out_at, in_at = 0, n_out
+        for instance in self.instances:
+            n_o, n_i = len(instance.output_names), len(instance.input_names)
+            instance.attach_values(self.values[in_at:in_at + n_i], self.values[out_at:out_at + n_o])
+            self._offsets[instance.name] = (out_at, in_at)
+            out_at, in_at = out_at + n_o, in_at + n_i
 
     # -- the run ---------------------------------------------------------------------
     def _instantiate(self, recorded: list[str]) -> Wiring:
@@ -194,6 +215,7 @@ class Execution:
             self._all_instances.append(instance)
             self._instance[name] = instance
             instance.prepare(inputs[name], read[name])
+        self._share_values()
         links = []
         for r in self.flat.routes:
             src, dst = self._instance[r.src], self._instance[r.dst]
@@ -303,7 +325,9 @@ class Execution:
         self.instances = []
 
     def _check_finite(self, t: float) -> None:
-        for instance in self.instances:
+        if math.isfinite(self._outputs.sum()):
+            return
+        for instance in self.instances:   # which one (if none: finite values whose sum overflowed)
             problem = finite_problem(instance, t)
             if problem:
                 raise SlaveError(problem)

@@ -183,20 +183,26 @@ class FmuInstance:
             self._check(e.status, e.function)
 
     # -- values ----------------------------------------------------------------------
-    def _group(self, names: list[str], setter: bool) -> list:
+    def _group(self, names: list[str], values: np.ndarray, setter: bool) -> list:
+        """One raw fmi2Get/Set call per variable type over ``names`` (ordered by type, so each type
+        is one slice of ``values``): Reals straight from and into ``values``, the others through a
+        buffer of their C type."""
         groups = []
+        first = 0
         for suffix in ("Real", "Integer", "Boolean"):
-            slots = [i for i, n in enumerate(names) if _CTYPES[self.model.variables[n].type][2] == suffix]
-            if not slots:
+            picked = [n for n in names if _CTYPES[self.model.variables[n].type][2] == suffix]
+            if not picked:
                 continue
             ctype, dtype, _ = _CTYPES[suffix]
-            vrs = (c_uint * len(slots))(*(self.model.variables[names[i]].valueReference for i in slots))
-            buffer = np.zeros(len(slots), dtype=dtype)
+            last = first + len(picked)
+            vrs = (c_uint * len(picked))(*(self.model.variables[n].valueReference for n in picked))
+            buffer = values[first:last] if suffix == "Real" else np.zeros(len(picked), dtype=dtype)
             function = getattr(self.fmu.dll, f"fmi2{'Set' if setter else 'Get'}{suffix}")
             function.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(ctype)]
             function.restype = c_int
-            groups.append((function, vrs, len(slots), buffer, buffer.ctypes.data_as(POINTER(ctype)),
-                           np.array(slots), f"fmi2{'Set' if setter else 'Get'}{suffix}"))
+            groups.append((function, vrs, len(picked), buffer, buffer.ctypes.data_as(POINTER(ctype)),
+                           None if suffix == "Real" else values[first:last], f"fmi2{'Set' if setter else 'Get'}{suffix}"))
+            first = last
         return groups
 
     def _text_group(self, names: list[str], setter: bool):
@@ -213,7 +219,9 @@ class FmuInstance:
         """Fix the variables exchanged every step: connected inputs, and outputs read.
 
         Numbers (Real, Integer, Boolean, enumerations) take the slots of ``in_values`` and
-        ``out_values`` in the order given; Strings those of ``in_texts`` and ``out_texts``.
+        ``out_values`` in the order of :attr:`input_names` and :attr:`output_names`: the
+        names given, Reals first, then Integers and enumerations, then Booleans; Strings
+        take those of ``in_texts`` and ``out_texts``.
         """
         def split(names):
             numbers = [n for n in names if self.model.variables[n].type in _CTYPES]
@@ -222,36 +230,51 @@ class FmuInstance:
             if other:
                 v = self.model.variables[other[0]]
                 raise OrchestratorError(f"{self.name}.{v.name}: {v.type} values cannot be exchanged")
-            return numbers, texts
+            order = ("Real", "Integer", "Boolean")
+            return sorted(numbers, key=lambda n: order.index(_CTYPES[self.model.variables[n].type][2])), texts
 
         self.input_names, self.text_input_names = split(input_names)
         self.output_names, self.text_output_names = split(output_names)
-        self.in_values = np.zeros(len(self.input_names))
-        self.out_values = np.zeros(len(self.output_names))
         self.in_texts = [""] * len(self.text_input_names)
         self.out_texts = [""] * len(self.text_output_names)
-        self._in_groups = self._group(self.input_names, setter=True)
-        self._out_groups = self._group(self.output_names, setter=False)
+        self.attach_values(np.zeros(len(self.input_names)), np.zeros(len(self.output_names)))
         self._text_in = self._text_group(self.text_input_names, setter=True)
         self._text_out = self._text_group(self.text_output_names, setter=False)
 
+    def attach_values(self, in_values: np.ndarray, out_values: np.ndarray) -> None:
+        """Keep the numbers in these arrays from now on (views of an execution's store), with their
+        current values."""
+        in_values[:] = self.in_values if len(self.in_values) == len(in_values) else 0.0
+        out_values[:] = self.out_values if len(self.out_values) == len(out_values) else 0.0
+        self.in_values, self.out_values = in_values, out_values
+        self._in_groups = self._group(self.input_names, in_values, setter=True)
+        self._out_groups = self._group(self.output_names, out_values, setter=False)
+
     def set_inputs(self) -> None:
-        for function, vrs, n, buffer, pointer, slots, call in self._in_groups:
-            buffer[:] = self.in_values[slots]
-            self._check(function(self._component, vrs, n, pointer), call)
+        component = self._component
+        for function, vrs, n, buffer, pointer, converted, call in self._in_groups:
+            if converted is not None:
+                buffer[:] = converted
+            status = function(component, vrs, n, pointer)
+            if status > 1:
+                self._check(status, call)
         if self._text_in is not None:
             function, vrs, n, values, call = self._text_in
             for i, text in enumerate(self.in_texts):
                 values[i] = text.encode("utf-8")
-            self._check(function(self._component, vrs, n, values), call)
+            self._check(function(component, vrs, n, values), call)
 
     def get_outputs(self) -> None:
-        for function, vrs, n, buffer, pointer, slots, call in self._out_groups:
-            self._check(function(self._component, vrs, n, pointer), call)
-            self.out_values[slots] = buffer
+        component = self._component
+        for function, vrs, n, buffer, pointer, converted, call in self._out_groups:
+            status = function(component, vrs, n, pointer)
+            if status > 1:
+                self._check(status, call)
+            if converted is not None:
+                converted[:] = buffer
         if self._text_out is not None:
             function, vrs, n, values, call = self._text_out
-            self._check(function(self._component, vrs, n, values), call)
+            self._check(function(component, vrs, n, values), call)
             self.out_texts[:] = [(v or b"").decode("utf-8", "replace") for v in values]
 
     def set_start_values(self, values: dict[str, object]) -> None:
@@ -280,7 +303,9 @@ class FmuInstance:
 
     def do_step(self, t: float, h: float) -> None:
         self.time = t
-        self._check(self._do_step(self._component, t, h, 1), "fmi2DoStep")
+        status = self._do_step(self._component, t, h, 1)
+        if status > 1:
+            self._check(status, "fmi2DoStep")
 
     def reset(self) -> None:
         """fmi2Reset: back to the instantiated state, for another run."""

@@ -58,8 +58,9 @@ class Recorder(Observer):
         self.variables = variables
         self.csv_path = Path(csv_path) if csv_path else None
         self.result: np.ndarray | None = None
-        self._sources: list = []
+        self._raw: np.ndarray | None = None   # the numbers recorded, one row per communication point
         self._rows = 0
+        self._written = 0           # rows handed to the file so far
         self.file: ResultFile | None = None
         self.written: Path | None = None   # the file the run's rows are in, once it finished
 
@@ -73,27 +74,67 @@ class Recorder(Observer):
             raise OrchestratorError(f"recording {len(names)} variables over {execution.n_steps} steps would keep "
                                     f"{count:.3g} values in memory (at most {MAX_RECORDED_VALUES:.3g}); record fewer "
                                     f"variables, or run a shorter or coarser experiment")
+        self._raw = None
         if self.csv_path is not None:
             self.file = ResultFile(self.csv_path, ["time", *names])
 
     def started(self, execution, times) -> None:
-        names = self.wants(execution)
-        self._sources = [execution.value_source(name) for name in names]
-        kinds = [execution.variable_type(name) for name in names]
-        self.result = np.zeros(len(times), dtype=[("time", "f8")] + [(n, RESULT_DTYPES.get(k, "f8"))
-                                                                     for n, k in zip(names, kinds)])
-        self.result["time"] = np.asarray(times)
-        self._columns = [self.result[n] for n in names]
+        self._names = self.wants(execution)
+        self._kinds = [RESULT_DTYPES.get(execution.variable_type(name), "f8") for name in self._names]
+        sources = [execution.value_source(name) for name in self._names]
+        self._times = np.asarray(times)
+        # numbers: one gather from the execution's store per step; Strings one by one
+        self._numbers = [j for j, (position, _, _) in enumerate(sources) if position is not None]
+        self._positions = np.array([sources[j][0] for j in self._numbers], dtype=np.intp)
+        self._scales = [sources[j][2] for j in self._numbers]
+        self._store = execution.values
+        self._raw = np.zeros((len(times), len(self._numbers)))
+        self._text_sources = [(j, texts) for j, (position, texts, _) in enumerate(sources) if position is None]
+        self._texts = [[""] * len(times) for _ in self._text_sources]
 
     def observed(self, k: int, t: float) -> None:
-        for column, (container, slot, scale) in zip(self._columns, self._sources):
-            column[k] = container[slot] if scale is None else scale(container[slot])
+        self._raw[k] = self._store[self._positions]
+        for column, (_, (container, slot)) in zip(self._texts, self._text_sources):
+            column[k] = container[slot]
         self._rows = k + 1
-        if self.file is not None:
-            self.file.write(self.result[k].tolist())
+        if self.file is not None and self.file.due():
+            self._write_rows()
+
+    def _columns(self, first: int, last: int) -> list:
+        """Rows first..last-1 as columns in the order of the names (time first), typed and scaled."""
+        columns = [None] * len(self._names)
+        for i, (j, scale) in enumerate(zip(self._numbers, self._scales)):
+            values = self._raw[first:last, i]
+            if scale is not None:
+                values = scale.factor * values + scale.offset
+            kind = self._kinds[j]
+            columns[j] = values != 0.0 if kind == "?" else (np.rint(values).astype(kind) if kind == "i8" else values)
+        for (j, _), texts in zip(self._text_sources, self._texts):
+            columns[j] = np.array(texts[first:last], dtype=object)
+        return [self._times[first:last], *columns]
+
+    def _write_rows(self) -> None:
+        if self._written < self._rows:
+            self.file.write_columns(self._columns(self._written, self._rows))
+            self._written = self._rows
 
     def finished(self, k_last: int, error) -> None:
-        if self.result is not None:
-            self.result = self.result[: self._rows]
-        if self.file is not None:
-            self.written = self.file.complete() if error is None else self.file.abandon()
+        if self._raw is None:   # never started
+            if self.file is not None:
+                self.written = self.file.abandon()
+            return
+        columns = self._columns(0, self._rows)
+        self.result = np.zeros(self._rows, dtype=[("time", "f8")] + list(zip(self._names, self._kinds)))
+        for name, column in zip(["time", *self._names], columns):
+            self.result[name] = column
+        if self.file is None:
+            return
+        if error is None:   # a full disk raises here; the partial file keeps the rows written until then
+            self._write_rows()
+            self.written = self.file.complete()
+            return
+        try:
+            self._write_rows()
+        except Exception:
+            pass
+        self.written = self.file.abandon()

@@ -40,6 +40,15 @@ def _format(value) -> str:
     return repr(float(value))
 
 
+def _formatted_column(column) -> list[str]:
+    """The cells of one column as :func:`_format` writes them, a whole column at a time."""
+    if isinstance(column, np.ndarray) and column.dtype.kind in "biu":
+        return list(map(str, column.astype(np.int64).tolist()))
+    if isinstance(column, np.ndarray) and column.dtype.kind == "f":
+        return list(map(repr, column.tolist()))
+    return [_format(v) for v in column]
+
+
 def write_csv(path: str | os.PathLike, result: np.ndarray, columns: list[str] | None = None) -> Path:
     """Write a structured array (first column ``time``) as a cross-check CSV file."""
     names = list(result.dtype.names) if columns is None else ["time"] + [c for c in columns if c != "time"]
@@ -93,8 +102,18 @@ class ResultFile:
     def write(self, row) -> None:
         """Append one row (values in the order of the names)."""
         self._pending.append(",".join(_format(v) for v in row) + "\n")
-        if time.monotonic() - self._last_flush >= self._flush_seconds:
+        if self.due():
             self.flush()
+
+    def write_columns(self, columns: list) -> None:
+        """Append rows given as columns (numpy arrays of one dtype, or lists of strings) and flush."""
+        cells = [_formatted_column(c) for c in columns]
+        self._pending.extend(",".join(row) + "\n" for row in zip(*cells))
+        self.flush()
+
+    def due(self) -> bool:
+        """Whether the rows kept should be written now (a second of wall time since the last flush)."""
+        return time.monotonic() - self._last_flush >= self._flush_seconds
 
     def flush(self) -> None:
         """Write the rows kept so far, in chunks, so that a full disk costs at most the last chunk."""

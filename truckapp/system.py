@@ -11,6 +11,7 @@ sources first), then all models stepped with those inputs held over the step.
 from __future__ import annotations
 
 import dataclasses
+import operator
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -198,7 +199,8 @@ def simulate_system(config: SystemConfig, stop_time: float, step: float, start_t
                  for name in models}
     n_steps = int(round((stop_time - start_time) / step))
     dtype = [("time", "f8")] + [c for name, m in models.items() for c in _columns(name, m.Outputs)]
-    result = np.zeros(n_steps + 1, dtype=dtype)
+    values_of = {name: operator.attrgetter(*(f.name for f in dataclasses.fields(m.Outputs))) for name, m in models.items()}
+    rows = []
 
     def inputs_of(name, outputs):
         return models[name].Inputs(**{inp: getattr(outputs[src], out) for src, out, inp in inbound[name]},
@@ -212,14 +214,11 @@ def simulate_system(config: SystemConfig, stop_time: float, step: float, start_t
                 outputs[name] = models[name].outputs(states[name], inputs_of(name, outputs))
             else:
                 outputs[name] = models[name].outputs(states[name], None)
-        row = result[k]
-        row["time"] = t
-        for name, out in outputs.items():
-            for f in dataclasses.fields(out):
-                row[f"{name}.{f.name}"] = getattr(out, f.name)
+        rows.append((t,) + sum((values_of[name](out) for name, out in outputs.items()), ()))
         if k == n_steps:
             break
         t_next = start_time + (k + 1) * step
         for name, m in models.items():
             states[name] = m.step(states[name], inputs_of(name, outputs), t, t_next - t)
+    result = np.array(rows, dtype=dtype)
     return result

@@ -22,14 +22,11 @@ or too weakly.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
-import numpy as np
-
-from .model import DEFAULT_STEP, Model, clamp, quantity
+from .model import DEFAULT_STEP, Model, clamp, quantity, record
 from .path import Path, TrackingErrors, tracking_errors
 from .tracks import lane_margin, lane_width_field, resolve_track, track_field
-from .vehicle import jacobian_inverse, point_of_interest_field
+from .vehicle import point_of_interest_field, speeds_for_velocity
 
 __all__ = ["ControllerParameters", "AssistController", "desired_speed", "shared_control"]
 
@@ -39,8 +36,8 @@ def desired_speed(v_max: float, k1: float, k2: float, rho: float, curvature: flo
     return v_max / (1.0 + k1 * abs(rho) + k2 * abs(curvature))
 
 
-def shared_control(theta: float, a: float, i_p: float, v_d: np.ndarray, error: np.ndarray,
-                   weights: tuple[float, float], sample_time: float, v_h: np.ndarray) -> np.ndarray:
+def shared_control(theta: float, a: float, i_p: float, v_d, error, weights: tuple[float, float], sample_time: float,
+                   v_h) -> tuple[float, float]:
     """Eq. 10: (u, omega) from the assistant's and the driver's shares.
 
     Parameters
@@ -51,23 +48,26 @@ def shared_control(theta: float, a: float, i_p: float, v_d: np.ndarray, error: n
         Distance of the point of interest ahead of the rear axle, m.
     i_p : float
         Inattention index in [0, 1].
-    v_d : ndarray, shape (2,)
+    v_d : (float, float)
         Desired velocity of the point h (eq. 3 along the path tangent), m/s.
-    error : ndarray, shape (2,)
+    error : (float, float)
         h_d - h, m.
     weights : (float, float)
         w_x, w_y of the error weight W, each in (0, 1).
     sample_time : float
         T0, s.
-    v_h : ndarray, shape (2,)
+    v_h : (float, float)
         The driver's (u_h, omega_h).
     """
-    w = np.array([weights[0] / (1.0 + abs(error[0])), weights[1] / (1.0 + abs(error[1]))])
-    b = i_p * v_d + w * error / sample_time
-    return jacobian_inverse(theta, a) @ b + (1.0 - i_p) * np.asarray(v_h)
+    (ex, ey), (wx, wy) = error, weights
+    # b = i_p v_d + W e / T0, with W = diag(w_x / (1 + |e_x|), w_y / (1 + |e_y|))
+    bx = i_p * v_d[0] + wx / (1.0 + abs(ex)) * ex / sample_time
+    by = i_p * v_d[1] + wy / (1.0 + abs(ey)) * ey / sample_time
+    u, omega = speeds_for_velocity(theta, a, bx, by)
+    return u + (1.0 - i_p) * v_h[0], omega + (1.0 - i_p) * v_h[1]
 
 
-@dataclass(frozen=True)
+@record
 class ControllerParameters:
     track: str = track_field()
     lane_width: float = lane_width_field()
@@ -84,7 +84,7 @@ class ControllerParameters:
     assist_enabled: bool = quantity(True, None, "False: the assistant is off and v_ref = v_h (Fig. 10a)")
 
 
-@dataclass(frozen=True)
+@record
 class ControllerInputs:
     x: float = quantity(0.0, "m", "x of the point of interest h")
     y: float = quantity(0.0, "m", "y of the point of interest h")
@@ -94,14 +94,14 @@ class ControllerInputs:
     omega_h: float = quantity(0.0, "rad/s", "Driver's yaw-rate command")
 
 
-@dataclass(frozen=True)
+@record
 class ControllerState:
     s: float | None      # arc length of h_d at the last step
     sample_time: float   # T0 of eq. 8-10: the parameter until the first step, then that step's size
     stepped: bool        # whether a step has been taken
 
 
-@dataclass(frozen=True)
+@record
 class ControllerOutputs:
     u_ref: float = quantity(0.0, "m/s", "Speed of v_ref")
     omega_ref: float = quantity(0.0, "rad/s", "Yaw rate of v_ref")
@@ -149,13 +149,12 @@ class AssistController(Model):
             return inputs.u_h, inputs.omega_h, v_d
         i_p = clamp(inputs.i_p, 0.0, 1.0)
         heading = err.closest.heading
-        u, omega = shared_control(inputs.theta, p.a, i_p, v_d * np.array([math.cos(heading), math.sin(heading)]),
-                                  np.array([err.x_err, err.y_err]), (p.w_x, p.w_y), sample_time,
-                                  np.array([inputs.u_h, inputs.omega_h]))
+        u, omega = shared_control(inputs.theta, p.a, i_p, (v_d * math.cos(heading), v_d * math.sin(heading)),
+                                  (err.x_err, err.y_err), (p.w_x, p.w_y), sample_time, (inputs.u_h, inputs.omega_h))
         if p.limit_speed and u > v_d:
             omega *= v_d / u  # same curvature, lower speed
             u = v_d
-        return float(u), float(omega), v_d
+        return u, omega, v_d
 
     def outputs(self, state: ControllerState, inputs: ControllerInputs) -> ControllerOutputs:
         err = self.errors(state, inputs)

@@ -36,11 +36,10 @@ import dataclasses
 import functools
 import math
 import os
-from dataclasses import dataclass
 
 import numpy as np
 
-from .model import InputError, Model, clamp, quantity
+from .model import InputError, Model, clamp, quantity, record
 from .path import wrap_angle
 from .tracks import resolve_track, track_field
 from .vehicle import (curvature_of_wheel_angle, eye_offset_field, lock_angle_field, point_ahead, steering_ratio_field,
@@ -59,7 +58,7 @@ _TARGET_YAWS = np.array([t[0] for t in GLANCE_TARGETS])
 _TARGET_CDF = np.cumsum([t[1] for t in GLANCE_TARGETS])
 
 
-@dataclass(frozen=True)
+@record
 class Glance:
     """One off-road glance: the on-road gap before it, its duration and where it goes."""
 
@@ -68,7 +67,7 @@ class Glance:
     yaw: float
 
 
-@dataclass(frozen=True)
+@record
 class DriverParameters:
     track: str = track_field()
     replay_file: str = quantity("", None, "CSV trace (time, head_yaw, steering_wheel_angle, speed) to replay; empty: synthetic driver")
@@ -160,7 +159,7 @@ def load_trace(filename: str) -> np.ndarray:
     return _cached_trace(filename, mtime)
 
 
-@dataclass(frozen=True)
+@record
 class DriverInputs:
     x_rear: float = quantity(0.0, "m", "x of the rear-axle centre")
     y_rear: float = quantity(0.0, "m", "y of the rear-axle centre")
@@ -168,7 +167,7 @@ class DriverInputs:
     u: float = quantity(0.0, "m/s", "Speed of the truck")
 
 
-@dataclass(frozen=True)
+@record
 class DriverState:
     time: float                    # end of the last step
     s: float | None                # arc length of the eye's closest point
@@ -184,7 +183,7 @@ class DriverState:
     last_far: float | None
 
 
-@dataclass(frozen=True)
+@record
 class DriverOutputs:
     u_h: float = quantity(0.0, "m/s", "Driver's speed command u_h")
     omega_h: float = quantity(0.0, "rad/s", "Driver's yaw-rate command omega_h = u_h tan(phi / rd) / L")
@@ -206,6 +205,7 @@ class Driver(Model):
         super().__init__(params)
         self.path = resolve_track(self.params.track)
         self.trace = load_trace(self.params.replay_file) if self.params.replay_file else None
+        self._glances: dict[int, Glance] = {}
 
     def validate(self) -> list[str]:
         problems = super().validate()
@@ -214,8 +214,14 @@ class Driver(Model):
         return problems
 
     def initial_state(self) -> DriverState:
-        first = glance(self.params, 0)
+        first = self.glance(0)
         return DriverState(0.0, None, 0.0, 0.0, 0.0, self.params.initial_speed, True, 0, first.gap, (), None, None)
+
+    def glance(self, index: int) -> Glance:
+        """Glance number ``index`` of this driver's schedule (:func:`glance`, kept: it is asked every step)."""
+        if index not in self._glances:
+            self._glances[index] = glance(self.params, index)
+        return self._glances[index]
 
     # -- replay ------------------------------------------------------------------
     def _replay(self, time: float) -> tuple[float, float, float]:
@@ -228,10 +234,11 @@ class Driver(Model):
         p = self.params
         ex, ey = point_ahead(inputs.x_rear, inputs.y_rear, inputs.theta, p.eye_offset)
         s_eye = self.path.closest_point(ex, ey, s_hint).s
-        far = max(p.far_time * inputs.u, p.far_min_distance)
-        x, y, _, curvature = self.path.sample(np.array([s_eye + p.near_distance, s_eye + far]))
-        angles = wrap_angle(np.arctan2(y - ey, x - ex) - inputs.theta)
-        return float(angles[0]), float(angles[1]), float(curvature[1]), s_eye
+        near_point = self.path.point_at(s_eye + p.near_distance)
+        far_point = self.path.point_at(s_eye + max(p.far_time * inputs.u, p.far_min_distance))
+        near = wrap_angle(math.atan2(near_point.y - ey, near_point.x - ex) - inputs.theta)
+        far = wrap_angle(math.atan2(far_point.y - ey, far_point.x - ex) - inputs.theta)
+        return near, far, far_point.curvature, s_eye
 
     def outputs(self, state: DriverState, inputs: DriverInputs | None = None) -> DriverOutputs:
         p = self.params
@@ -251,12 +258,14 @@ class Driver(Model):
         near, far, far_curvature, s_eye = self.percept(inputs, state.s)
 
         # percepts reach the hands after the reaction delay
-        percepts = state.percepts + ((t, near, far),)
-        due = [q for q in percepts if q[0] <= t - p.reaction_time + 1e-9]
-        percepts = tuple(q for q in percepts if q[0] > t - p.reaction_time + 1e-9)
+        percepts = state.percepts + ((t, near, far),)   # in the order of time: the due ones come first
+        due, seen_before = 0, t - p.reaction_time + 1e-9
+        while due < len(percepts) and percepts[due][0] <= seen_before:
+            due += 1
+        newest_due, percepts = (percepts[due - 1] if due else None), percepts[due:]
         wheel, target, last_near, last_far = state.wheel, state.wheel_target, state.last_near, state.last_far
-        if due and state.eyes_on_road:
-            _, seen_near, seen_far = due[-1]
+        if newest_due is not None and state.eyes_on_road:
+            _, seen_near, seen_far = newest_due
             if last_near is not None:
                 target += (p.k_far * (seen_far - last_far) + p.k_near * (seen_near - last_near)
                            + p.k_integral * seen_near * dt)
@@ -278,11 +287,11 @@ class Driver(Model):
         eyes_on, index, phase_end = state.eyes_on_road, state.glance_index, state.phase_end
         while t_end >= phase_end:
             if eyes_on:
-                eyes_on, phase_end = False, phase_end + glance(p, index).duration
+                eyes_on, phase_end = False, phase_end + self.glance(index).duration
             else:
                 index += 1
-                eyes_on, phase_end = True, phase_end + glance(p, index).gap
-        gaze_target = far if eyes_on else glance(p, index).yaw
+                eyes_on, phase_end = True, phase_end + self.glance(index).gap
+        gaze_target = far if eyes_on else self.glance(index).yaw
         head_yaw = gaze_target + (state.head_yaw - gaze_target) * math.exp(-dt / p.head_time_constant)
         return DriverState(t_end, s_eye, head_yaw, wheel, target, u_cmd, eyes_on, index, phase_end,
                            percepts, last_near, last_far)

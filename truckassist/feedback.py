@@ -13,9 +13,8 @@ gain that grows with i_p, and the haptic warning is a vibration intensity.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 
-from .model import Model, clamp, quantity
+from .model import Model, clamp, quantity, record
 from .vehicle import steering_ratio_field
 
 __all__ = ["FeedbackParameters", "SteeringFeedback", "steering_wheel_torque"]
@@ -28,7 +27,7 @@ def steering_wheel_torque(mass: float, speed: float, yaw_rate: float, wheel_radi
     return lateral_force * wheel_radius / (steering_ratio * efficiency)
 
 
-@dataclass(frozen=True)
+@record
 class FeedbackParameters:
     mass: float = quantity(40000.0, "kg", "Mass m_T of truck and load (EU 96/53/EC maximum)", low=0.0, low_open=True)
     wheel_radius: float = quantity(0.506, "m", "Wheel radius r_w (315/70 R22.5)", low=0.0, low_open=True)
@@ -40,7 +39,7 @@ class FeedbackParameters:
     vibration_level: float = quantity(1.0, "1", "Vibration intensity while the warning is raised", low=0.0, high=1.0)
 
 
-@dataclass(frozen=True)
+@record
 class FeedbackInputs:
     u: float = quantity(0.0, "m/s", "Speed of the truck")
     omega: float = quantity(0.0, "rad/s", "Yaw rate of the truck")
@@ -50,12 +49,12 @@ class FeedbackInputs:
     driver_wheel_angle: float = quantity(0.0, "rad", "Steering-wheel angle the driver holds")
 
 
-@dataclass(frozen=True)
+@record
 class FeedbackState:
     pass
 
 
-@dataclass(frozen=True)
+@record
 class FeedbackOutputs:
     torque_wheel: float = quantity(0.0, "N.m", "M_r: torque at the steered wheels (eq. 11)")
     torque_steering: float = quantity(0.0, "N.m", "M_v: physical torque at the steering wheel (eq. 11)")

@@ -8,16 +8,17 @@ corridor along the path ahead of the eye, up to the visibility range.
 
 How the areas are computed, and how exact they are
 ---------------------------------------------------
-The visible road is a polygon whose edges are chords of the two lane edges, 5 m
-apart along the path. The area of polygon and sector is exact for that polygon: a
-signed sum over the edges of the area of triangle (eye, edge) within the sector, in
-closed form (:func:`sector_area`). Between two chords the polygon holds
-sin(dphi)/dphi of the curved corridor's area, dphi = 5 m / R: 0.17 % short on a
-road of radius R = 50 m, 0.04 % at 100 m. ``A_max`` is the best of a 5 deg grid of
-head yaws, refined by three nested grids to 0.005 deg around the best point;
-against a brute-force search on a 0.01 deg grid it agrees within 0.1 % of A_max on
-every built-in track (``tests/test_inattention.py``). Together the error of i_p is
-below 0.3 % of A_max, within the 1 % required.
+The visible road is a polygon whose edges are chords of the two lane edges, between
+knots placed where the road has turned by 0.05 rad (:class:`~truckassist.path.Corridor`):
+it holds at least sin(0.05)/0.05 = 99.96 % of the curved corridor's area. Seen from
+the eye, the polygon's area within bearings up to phi, G(phi), is known in closed form
+edge by edge (:class:`AreaProfile`), and so is its derivative g(phi); a sector
+[c - h, c + h] holds G(c + h) - G(c - h), exactly for the polygon. ``A_max`` is found
+from a grid of gaze directions at most 5 deg apart, evaluated at once, and a cubic
+through the values and slopes on both sides of the best grid point, whose peak is
+then evaluated exactly. Against an independent raster evaluation on a fine grid of
+gazes (``tests/core/test_inattention.py``) A_i and A_max agree within 0.2 % of A_max
+on every built-in track, day and night: well within the 1 % required.
 
 The warning follows the EU rule for advanced driver distraction warning
 (Regulation (EU) 2023/2590): eyes off the road for more than 3.5 s above 50 km/h, or
@@ -27,22 +28,128 @@ threshold; the warning clears as soon as the gaze returns.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from .model import Model, clamp, quantity
-from .path import Path, wrap_angle
+from .model import Model, clamp, quantity, record
+from .path import Corridor, Path, wrap_angle
 from .tracks import lane_width_field, resolve_track, track_field
 from .vehicle import eye_offset_field, point_ahead
 
-__all__ = ["sector_area", "SectorAreas", "InattentionParameters", "InattentionMonitor", "distraction_time_limit"]
+__all__ = ["sector_area", "AreaProfile", "polygon_ring", "GazeSearch", "InattentionParameters", "InattentionMonitor",
+           "distraction_time_limit"]
 
-_GRID_STEP = math.radians(5.0)      # first search grid of head yaw for A_max
-_REFINE_POINTS = 20                  # points of each finer grid around the best so far
-_REFINE_LEVELS = 3                   # 5 deg -> 0.5 deg -> 0.05 deg -> 0.005 deg
+GRID_STEP = math.radians(5.0)       # at most, between the gaze directions searched for A_max
 _TIME_TOLERANCE = 1e-9               # s: a time this close to a limit counts as at the limit
-_CORRIDOR_SPACING = 5.0              # m between the chords of the visible-road polygon
+CORRIDOR_DEVIATION = 0.01           # m: largest gap between the visible-road polygon and the lane's edges
+_HALF_TURNS = np.array([-math.pi, math.pi])
+_ON_CROSS_SECTION = 0.01             # m: an eye this close to the start's cross-section is taken to be on it
+_TWO_PI = 2.0 * math.pi
+
+
+class AreaProfile:
+    """How much of one polygon one eye sees within bearings up to phi.
+
+    Bearings are measured from ``reference`` (the truck's heading) and lie in
+    [-pi, pi]. :meth:`cumulative` gives G(phi), the polygon's area between the rays at
+    -pi and phi and within ``radius`` of the eye (up to a constant), and its density
+    g(phi) = dG/dphi; :meth:`sectors` the areas within sectors and their slopes.
+
+    Parameters
+    ----------
+    ring : ndarray of complex, shape (m + 1,)
+        The polygon's vertices as x + iy, the first repeated at the end; either
+        orientation.
+    eye : complex
+    radius : float
+    reference : float
+
+    Notes
+    -----
+    Each edge (p, q) adds, with the sign of its sweep seen from the eye, the part of
+    triangle (eye, p, q) within the bearings. On a ray at angle phi the triangle
+    reaches r(phi) = d / cos(u), u = phi - beta, with d and beta the distance and
+    direction of the edge's line, so its area up to phi is the integral of
+    min(r, R)^2 / 2, whose antiderivative is d^2/2 tan(u) where r < R, that is
+    |u| < gamma = arccos(d / R), and R^2/2 u beyond; the density is
+    d^2/2 (1 + tan^2 u) with u limited to +-gamma, which is R^2/2 beyond. Where the
+    whole polygon is within range, the limits are left out (and tan, of period pi,
+    needs no u wrapped into (-pi/2, pi/2)). An edge whose sweep crosses the direction
+    opposite to ``reference`` is split there once, so that no bearing wraps within an
+    edge. An edge on a line through the eye has d = 0 and adds nothing.
+    """
+
+    def __init__(self, ring: np.ndarray, eye: complex, radius: float, reference: float = 0.0):
+        z = (ring - eye) * complex(math.cos(reference), -math.sin(reference))   # the reference along +x
+        angle = np.arctan2(z.imag, z.real)
+        p, q = z[:-1], z[1:]
+        turn = p.conjugate() * q                 # its angle is the edge's sweep, its imaginary part p x q
+        cross = turn.imag
+        sweep = np.arctan2(cross, turn.real)
+        edge = q - p
+        length = np.maximum(np.abs(edge), 1e-300)
+        side = np.sign(cross)                    # the eye sees the edge turn left (+1) or right
+        beta = np.arctan2(edge.imag, edge.real) - side * (0.5 * math.pi)   # the foot of the line
+        start = np.where(sweep >= 0.0, angle[:-1], angle[1:])
+        end = start + np.abs(sweep)
+        orientation = 1.0 if cross.sum() >= 0.0 else -1.0
+        half_d2 = 0.5 * orientation * cross * np.abs(cross) / (length * length)   # d^2 / 2, signed
+        if end.max() > math.pi:                  # split at +pi; the rest restarts at -pi
+            over = end > math.pi
+            start = np.concatenate([start, np.full(np.count_nonzero(over), -math.pi)])
+            end = np.concatenate([np.minimum(end, math.pi), end[over] - 2.0 * math.pi])
+            beta, half_d2 = np.concatenate([beta, beta[over] - 2.0 * math.pi]), np.concatenate([half_d2, half_d2[over]])
+        self._start, self._end, self._beta, self._signed_half_d2 = start, end, beta, half_d2
+        self._in_range = float(np.abs(z).max()) <= radius
+        if not self._in_range:
+            d = np.sqrt(2.0 * np.abs(half_d2))
+            self._gamma = np.arccos(np.minimum(d / radius, 1.0))
+            self._signed_half_r2 = 0.5 * radius * radius * np.sign(half_d2)
+            # a line beyond the range (gamma = 0) has the density R^2/2 everywhere, and d^2/2 tan(0) = 0 anyway
+            self._signed_half_d2 = np.where(d < radius, half_d2, self._signed_half_r2)
+
+    def _spans(self, bearings: np.ndarray):
+        """Per bearing and edge: the bearing limited to the edge's span, the part of u beyond the
+        range (None where all is within it), and tan u (u limited to the range)."""
+        within = np.minimum(np.maximum(bearings[:, None], self._start), self._end)
+        if self._in_range:
+            return within, None, np.tan(within - self._beta)
+        u = wrap_angle(within - self._beta)   # in (-pi/2, pi/2) where the edge covers area
+        v = np.minimum(np.maximum(u, -self._gamma), self._gamma)
+        return within, u - v, np.tan(v)
+
+    def cumulative(self, bearings: np.ndarray) -> np.ndarray:
+        """G at ``bearings`` (an array in [-pi, pi], from the reference), in m2, up to a constant
+        common to all bearings: its differences are areas."""
+        _, beyond, tan = self._spans(bearings)
+        area = tan @ self._signed_half_d2
+        return area if beyond is None else area + beyond @ self._signed_half_r2
+
+    def density(self, bearings: np.ndarray) -> np.ndarray:
+        """g = dG/dphi at ``bearings`` (an array in [-pi, pi], from the reference), m2/rad."""
+        within, _, tan = self._spans(bearings)
+        return ((1.0 + tan * tan) * (within == bearings[:, None])) @ self._signed_half_d2
+
+    def sectors(self, directions, half_angle: float, slopes: bool = True):
+        """Areas within sectors of ``half_angle`` (at most pi/2) about ``directions`` (from the
+        reference), and unless ``slopes`` is False their derivatives with respect to the direction."""
+        c = np.asarray(directions, dtype=float)
+        n = len(c)
+        lo, hi = wrap_angle(c - half_angle), wrap_angle(c + half_angle)
+        area = self.cumulative(np.concatenate([lo, hi, _HALF_TURNS]))
+        behind = (area[-1] - area[-2]) * (lo > hi)   # a sector across the bearing pi holds G(pi) - G(-pi) more
+        inside = area[n:2 * n] - area[:n] + behind
+        if not slopes:
+            return inside
+        density = self.density(np.concatenate([lo, hi]))
+        return inside, density[n:] - density[:n]
+
+
+def polygon_ring(polygon) -> np.ndarray:
+    """The vertices of a polygon, shape (m, 2), as the complex ring :class:`AreaProfile` takes."""
+    xy = np.asarray(polygon, dtype=float)
+    ring = xy[:, 0] + 1j * xy[:, 1]
+    return np.concatenate([ring, ring[:1]])
 
 
 def sector_area(polygon: np.ndarray, eye, directions, half_angle: float, radius: float) -> np.ndarray:
@@ -66,90 +173,72 @@ def sector_area(polygon: np.ndarray, eye, directions, half_angle: float, radius:
     ndarray, shape (w,)
         The areas, exact for the polygon.
     """
-    directions = np.atleast_1d(np.asarray(directions, dtype=float))
-    return np.array([SectorAreas(polygon, eye, half_angle, radius, c)([c])[0] for c in directions])
+    profile = AreaProfile(polygon_ring(polygon), complex(eye[0], eye[1]), radius)
+    return profile.sectors(np.atleast_1d(directions), half_angle, slopes=False)
 
 
-class SectorAreas:
-    """The area of one polygon inside sectors of one apex, as a function of direction.
+class GazeSearch:
+    """The gaze of one sector half-angle that sees most of a polygon: A_max of eq. 5.
 
-    Everything that does not depend on the sector's direction is computed once here,
-    so that many directions cost little. Angles are measured from ``reference``;
-    every sector asked for must lie within ``reference +- pi`` (a gaze within
-    +-pi/2 of the heading, with a half-angle up to pi/2, always does).
-
-    Notes
-    -----
-    Each edge (p, q) adds, with the sign of its sweep seen from the eye, the area of
-    triangle (eye, p, q) inside the sector. On a ray at angle phi that triangle
-    reaches r(phi) = d / cos(phi - beta), d and beta the distance and direction of
-    the edge's line, so the area is the integral of min(r, R)^2 / 2 over the rays in
-    both the edge's sweep and the sector, whose antiderivative is
-    d^2/2 tan(u) where r < R and R^2/2 u beyond, u = phi - beta. A sweep across the
-    direction opposite to ``reference`` is split there once, so that no angle wraps
-    when the sectors are evaluated.
+    The sectors about a grid of directions in [-pi/2, pi/2] at most ``grid_step``
+    apart, and the sector of the driver's gaze, are evaluated in one call of
+    :meth:`AreaProfile.cumulative`, with the slopes of their areas (g at the far edge
+    less g at the near edge). The cubic through the values and slopes on both sides of
+    the best grid point peaks at the best direction, where the area is evaluated
+    exactly.
     """
 
-    def __init__(self, polygon: np.ndarray, eye, half_angle: float, radius: float, reference: float = 0.0):
-        p = np.asarray(polygon, dtype=float) - np.asarray(eye, dtype=float)
-        q = np.roll(p, -1, axis=0)
-        e = q - p
-        cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
-        angle_p = np.arctan2(p[:, 1], p[:, 0])
-        sweep = wrap_angle(np.arctan2(q[:, 1], q[:, 0]) - angle_p)
-        length2 = np.maximum(np.einsum("ij,ij->i", e, e), 1e-300)
-        foot = p - (np.einsum("ij,ij->i", p, e) / length2)[:, None] * e
-        d = np.abs(cross) / np.sqrt(length2)
-        # an edge on a line through the eye covers no area (and its sweep of +-pi is ambiguous)
-        sign = np.where(d > 1e-9 * (1.0 + np.sqrt(length2)), np.sign(sweep), 0.0)
-        sign = sign * (1.0 if np.sum(cross) >= 0.0 else -1.0)
-        start = wrap_angle(np.where(sweep >= 0.0, angle_p, angle_p + sweep) - reference)  # in [-pi, pi)
-        width = np.abs(sweep)
-        beta = np.arctan2(foot[:, 1], foot[:, 0]) - reference
-        u_start = wrap_angle(start - beta)  # in (-pi/2, pi/2) for every edge that covers area
-        over = start + width > math.pi  # split these at +pi; the rest restarts at -pi
-        self._start = np.concatenate([start, np.full(over.sum(), -math.pi)])
-        self._end = np.concatenate([np.minimum(start + width, math.pi), (start + width - 2.0 * math.pi)[over]])
-        self._u_start = np.concatenate([u_start, (u_start + (math.pi - start))[over]])
-        gamma = np.arccos(np.minimum(d / radius, 1.0))  # |u| beyond which the edge is out of range
-        self._gamma = np.concatenate([gamma, gamma[over]])
-        self._half_d2 = 0.5 * np.concatenate([d, d[over]]) ** 2
-        self._sign = np.concatenate([sign, sign[over]])
-        self._half_r2 = 0.5 * radius * radius
-        self._half_angle = half_angle
-        self._reference = reference
+    def __init__(self, half_angle: float, grid_step: float = GRID_STEP):
+        n = int(math.ceil(math.pi / grid_step))
+        self.half_angle = half_angle
+        self.grid = np.linspace(-0.5 * math.pi, 0.5 * math.pi, n + 1)
+        self._grid = self.grid.tolist()
+        self._step = self._grid[1] - self._grid[0]
+        self._lower, self._upper = self.grid - half_angle, self.grid + half_angle   # within [-pi, pi]
+        self._bearings = np.concatenate([self._lower, self._upper])
 
-    def _antiderivative(self, u):
-        clipped = np.minimum(np.maximum(u, -self._gamma), self._gamma)
-        return self._half_d2 * np.tan(clipped) + self._half_r2 * (u - clipped)
-
-    def __call__(self, directions) -> np.ndarray:
-        c = wrap_angle(np.asarray(directions, dtype=float).reshape(-1, 1) - self._reference)
-        lo = np.maximum(self._start, c - self._half_angle)
-        hi = np.minimum(self._end, c + self._half_angle)
-        width = np.maximum(hi - lo, 0.0)
-        u_lo = self._u_start + (lo - self._start)
-        return ((self._antiderivative(u_lo + width) - self._antiderivative(u_lo)) * self._sign).sum(axis=1)
+    def __call__(self, profile: AreaProfile, gaze: float) -> tuple[float, float, float]:
+        """(direction of A_max, A_max, area of the sector about ``gaze``), directions from the reference."""
+        m, h = len(self.grid), self.half_angle
+        gaze = (gaze + math.pi) % _TWO_PI - math.pi
+        lo, hi = (gaze - h + math.pi) % _TWO_PI - math.pi, (gaze + h + math.pi) % _TWO_PI - math.pi
+        area = profile.cumulative(np.concatenate([self._bearings, (lo, hi, -math.pi, math.pi)]))
+        seen = float(area[2 * m + 1] - area[2 * m]) + (float(area[-1] - area[-2]) if lo > hi else 0.0)
+        values = area[m:2 * m] - area[:m]
+        best = int(values.argmax())
+        found = self._grid[best], float(values[best]), seen
+        # the slopes at the best grid point and its neighbours: g at the far edge less g at the near edge
+        j = min(max(best, 1), m - 2)
+        density = profile.density(np.concatenate([self._lower[j - 1:j + 2], self._upper[j - 1:j + 2]]))
+        slopes = (density[3:] - density[:3]).tolist()   # at grid points j - 1, j, j + 1
+        left = best if slopes[best - j + 1] > 0.0 else best - 1   # the interval on the rising side of the peak
+        if not 0 <= left < m - 1:
+            return found
+        step = self._step
+        tau = _cubic_peak(float(values[left]), float(values[left + 1]), step * slopes[left - j + 1],
+                          step * slopes[left - j + 2])
+        if tau is None:
+            return found
+        direction = self._grid[left] + tau * step
+        ends = profile.cumulative(np.array([direction - h, direction + h]))
+        peak = float(ends[1] - ends[0])
+        return (direction, peak, seen) if peak > found[1] else found
 
 
-def _refine_maximum(f, grid: np.ndarray, values: np.ndarray):
-    """Maximum of ``f`` near the best of ``values = f(grid)``, by nested finer grids.
-
-    Each level evaluates ``_REFINE_POINTS`` + 1 points in one vectorized call over the
-    interval between the neighbours of the best point so far.
-    """
-    best = int(np.argmax(values))
-    x, fx = float(grid[best]), float(values[best])
-    step = float(grid[1] - grid[0])
-    lo_bound, hi_bound = float(grid[0]), float(grid[-1])
-    for _ in range(_REFINE_LEVELS):
-        fine = np.linspace(max(x - step, lo_bound), min(x + step, hi_bound), _REFINE_POINTS + 1)
-        fine_values = f(fine)
-        k = int(np.argmax(fine_values))
-        if fine_values[k] > fx:
-            x, fx = float(fine[k]), float(fine_values[k])
-        step = 2.0 * step / _REFINE_POINTS
-    return x, fx, step
+def _cubic_peak(f0: float, f1: float, m0: float, m1: float) -> float | None:
+    """Where in [0, 1] the cubic with values f0, f1 and slopes m0 > 0 > m1 (per unit interval) at 0 and 1
+    peaks; None when the slopes do not bracket a peak."""
+    if not (m0 > 0.0 > m1):
+        return None
+    # its derivative a t^2 + b t + c has c = m0 > 0 and a + b + c = m1 < 0: one root in (0, 1)
+    a = 6.0 * (f0 - f1) + 3.0 * (m0 + m1)
+    b = 6.0 * (f1 - f0) - 4.0 * m0 - 2.0 * m1
+    c = m0
+    if abs(a) <= 1e-12 * (abs(b) + abs(c)):
+        return -c / b
+    q = -0.5 * (b + math.copysign(math.sqrt(max(b * b - 4.0 * a * c, 0.0)), b))
+    roots = [r for r in (q / a, c / q if q != 0.0 else -1.0) if 0.0 <= r <= 1.0]
+    return roots[0] if roots else None
 
 
 def distraction_time_limit(speed: float, params: "InattentionParameters") -> float:
@@ -161,7 +250,7 @@ def distraction_time_limit(speed: float, params: "InattentionParameters") -> flo
     return math.inf
 
 
-@dataclass(frozen=True)
+@record
 class InattentionParameters:
     track: str = track_field()
     lane_width: float = lane_width_field()
@@ -176,7 +265,7 @@ class InattentionParameters:
     speed_slow: float = quantity(20.0 / 3.6, "m/s", "Speed below which no warning is raised (20 km/h)", low=0.0)
 
 
-@dataclass(frozen=True)
+@record
 class InattentionInputs:
     head_yaw: float = quantity(0.0, "rad", "Head yaw relative to the truck, left positive")
     x_rear: float = quantity(0.0, "m", "x of the rear-axle centre")
@@ -185,7 +274,7 @@ class InattentionInputs:
     u: float = quantity(0.0, "m/s", "Speed of the truck")
 
 
-@dataclass(frozen=True)
+@record
 class InattentionState:
     s: float | None        # arc length of the eye's closest point at the last step
     eyes_off_since: float | None  # time the gaze left the road, None while on it
@@ -194,7 +283,7 @@ class InattentionState:
     warning_count: int
 
 
-@dataclass(frozen=True)
+@record
 class InattentionOutputs:
     i_p: float = quantity(0.0, "1", "Inattention index of eq. 5")
     area: float = quantity(0.0, "m2", "A_i: visible road inside the vision sector")
@@ -220,9 +309,9 @@ class InattentionMonitor(Model):
     def __init__(self, params: InattentionParameters | None = None):
         super().__init__(params)
         self.path: Path = resolve_track(self.params.track)
+        self.corridor = Corridor(self.path, 0.5 * self.params.lane_width, CORRIDOR_DEVIATION)
+        self.gaze_search = GazeSearch(self.params.sector_half_angle)
         self._memo = (None, None)
-        n = int(round(math.pi / _GRID_STEP))
-        self._yaw_grid = np.linspace(-math.pi / 2, math.pi / 2, n + 1)
 
     def validate(self) -> list[str]:
         problems = super().validate()
@@ -234,24 +323,24 @@ class InattentionMonitor(Model):
         return InattentionState(None, None, 0.0, False, 0)
 
     def visible_road(self, eye, s_hint: float | None) -> tuple[np.ndarray, float]:
-        """The corridor polygon ahead of the eye, and the arc length where it starts."""
-        p = self.params
-        s_eye = self.path.closest_point(eye[0], eye[1], s_hint).s
-        return self.path.corridor(s_eye, p.visibility, 0.5 * p.lane_width, _CORRIDOR_SPACING), s_eye
+        """The corridor ahead of the eye as a complex ring (:meth:`Corridor.ring`), and the arc length
+        where it starts.
+
+        The ring starts at the cross-section through the eye's closest point, which the eye lies on
+        (unless it is before the start or beyond the end of the road): the eye is then made a vertex
+        of that side, so that its two edges there, on lines through the eye, add nothing and span no
+        bearing (not even the one behind the truck, which would need splitting)."""
+        closest = self.path.closest_point(eye[0], eye[1], s_hint)
+        along = (eye[0] - closest.x) * math.cos(closest.heading) + (eye[1] - closest.y) * math.sin(closest.heading)
+        apex = complex(eye[0], eye[1]) if abs(along) < _ON_CROSS_SECTION else None
+        return self.corridor.ring(closest.s, self.params.visibility, apex), closest.s
 
     def areas(self, eye, theta: float, head_yaw: float, s_hint: float | None = None):
         """(A_i, A_max, yaw of A_max, arc length of the eye) for one gaze."""
         p = self.params
-        polygon, s_eye = self.visible_road(eye, s_hint)
-
-        sector = SectorAreas(polygon, eye, p.sector_half_angle, p.sector_range, theta)
-
-        def area(yaws):
-            return sector(theta + np.asarray(yaws))
-
-        values = area(np.append(self._yaw_grid, head_yaw))
-        a_i, values = float(values[-1]), values[:-1]
-        best_yaw, a_max, _ = _refine_maximum(area, self._yaw_grid, values)
+        ring, s_eye = self.visible_road(eye, s_hint)
+        profile = AreaProfile(ring, complex(eye[0], eye[1]), p.sector_range, theta)
+        best_yaw, a_max, a_i = self.gaze_search(profile, head_yaw)
         return a_i, max(a_max, a_i), best_yaw, s_eye
 
     def _sight(self, state: InattentionState, inputs: InattentionInputs):

@@ -1,7 +1,7 @@
 """The shape every subsystem of the core shares, and the helpers that describe it.
 
 A subsystem (the truck, the controller, ...) is a :class:`Model`: frozen dataclasses
-for its ``Parameters``, ``Inputs``, ``Outputs`` and ``State``, and three pure methods
+(:func:`record`) for its ``Parameters``, ``Inputs``, ``Outputs`` and ``State``, and three pure methods
 
 - ``initial_state()``                 the state at the start time,
 - ``outputs(state, inputs)``          the outputs at a communication point,
@@ -31,6 +31,7 @@ from typing import Any, ClassVar, Mapping
 
 __all__ = [
     "Model",
+    "record",
     "InputError",
     "quantity",
     "value_kind",
@@ -67,6 +68,30 @@ _KINDS = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
 
 class InputError(ValueError):
     """A parameter value, track or trace file that the models cannot use; the message names it."""
+
+
+def record(cls: type) -> type:
+    """``dataclass(frozen=True)`` with a constructor as cheap as a plain class's.
+
+    A frozen dataclass sets every field through ``object.__setattr__``, which makes
+    building one four times slower than building a plain object; the inputs, outputs
+    and states of the models are built several times per macro step, so a record's
+    ``__init__`` fills the instance's ``__dict__`` at once instead. Everything else
+    (immutability, equality, hashing, ``dataclasses.fields``) is the dataclass's own.
+    """
+    cls = dataclasses.dataclass(frozen=True)(cls)
+    fields = dataclasses.fields(cls)
+    if any(f.default_factory is not dataclasses.MISSING for f in fields):
+        raise TypeError(f"{cls.__name__}: a record's fields take plain defaults, not default_factory")
+    defaults = {f"_default_{f.name}": f.default for f in fields if f.default is not dataclasses.MISSING}
+    arguments = ", ".join(f"{f.name}=_default_{f.name}" if f"_default_{f.name}" in defaults else f.name
+                          for f in fields)
+    body = "".join(f"    d[{f.name!r}] = {f.name}\n" for f in fields)
+    namespace = dict(defaults)
+    exec(f"def __init__(self, {arguments}):\n    d = self.__dict__\n{body}", namespace)
+    namespace["__init__"].__qualname__ = f"{cls.__qualname__}.__init__"
+    cls.__init__ = namespace["__init__"]
+    return cls
 
 
 def value_kind(value: Any) -> str:

@@ -8,14 +8,14 @@ track or of a road that passes near itself.
 """
 from __future__ import annotations
 
+import bisect
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from .model import InputError
+from .model import InputError, record
 
-__all__ = ["Path", "PathPoint", "TrackingErrors", "curvature_eq4", "wrap_angle", "tracking_errors"]
+__all__ = ["Path", "Corridor", "PathPoint", "TrackingErrors", "curvature_eq4", "wrap_angle", "tracking_errors"]
 
 MAX_COORDINATE = 1e9  # m: beyond, the squares and cubes of eq. 4 leave the range of doubles
 
@@ -23,10 +23,14 @@ MAX_COORDINATE = 1e9  # m: beyond, the squares and cubes of eq. 4 leave the rang
 SEARCH_BEHIND = 10.0
 SEARCH_AHEAD = 40.0
 
+_TWO_PI = 2.0 * math.pi
+
 
 def wrap_angle(angle):
-    """Angle (or array of angles) wrapped into [-pi, pi)."""
-    return (np.asarray(angle) + math.pi) % (2.0 * math.pi) - math.pi
+    """Angle (or array of angles) wrapped into [-pi, pi); a float stays a float."""
+    if isinstance(angle, float):
+        return (angle + math.pi) % _TWO_PI - math.pi
+    return (np.asarray(angle) + math.pi) % _TWO_PI - math.pi
 
 
 def curvature_eq4(points: np.ndarray, closed: bool = False) -> np.ndarray:
@@ -53,7 +57,7 @@ def curvature_eq4(points: np.ndarray, closed: bool = False) -> np.ndarray:
     return kappa
 
 
-@dataclass(frozen=True)
+@record
 class PathPoint:
     """A point on the path: arc length, position, tangent heading and curvature."""
 
@@ -64,7 +68,7 @@ class PathPoint:
     curvature: float
 
 
-@dataclass(frozen=True)
+@record
 class TrackingErrors:
     """The errors of Fig. 6 between the truck's point h and the closest point h_d."""
 
@@ -126,9 +130,14 @@ class Path:
         self._heading = heading
         self._curv_ext = curvature
         self._vertices = vertices
-        self._s_two_turns = np.concatenate([self.s, self.s[1:] + self.length]) if closed else self.s
         for array in (self.points, self.s, self.curvature, self._heading, self._seg, self._seg_len):
             array.setflags(write=False)
+        # the same as plain floats, for the work of one step on one point: indexing numpy
+        # arrays element by element costs more than the arithmetic done with the elements
+        self._xs, self._ys = vertices[:, 0].tolist(), vertices[:, 1].tolist()
+        self._dxs, self._dys = seg[:, 0].tolist(), seg[:, 1].tolist()
+        self._lengths, self._squared_lengths = seg_len.tolist(), (seg_len ** 2).tolist()
+        self._arcs, self._headings, self._curvatures = self.s.tolist(), heading.tolist(), curvature.tolist()
 
     @property
     def n_segments(self) -> int:
@@ -139,6 +148,8 @@ class Path:
         return f"Path({self.name!r}, {len(self.points)} points, {kind}, {self.length:.1f} m)"
 
     def _wrap_s(self, s):
+        if isinstance(s, float):
+            return s % self.length if self.closed else min(max(s, 0.0), self.length)
         return np.mod(s, self.length) if self.closed else np.clip(s, 0.0, self.length)
 
     def sample(self, s):
@@ -156,64 +167,155 @@ class Path:
         curvature = self._curv_ext[i] + t * (self._curv_ext[i + 1] - self._curv_ext[i])
         return x, y, heading, curvature
 
-    def point_at(self, s: float) -> PathPoint:
-        """The :class:`PathPoint` at arc length ``s``."""
-        x, y, heading, curvature = self.sample(s)
-        return PathPoint(float(self._wrap_s(s)), float(x), float(y), float(wrap_angle(heading)), float(curvature))
+    def segment_at(self, s: float) -> int:
+        """Index of the segment that arc length ``s`` (wrapped or clipped onto the path) lies on."""
+        s = self._wrap_s(float(s))
+        return min(max(bisect.bisect_right(self._arcs, s) - 1, 0), self.n_segments - 1)
 
-    def _candidate_segments(self, s_hint: float | None) -> np.ndarray:
-        if s_hint is None:
-            return np.arange(self.n_segments)
-        lo, span = s_hint - SEARCH_BEHIND, SEARCH_BEHIND + SEARCH_AHEAD
-        if self.closed:
-            if span >= self.length:
-                return np.arange(self.n_segments)
-            lo = lo % self.length
-            i0 = int(np.searchsorted(self._s_two_turns, lo, side="right")) - 1
-            i1 = int(np.searchsorted(self._s_two_turns, lo + span, side="left"))
-            return np.arange(i0, i1) % self.n_segments
-        i0 = max(int(np.searchsorted(self.s, lo, side="right")) - 1, 0)
-        i1 = min(int(np.searchsorted(self.s, lo + span, side="left")), self.n_segments)
-        return np.arange(min(i0, i1 - 1), i1)
+    def point_at(self, s: float) -> PathPoint:
+        """The :class:`PathPoint` at arc length ``s`` (wrapped or clipped as in :meth:`sample`)."""
+        s = self._wrap_s(float(s))
+        i = self.segment_at(s)
+        return self._point_on(i, (s - self._arcs[i]) / self._lengths[i])
+
+    def _point_on(self, i: int, t: float) -> PathPoint:
+        """The point at parameter ``t`` in [0, 1] of segment ``i``."""
+        s = self._arcs[i] + t * self._lengths[i]
+        heading, curvature = self._headings, self._curvatures
+        return PathPoint(s if s < self.length or not self.closed else s - self.length,
+                         self._xs[i] + t * self._dxs[i], self._ys[i] + t * self._dys[i],
+                         (heading[i] + t * (heading[i + 1] - heading[i]) + math.pi) % _TWO_PI - math.pi,
+                         curvature[i] + t * (curvature[i + 1] - curvature[i]))
 
     def closest_point(self, x: float, y: float, s_hint: float | None = None) -> PathPoint:
         """The point of the path closest to (x, y).
 
-        With ``s_hint`` (the arc length found at the previous step) only the segments
-        from ``SEARCH_BEHIND`` metres before it to ``SEARCH_AHEAD`` metres after it are
-        searched; without it, the whole path.
+        With ``s_hint`` (the arc length found at the previous step) the search follows
+        progress: from the segment at ``s_hint`` it walks along the path, forward or
+        back, as long as the distance decreases, but not beyond ``SEARCH_BEHIND``
+        metres before it and ``SEARCH_AHEAD`` metres after it. Without it, the whole
+        path is searched.
         """
-        idx = self._candidate_segments(s_hint)
-        px = x - self._vertices[idx, 0]
-        py = y - self._vertices[idx, 1]
-        dx, dy = self._seg[idx, 0], self._seg[idx, 1]
-        t = np.clip((px * dx + py * dy) / (self._seg_len[idx] ** 2), 0.0, 1.0)
-        dist2 = (px - t * dx) ** 2 + (py - t * dy) ** 2
-        k = int(np.argmin(dist2))
-        i, tk = int(idx[k]), float(t[k])
-        s = float(self.s[i] + tk * self._seg_len[i])
-        heading = self._heading[i] + tk * (self._heading[i + 1] - self._heading[i])
-        curvature = self._curv_ext[i] + tk * (self._curv_ext[i + 1] - self._curv_ext[i])
-        return PathPoint(s if s < self.length or not self.closed else s - self.length,
-                         float(self._vertices[i, 0] + tk * dx[k]), float(self._vertices[i, 1] + tk * dy[k]),
-                         float(wrap_angle(heading)), float(curvature))
+        if s_hint is None:
+            return self._closest_of_all(x, y)
+        n, lengths = self.n_segments, self._lengths
+        i = self.segment_at(s_hint)
+        s_hint = self._wrap_s(float(s_hint))
+        project = self._project
+        d, t = project(i, x, y)
+        if t >= 1.0:
+            reach = self._arcs[i + 1] - s_hint   # from the hint to the start of the next segment
+            while reach < SEARCH_AHEAD and (i + 1 < n or self.closed):
+                j = i + 1 if i + 1 < n else 0
+                d_next, t_next = project(j, x, y)
+                if d_next > d:
+                    break
+                i, d, t = j, d_next, t_next
+                reach += lengths[j]
+                if t < 1.0:
+                    break
+        elif t <= 0.0:
+            reach = s_hint - self._arcs[i]       # from the end of the previous segment to the hint
+            while reach < SEARCH_BEHIND and (i > 0 or self.closed):
+                j = i - 1 if i > 0 else n - 1
+                d_prev, t_prev = project(j, x, y)
+                if d_prev > d:
+                    break
+                i, d, t = j, d_prev, t_prev
+                reach += lengths[j]
+                if t > 0.0:
+                    break
+        return self._point_on(i, t)
 
-    def corridor(self, s_start: float, length: float, half_width: float, spacing: float = 1.0) -> np.ndarray:
-        """Outline of the lane corridor from ``s_start`` over ``length`` metres of path.
+    def _project(self, i: int, x: float, y: float) -> tuple[float, float]:
+        """(squared distance, parameter in [0, 1]) of the point of segment ``i`` closest to (x, y)."""
+        px, py, dx, dy = x - self._xs[i], y - self._ys[i], self._dxs[i], self._dys[i]
+        t = (px * dx + py * dy) / self._squared_lengths[i]
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        ex, ey = px - t * dx, py - t * dy
+        return ex * ex + ey * ey, t
 
-        Returns the polygon vertices, shape (m, 2), counter-clockwise: the left edge
-        forward, then the right edge backward. Edges are chords of the lane edges at
-        about ``spacing`` metres.
-        """
-        if not self.closed:
-            length = min(length, self.length - s_start)
-        n = max(int(math.ceil(length / spacing)), 1) + 1
-        s = s_start + np.linspace(0.0, max(length, 1e-6), n)
-        x, y, heading, _ = self.sample(s)
-        nx, ny = -np.sin(heading) * half_width, np.cos(heading) * half_width
-        left = np.column_stack([x + nx, y + ny])
-        right = np.column_stack([x - nx, y - ny])
-        return np.vstack([left, right[::-1]])
+    def _closest_of_all(self, x: float, y: float) -> PathPoint:
+        px = x - self._vertices[:-1, 0]
+        py = y - self._vertices[:-1, 1]
+        dx, dy = self._seg[:, 0], self._seg[:, 1]
+        t = np.clip((px * dx + py * dy) / (self._seg_len ** 2), 0.0, 1.0)
+        k = int(np.argmin((px - t * dx) ** 2 + (py - t * dy) ** 2))
+        return self._point_on(k, float(t[k]))
+
+    def headings(self) -> np.ndarray:
+        """Tangent heading at every point (and, for a closed path, at the closing point), unwrapped."""
+        return self._heading
+
+
+class Corridor:
+    """The lane corridor of a path: polygons of its edges between two arc lengths.
+
+    The lane's edges run ``half_width`` left and right of the path. A polygon's vertices
+    are the edges' points at its two ends and at fixed arc lengths between (knots),
+    chosen once so that each chord between two knots departs from the curved edge by
+    about ``deviation`` at most: on a road of curvature k, chords of length
+    sqrt(8 deviation / k) (sagitta L^2 k / 8); on a straight there are none.
+
+    Parameters
+    ----------
+    path : Path
+    half_width : float
+        Half the lane width, m.
+    deviation : float
+        Largest distance between a chord and the edge it stands for, m.
+    """
+
+    def __init__(self, path: Path, half_width: float, deviation: float = 0.01):
+        self.path = path
+        self.half_width = half_width
+        heading = path.headings()
+        arcs = path.s
+        # sum of sqrt(k ds^2 / (8 deviation)) over the segments: one per chord of that sagitta
+        chords = np.concatenate([[0.0], np.cumsum(np.sqrt(np.abs(np.diff(heading)) * np.diff(arcs) / (8.0 * deviation)))])
+        knots = np.flatnonzero(np.diff(np.floor(chords)) > 0) + 1
+        knots = knots[(knots > 0) & (knots < len(arcs) - 1)]
+        points = np.vstack([path.points, path.points[:1]]) if path.closed else path.points
+        s, xy, h = arcs[knots], points[knots], heading[knots]
+        if path.closed:  # two turns, for corridors across the closing point
+            s, xy, h = (np.concatenate([s, [path.length], s + path.length]), np.vstack([xy, points[:1], xy]),
+                        np.concatenate([h, [heading[0]], h]))
+        centre, normal = xy[:, 0] + 1j * xy[:, 1], 1j * half_width * np.exp(1j * h)
+        self._knots = s.tolist()
+        self._left = centre + normal
+        self._right = (centre - normal)[::-1]
+
+    def ring(self, s_start: float, length: float, apex: complex | None = None) -> np.ndarray:
+        """The corridor from ``s_start`` over ``length`` metres of path (at most to the end of an open
+        path, at most one turn of a closed one) as complex vertices x + iy: the left edge forward,
+        the right edge backward, ``apex`` if given (a point on the start's cross-section, such as
+        the eye whose closest point is ``s_start``), and the first vertex again."""
+        path = self.path
+        if path.closed:
+            s_start = s_start % path.length
+            s_end = s_start + min(length, path.length * (1.0 - 1e-9))
+        else:
+            s_start = min(max(s_start, 0.0), path.length)
+            s_end = min(s_start + max(length, 0.0), path.length)
+        first = bisect.bisect_right(self._knots, s_start)
+        last = bisect.bisect_left(self._knots, s_end)
+        left_start, right_start = self._edge_points(s_start)
+        left_end, right_end = self._edge_points(s_end)
+        n = len(self._knots)
+        closing = (right_start, left_start) if apex is None else (right_start, apex, left_start)
+        return np.concatenate([(left_start,), self._left[first:last], (left_end, right_end),
+                               self._right[n - last:n - first], closing])
+
+    def polygon(self, s_start: float, length: float) -> np.ndarray:
+        """The vertices of :meth:`ring` as an array of shape (m, 2), without the repeated first one."""
+        ring = self.ring(s_start, length)[:-1]
+        return np.column_stack([ring.real, ring.imag])
+
+    def _edge_points(self, s: float) -> tuple[complex, complex]:
+        p = self.path.point_at(s)
+        centre = complex(p.x, p.y)
+        normal = 1j * self.half_width * complex(math.cos(p.heading), math.sin(p.heading))
+        return centre + normal, centre - normal
 
 
 def tracking_errors(path: Path, x: float, y: float, theta: float, s_hint: float | None = None) -> TrackingErrors:

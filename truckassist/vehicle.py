@@ -15,11 +15,10 @@ closed form and the integration stays exact.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from .model import Model, clamp, quantity
+from .model import Model, clamp, quantity, record
 
 __all__ = ["TruckParameters", "Truck", "jacobian", "jacobian_inverse", "advance_on_arc", "point_ahead",
            "curvature_of_wheel_angle", "wheel_angle_of_curvature", "wheelbase_field", "point_of_interest_field",
@@ -55,7 +54,7 @@ def eye_offset_field():
     return quantity(4.0, "m", "Driver's eye ahead of the rear axle (cab-over tractor)", low=-5.0, high=20.0)
 
 
-@dataclass(frozen=True)
+@record
 class TruckParameters:
     wheelbase: float = wheelbase_field()
     a: float = point_of_interest_field()
@@ -76,10 +75,18 @@ def jacobian(theta: float, a: float) -> np.ndarray:
     return np.array([[c, -a * s], [s, a * c]])
 
 
-def jacobian_inverse(theta: float, a: float) -> np.ndarray:
-    """J(theta)^-1, which exists for every a > 0 (det J = a)."""
+def speeds_for_velocity(theta: float, a: float, vx: float, vy: float) -> tuple[float, float]:
+    """(u, omega) = J(theta)^-1 (vx, vy): the speeds that move h with velocity (vx, vy).
+
+    J^-1 exists for every a > 0 (det J = a). Plain floats: the controller calls this every step.
+    """
     c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, s], [-s / a, c / a]])
+    return c * vx + s * vy, (c * vy - s * vx) / a
+
+
+def jacobian_inverse(theta: float, a: float) -> np.ndarray:
+    """J(theta)^-1 as a matrix: its columns are :func:`speeds_for_velocity` of the unit velocities."""
+    return np.column_stack([speeds_for_velocity(theta, a, 1.0, 0.0), speeds_for_velocity(theta, a, 0.0, 1.0)])
 
 
 def point_ahead(x_rear: float, y_rear: float, theta: float, distance: float) -> tuple[float, float]:
@@ -115,13 +122,13 @@ def advance_on_arc(x: float, y: float, theta: float, distance: float, curvature:
     return x + chord * math.cos(mean), y + chord * math.sin(mean), theta + turn
 
 
-@dataclass(frozen=True)
+@record
 class TruckInputs:
     u_cmd: float = quantity(0.0, "m/s", "Commanded speed u of v_ref")
     omega_cmd: float = quantity(0.0, "rad/s", "Commanded yaw rate omega of v_ref")
 
 
-@dataclass(frozen=True)
+@record
 class TruckState:
     x_rear: float
     y_rear: float
@@ -130,7 +137,7 @@ class TruckState:
     curvature: float
 
 
-@dataclass(frozen=True)
+@record
 class TruckOutputs:
     x: float = quantity(0.0, "m", "x of the point of interest h")
     y: float = quantity(0.0, "m", "y of the point of interest h")

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from truckassist.inattention import (InattentionInputs, InattentionMonitor, InattentionParameters,
-                                     SectorAreas, sector_area)
+from truckassist.inattention import (AreaProfile, GazeSearch, InattentionInputs, InattentionMonitor,
+                                     InattentionParameters, polygon_ring, sector_area)
 from truckassist.tracks import BUILTIN_TRACKS
 from truckassist.vehicle import point_ahead
 
@@ -43,10 +43,20 @@ def test_sector_area_of_a_polygon_inside_the_sector_is_its_area():
     assert sector_area(square[::-1], (0.0, 0.0), [0.0], 0.5, 100.0)[0] == pytest.approx(4.0, rel=1e-12)
 
 
-def test_sector_area_of_a_disk_sector():
+@pytest.mark.parametrize("direction", [0.0, 1.0, -2.0, math.pi - 0.1])
+def test_sector_area_of_a_disk_sector(direction):
     big = np.array([[-300, -300], [300, -300], [300, 300], [-300, 300]], float)
-    area = SectorAreas(big, (0.0, 0.0), math.radians(30.0), 50.0)([0.0, 1.0, -2.0])
-    assert area == pytest.approx([50.0**2 * math.radians(30.0)] * 3, rel=1e-12)
+    area = sector_area(big, (0.0, 0.0), [direction], math.radians(30.0), 50.0)
+    assert area == pytest.approx([50.0**2 * math.radians(30.0)], rel=1e-12)
+
+
+@pytest.mark.parametrize("direction", [0.3, 2.0, -1.0, 3.1])
+def test_area_slopes_are_the_derivative_of_the_areas(direction):
+    profile = AreaProfile(polygon_ring(PENTAGON), complex(2.0, 1.0), 7.0)
+    area, slope = profile.sectors([direction], 0.6)
+    h = 1e-6
+    ahead, behind = (profile.sectors([direction + d], 0.6, slopes=False)[0] for d in (h, -h))
+    assert slope[0] == pytest.approx((ahead - behind) / (2 * h), rel=1e-6, abs=1e-9)
 
 
 def pose_on(monitor, s):
@@ -83,26 +93,59 @@ def test_in_a_curve_the_attentive_gaze_is_into_the_curve():
     assert out.attentive_yaw > 0.0  # into the (left) curve
     # the gaze it names sees more road than gazes 10 deg to either side, by an independent raster count
     eye = point_ahead(x, y, theta, monitor.params.eye_offset)
-    polygon, _ = monitor.visible_road(eye, None)
+    polygon = monitor.corridor.polygon(monitor.visible_road(eye, None)[1], monitor.params.visibility)
     half, reach = monitor.params.sector_half_angle, monitor.params.sector_range
     seen = {d: raster_area(polygon, eye, theta + out.attentive_yaw + math.radians(d), half, reach) for d in (-10, 0, 10)}
     assert seen[0] > seen[-10] and seen[0] > seen[10]
 
 
-@pytest.mark.parametrize("track", list(BUILTIN_TRACKS))
-@pytest.mark.parametrize("s", [60.0, 230.0, 420.0])
-def test_area_max_against_brute_force(track, s):
-    monitor = InattentionMonitor(InattentionParameters(track=track))
-    x, y, theta = pose_on(monitor, s)
+def road_areas(monitor, eye, theta, s_eye, yaws, step=0.05, bins_per_degree=50):
+    """Areas of the visible road within the sectors about ``theta + yaws``, independently of the
+    polygon and of its closed form: the curved lane corridor ahead of the eye (along the path's
+    normals, the path's own sampling) cut into cells of ``step`` x ``step`` m in road coordinates,
+    each of area ds dn (1 - n curvature), summed into bins of bearing from the eye."""
+    p = monitor.params
+    w = 0.5 * p.lane_width
+    path = monitor.path
+    length = min(p.visibility, path.length - s_eye) if not path.closed else p.visibility
+    s = s_eye + (np.arange(int(round(length / step))) + 0.5) * step
+    n = -w + (np.arange(int(round(2 * w / step))) + 0.5) * (2 * w / round(2 * w / step))
+    x, y, heading, _ = path.sample(s)
+    curvature = np.gradient(np.unwrap(heading), s)
+    px = x[:, None] - np.sin(heading)[:, None] * n
+    py = y[:, None] + np.cos(heading)[:, None] * n
+    cell = step * (2 * w / len(n)) * (1.0 - n[None, :] * curvature[:, None])
+    dx, dy = px - eye[0], py - eye[1]
+    cell = np.where(dx * dx + dy * dy <= p.sector_range ** 2, cell, 0.0)
+    bearing = (np.arctan2(dy, dx) - theta + math.pi) % (2 * math.pi) - math.pi
+    edges = np.radians(np.arange(-180.0, 180.0 + 1e-9, 1.0 / bins_per_degree))
+    cumulative = np.concatenate([[0.0], np.cumsum(np.histogram(bearing, edges, weights=cell)[0])])
+
+    def upto(phi):  # the cells' area at bearings below phi, phi in [-pi, pi]
+        return np.interp(phi, edges, cumulative)
+
+    lo, hi = yaws - p.sector_half_angle, yaws + p.sector_half_angle   # within [-3 pi/2, 3 pi/2]
+    turn = 2 * math.pi
+    return (upto(np.minimum(hi, math.pi)) - upto(np.maximum(lo, -math.pi))
+            + np.where(hi > math.pi, upto(hi - turn), 0.0) + np.where(lo < -math.pi, cumulative[-1] - upto(lo + turn), 0.0))
+
+
+POSES = [(track, where, yaw, visibility) for track in BUILTIN_TRACKS for where in (0.1, 0.45, 0.8)
+         for yaw, visibility in ((0.0, 150.0), (0.6, 60.0), (-1.2, 150.0))]
+
+
+@pytest.mark.parametrize("track, where, yaw, visibility", POSES)
+def test_areas_against_an_independent_fine_evaluation_of_the_road(track, where, yaw, visibility):
+    monitor = InattentionMonitor(InattentionParameters(track=track, visibility=visibility))
+    x, y, theta = pose_on(monitor, where * monitor.path.length)
+    theta += 0.05   # not exactly along the road
     eye = point_ahead(x, y, theta, monitor.params.eye_offset)
-    a_i, a_max, _, _ = monitor.areas(eye, theta, 0.0)
-    polygon, _ = monitor.visible_road(eye, None)
-    yaws = np.radians(np.arange(-90.0, 90.0 + 1e-9, 0.01))
-    brute = SectorAreas(polygon, eye, monitor.params.sector_half_angle, monitor.params.sector_range, theta)(theta + yaws)
-    assert a_max == pytest.approx(brute.max(), rel=1e-3)
-    # the area at head yaw 0 against an independent raster count of polygon and sector
-    assert a_i == pytest.approx(raster_area(polygon, eye, theta, monitor.params.sector_half_angle,
-                                            monitor.params.sector_range), rel=0.02)
+    a_i, a_max, best_yaw, s_eye = monitor.areas(eye, theta, yaw)
+    yaws = np.radians(np.arange(-90.0, 90.0 + 1e-9, 0.02))
+    fine = road_areas(monitor, eye, theta, s_eye, np.append(yaws, yaw))
+    assert a_max == pytest.approx(fine[:-1].max(), abs=2.5e-3 * fine.max())    # 0.25 % of A_max, of the 1 % stated
+    assert a_i == pytest.approx(fine[-1], abs=2.5e-3 * fine.max())
+    assert road_areas(monitor, eye, theta, s_eye, np.array([best_yaw]))[0] == pytest.approx(a_max, abs=2.5e-3 * a_max)
 
 
 def run_gaze(monitor, yaws, speed, dt=0.02):

@@ -1,0 +1,170 @@
+"""Benchmark: what one macro step of the main job costs, and where the time goes.
+
+Run with ``./dev python benchmarks/step_cost.py [--repeats 3] [--stop-time 20]``.
+
+In one run of this script, side by side and alternating (the machine is shared and
+noisy: the ratios measured together are what counts, not the absolute numbers):
+
+- the plain Python loop over the core models (:func:`truckapp.system.simulate_system`);
+- the co-simulation of the five FMUs of ``ssp_models/day_assisted.ssd``, without and
+  with recording every output;
+- per FMU, the microseconds per step spent in fmi2DoStep, in getting its outputs and in
+  setting its inputs (timed around the engine's calls, which adds about 0.2 us to each);
+
+then, once each, the main job's real-time factor and peak memory (one 120 s run of
+day_assisted with results, in a fresh process, as ``python -m orchestrator run`` does
+it) and the runs per minute of a sweep with 1 and 2 workers. Medians of the repeats.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from orchestrator.execution import Execution, RunConfig  # noqa: E402
+from orchestrator.instance import FmuInstance  # noqa: E402
+from orchestrator.observer import Recorder  # noqa: E402
+from orchestrator.ssp import read_system  # noqa: E402
+from truckapp.build import build_fmus  # noqa: E402
+from truckapp.system import SCENARIOS, simulate_system  # noqa: E402
+from truckapp.systems import SSP_MODELS  # noqa: E402
+
+from sweep_throughput import sweep_rate  # noqa: E402
+
+SYSTEM = SSP_MODELS / "day_assisted.ssd"
+TIMED_CALLS = {"do_step": "doStep", "get_outputs": "get outputs", "set_inputs": "set inputs"}
+
+
+def plain_loop(stop: float) -> float:
+    """Seconds per macro step of the plain loop."""
+    scenario = SCENARIOS["day_assisted"]
+    started = time.perf_counter()
+    simulate_system(scenario.config, stop, scenario.step)
+    return (time.perf_counter() - started) / round(stop / scenario.step)
+
+
+class CoSimulation:
+    """One prepared execution of day_assisted, run again and again (instances reset between runs)."""
+
+    def __init__(self, stop: float):
+        self.execution = Execution(read_system(SYSTEM), RunConfig(stop_time=stop))
+        self.execution.run([Recorder()], keep=True)   # instantiate with every output exchanged
+        self.execution.run([], keep=True)
+
+    def seconds_per_step(self, record: bool) -> float:
+        observers = [Recorder()] if record else []
+        started = time.perf_counter()
+        steps = self.execution.run(observers, keep=True)
+        return (time.perf_counter() - started) / steps
+
+    def call_costs(self) -> dict[str, dict[str, float]]:
+        """Seconds per macro step in each timed call, per instance (a run with every output recorded)."""
+        spent: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
+        originals = {name: getattr(FmuInstance, name) for name in TIMED_CALLS}
+
+        def timed(name, original):
+            def call(instance, *args):
+                started = time.perf_counter()
+                try:
+                    return original(instance, *args)
+                finally:
+                    spent[instance.name][name] += time.perf_counter() - started
+            return call
+
+        for name, original in originals.items():
+            setattr(FmuInstance, name, timed(name, original))
+        try:
+            steps = self.execution.run([Recorder()], keep=True)
+        finally:
+            for name, original in originals.items():
+                setattr(FmuInstance, name, original)
+        return {instance: {name: total / steps for name, total in calls.items()} for instance, calls in spent.items()}
+
+    def close(self):
+        self.execution.close()
+
+
+def main_job_run() -> tuple[float, float, float]:
+    """(real-time factor of the whole process, of its steps alone, peak RSS in MB) of one 120 s run."""
+    script = (
+        "import resource, sys, time\n"
+        "from orchestrator.cli import main\n"
+        "started = time.perf_counter()\n"
+        "code = main(sys.argv[1:])\n"
+        "wall = time.perf_counter() - started\n"
+        "print(wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)\n"
+        "sys.exit(code)\n")
+    with tempfile.TemporaryDirectory() as out:
+        started = time.perf_counter()
+        done = subprocess.run([sys.executable, "-c", script, "run", str(SYSTEM), "--stop-time", "120", "--out", out,
+                               ], cwd=ROOT, capture_output=True, text=True)
+        process_wall = time.perf_counter() - started
+    if done.returncode != 0:
+        raise SystemExit(f"main-job run failed: {done.stderr.strip().splitlines()[-1:]}")
+    wall, rss = map(float, done.stdout.split()[-2:])
+    return 120.0 / process_wall, 120.0 / wall, rss
+
+
+def median(values) -> float:
+    return statistics.median(values)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3, help="repeats of each measurement (default 3)")
+    parser.add_argument("--stop-time", type=float, default=20.0, help="simulated seconds per timed run (default 20)")
+    parser.add_argument("--sweep-runs", type=int, default=16, help="runs of each sweep (default 16; 0: no sweep)")
+    args = parser.parse_args()
+    build_fmus()
+    cosim = CoSimulation(args.stop_time)
+    loop, bare, recorded = [], [], []
+    calls: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for _ in range(args.repeats):
+        loop.append(plain_loop(args.stop_time))
+        bare.append(cosim.seconds_per_step(record=False))
+        recorded.append(cosim.seconds_per_step(record=True))
+        for instance, costs in cosim.call_costs().items():
+            for name, cost in costs.items():
+                calls[instance][name].append(cost)
+    cosim.close()
+
+    us = 1e6
+    print(f"day_assisted, {args.stop_time:g} s simulated at T0 = {SCENARIOS['day_assisted'].step:g} s, "
+          f"medians of {args.repeats} alternating repeats")
+    print()
+    print("| what | us per macro step | ratio to the plain loop |")
+    print("|---|---|---|")
+    for label, values in (("plain loop over the core", loop), ("co-simulation, no recording", bare),
+                          ("co-simulation, every output recorded", recorded)):
+        print(f"| {label} | {us * median(values):.0f} | {median(values) / median(loop):.2f} |")
+    print()
+    print("| FMU | " + " | ".join(TIMED_CALLS.values()) + " | total |")
+    print("|---|" + "---|" * (len(TIMED_CALLS) + 1))
+    for instance, costs in sorted(calls.items(), key=lambda item: -sum(median(v) for v in item[1].values())):
+        cells = [us * median(costs[name]) for name in TIMED_CALLS]
+        print(f"| {instance} | " + " | ".join(f"{c:.0f} us" for c in cells) + f" | {sum(cells):.0f} us |")
+    print()
+    process, steps, rss = main_job_run()
+    print(f"main job (day_assisted, 120 s, results written): {process:.0f} times real time for the whole process, "
+          f"{steps:.0f} times for the run itself; peak RSS {rss:.0f} MB")
+    if args.sweep_runs:
+        rates = {1: [], 2: []}
+        for _ in range(args.repeats):
+            for workers in (1, 2):
+                rates[workers].append(sweep_rate(args.sweep_runs, workers, args.stop_time))
+        print(f"sweep of {args.sweep_runs} runs x {args.stop_time:g} s: {median(rates[1]):.1f} runs per minute with "
+              f"1 worker, {median(rates[2]):.1f} with 2 ({median(rates[2]) / median(rates[1]):.2f} times)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
