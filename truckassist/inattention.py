@@ -9,16 +9,20 @@ corridor along the path ahead of the eye, up to the visibility range.
 How the areas are computed, and how exact they are
 ---------------------------------------------------
 The visible road is a polygon whose edges are chords of the two lane edges, between
-knots placed where the road has turned by 0.05 rad (:class:`~truckassist.path.Corridor`):
-it holds at least sin(0.05)/0.05 = 99.96 % of the curved corridor's area. Seen from
-the eye, the polygon's area within bearings up to phi, G(phi), is known in closed form
-edge by edge (:class:`AreaProfile`), and so is its derivative g(phi); a sector
-[c - h, c + h] holds G(c + h) - G(c - h), exactly for the polygon. ``A_max`` is found
-from a grid of gaze directions at most 5 deg apart, evaluated at once, and a cubic
-through the values and slopes on both sides of the best grid point, whose peak is
-then evaluated exactly. Against an independent raster evaluation on a fine grid of
-gazes (``tests/core/test_inattention.py``) A_i and A_max agree within 0.2 % of A_max
-on every built-in track, day and night: well within the 1 % required.
+knots placed so that no chord departs from its edge by more than 1 cm
+(:class:`~truckassist.path.Corridor`); the eye, which lies on the corridor's first
+cross-section, is one of its vertices. Seen from the eye, the polygon's area within
+bearings up to phi, G(phi), is known in closed form edge by edge, and so is its
+derivative g(phi) (:class:`AreaProfile`); a sector [c - h, c + h] holds
+G(c + h) - G(c - h), exactly for the polygon. ``A_max`` is found from a grid of gaze
+directions 5 deg apart, all evaluated in one call, and a cubic through the values and
+slopes (g(c + h) - g(c - h)) on both sides of the best grid point, whose peak is then
+evaluated exactly (:class:`GazeSearch`). Against an independent evaluation of the curved
+corridor on a 5 cm grid in road coordinates, summed by bearing
+(``tests/core/test_inattention.py``), A_i and A_max agree within 0.25 % of A_max on
+every built-in track, day and night (the chords' departure makes most of it: it shrinks
+with the departure allowed), and the peak found is within 0.1 % of the best of a 0.01 deg
+grid of the same closed form: well within the 1 % required.
 
 The warning follows the EU rule for advanced driver distraction warning
 (Regulation (EU) 2023/2590): eyes off the road for more than 3.5 s above 50 km/h, or

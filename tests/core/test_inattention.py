@@ -148,6 +148,23 @@ def test_areas_against_an_independent_fine_evaluation_of_the_road(track, where, 
     assert road_areas(monitor, eye, theta, s_eye, np.array([best_yaw]))[0] == pytest.approx(a_max, abs=2.5e-3 * a_max)
 
 
+@pytest.mark.parametrize("track", list(BUILTIN_TRACKS))
+@pytest.mark.parametrize("where", [0.2, 0.5, 0.7])
+@pytest.mark.parametrize("heading_off", [0.0, -0.2, 0.3])
+@pytest.mark.parametrize("visibility", [60.0, 150.0])
+def test_the_gaze_search_finds_the_best_of_a_fine_grid(track, where, heading_off, visibility):
+    monitor = InattentionMonitor(InattentionParameters(track=track, visibility=visibility))
+    x, y, theta = pose_on(monitor, where * monitor.path.length)
+    theta += heading_off
+    eye = point_ahead(x, y, theta, monitor.params.eye_offset)
+    profile = AreaProfile(monitor.visible_road(eye, None)[0], complex(*eye), monitor.params.sector_range, theta)
+    direction, peak, _ = monitor.gaze_search(profile, 0.0)
+    fine = profile.sectors(np.radians(np.arange(-90.0, 90.0 + 1e-9, 0.01)), monitor.params.sector_half_angle,
+                           slopes=False)
+    assert 0.999 * fine.max() <= peak <= (1 + 1e-6) * fine.max()   # a continuous search may beat the grid a little
+    assert profile.sectors([direction], monitor.params.sector_half_angle, slopes=False)[0] == pytest.approx(peak)
+
+
 def run_gaze(monitor, yaws, speed, dt=0.02):
     """Step the monitor with a head-yaw sequence: warnings and eyes-off times per step, warnings raised."""
     x, y, theta = pose_on(monitor, 50.0)
