@@ -9,7 +9,8 @@ noisy: the ratios measured together are what counts, not the absolute numbers):
 - the co-simulation of the five FMUs of ``ssp_models/day_assisted.ssd``, without and
   with recording every output;
 - per FMU, the microseconds per step spent in fmi2DoStep, in getting its outputs and in
-  setting its inputs (timed around the engine's calls, which adds about 0.2 us to each);
+  setting its inputs (timed around the engine's calls, which adds about 0.2 us to each),
+  beside what its core model's ``outputs`` and ``step`` cost in the plain loop;
 
 then, once each, the main job's real-time factor and peak memory (one 120 s run of
 day_assisted with results, in a fresh process, as ``python -m orchestrator run`` does
@@ -35,6 +36,7 @@ from orchestrator.instance import FmuInstance  # noqa: E402
 from orchestrator.observer import Recorder  # noqa: E402
 from orchestrator.ssp import read_system  # noqa: E402
 from truckapp.build import build_fmus  # noqa: E402
+from truckapp.components import COMPONENTS  # noqa: E402
 from truckapp.system import SCENARIOS, simulate_system  # noqa: E402
 from truckapp.systems import SSP_MODELS  # noqa: E402
 
@@ -50,6 +52,32 @@ def plain_loop(stop: float) -> float:
     started = time.perf_counter()
     simulate_system(scenario.config, stop, scenario.step)
     return (time.perf_counter() - started) / round(stop / scenario.step)
+
+
+def core_costs(stop: float) -> dict[str, float]:
+    """Seconds per macro step in each core model's ``outputs`` and ``step``, in the plain loop."""
+    scenario = SCENARIOS["day_assisted"]
+    spent: dict[str, float] = defaultdict(float)
+    patched = []
+    for spec in COMPONENTS:
+        for method in ("outputs", "step"):
+            original = getattr(spec.model, method)
+
+            def timed(model, *args, _original=original, _name=spec.name):
+                started = time.perf_counter()
+                try:
+                    return _original(model, *args)
+                finally:
+                    spent[_name] += time.perf_counter() - started
+            patched.append((spec.model, method, original))
+            setattr(spec.model, method, timed)
+    try:
+        simulate_system(scenario.config, stop, scenario.step)
+    finally:
+        for cls, method, original in patched:
+            setattr(cls, method, original)
+    steps = round(stop / scenario.step)
+    return {name: total / steps for name, total in spent.items()}
 
 
 class CoSimulation:
@@ -128,8 +156,11 @@ def main() -> int:
     cosim = CoSimulation(args.stop_time)
     loop, bare, recorded = [], [], []
     calls: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    cores: dict[str, list[float]] = defaultdict(list)
     for _ in range(args.repeats):
         loop.append(plain_loop(args.stop_time))
+        for name, cost in core_costs(args.stop_time).items():
+            cores[name].append(cost)
         bare.append(cosim.seconds_per_step(record=False))
         recorded.append(cosim.seconds_per_step(record=True))
         for instance, costs in cosim.call_costs().items():
@@ -147,11 +178,14 @@ def main() -> int:
                           ("co-simulation, every output recorded", recorded)):
         print(f"| {label} | {us * median(values):.0f} | {median(values) / median(loop):.2f} |")
     print()
-    print("| FMU | " + " | ".join(TIMED_CALLS.values()) + " | total |")
-    print("|---|" + "---|" * (len(TIMED_CALLS) + 1))
+    print("| FMU | " + " | ".join(TIMED_CALLS.values()) + " | total | of which its core model (plain loop) |")
+    print("|---|" + "---|" * (len(TIMED_CALLS) + 2))
     for instance, costs in sorted(calls.items(), key=lambda item: -sum(median(v) for v in item[1].values())):
         cells = [us * median(costs[name]) for name in TIMED_CALLS]
-        print(f"| {instance} | " + " | ".join(f"{c:.0f} us" for c in cells) + f" | {sum(cells):.0f} us |")
+        print(f"| {instance} | " + " | ".join(f"{c:.0f} us" for c in cells) + f" | {sum(cells):.0f} us | "
+              f"{us * median(cores[instance]):.0f} us |")
+    print(f"\nthe core models together: {us * sum(median(v) for v in cores.values()):.0f} us per step; the plain loop's "
+          f"own bookkeeping the rest of its {us * median(loop):.0f} us")
     print()
     process, steps, rss = main_job_run()
     print(f"main job (day_assisted, 120 s, results written): {process:.0f} times real time for the whole process, "
