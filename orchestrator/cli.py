@@ -42,7 +42,7 @@ from .ssp import read_system
 
 __all__ = ["Command", "ENGINE_COMMANDS", "engine_command", "main", "exit_with", "build_parser", "parse_assignments", "parse_grid",
            "add_run_arguments", "run_config", "run_system", "RunReport", "print_warnings", "add_parallel_arguments",
-           "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_INTERRUPTED"]
+           "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "add_check_arguments", "check_fmus"]
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
@@ -248,30 +248,48 @@ def _print_info(system, execution) -> None:
 
 # -- check ----------------------------------------------------------------------------------
 
-def _check_arguments(p, fmus_required: bool = True):
-    p.add_argument("fmus", nargs="+" if fmus_required else "*", metavar="FMU", help="FMU files")
-    p.add_argument("--reference", metavar="DIR",
-                   help="folder of <Model>_ref.csv, _in.csv, _ref.opt (default: the FMU's folder)")
+def add_check_arguments(p, fmus_required: bool = True):
+    p.add_argument("fmus", nargs="+" if fmus_required else "*", metavar="FMU", help="FMU files (FMI 2.0 or 3.0)")
+    p.add_argument("--reference", metavar="PATH",
+                   help="a reference result (<model>_ref.csv with _in.csv and _ref.opt, or <model>_out.csv), or a "
+                        "folder holding one (default: the FMU's folder, then the FMU itself)")
+    p.add_argument("--tolerance", type=float, metavar="REL",
+                   help="compare Reals with the reference within this relative tolerance instead of the FMI "
+                        "cross-check band (for references made by the same code as the FMU)")
+    p.add_argument("--strict", action="store_true",
+                   help="also call functions in a wrong state (undefined behaviour), each in its own process, "
+                        "and fail on warnings")
+    p.add_argument("--format", choices=("text", "json"), default="text", help="output format (default text)")
 
 
-def check_fmus(targets: list[tuple[Path, Path | None]]) -> int:
-    """Check each (FMU, reference folder); print one line per problem; the exit status."""
-    from .compliance import check_fmu
+def check_fmus(targets: list[tuple[Path, Path | None]], strict: bool = False, tolerance: float | None = None,
+               output: str = "text") -> int:
+    """Check each (FMU, reference or None); print the findings; the exit status: 1 when there is an error
+    (with ``strict``, also a warning)."""
+    from .compliance import as_json, as_text, check_fmu, exit_status
 
-    failed = 0
+    results = {}
     for fmu, reference in targets:
-        problems = check_fmu(fmu, reference)
-        failed += bool(problems)
-        for problem in problems:
-            print(f"{fmu}: {problem}")
-        if not problems:
-            print(f"{fmu}: ok")
-    print(f"{len(targets)} FMU(s) checked, {failed} with problems")
-    return EXIT_FAILED if failed else 0
+        findings = check_fmu(fmu, reference, strict=strict, tolerance=tolerance)
+        results[str(fmu)] = findings
+        if output == "text":
+            for line in as_text(str(fmu), findings):
+                print(line)
+    failing = [fmu for fmu, findings in results.items() if exit_status(findings, strict)]
+    if output == "json":
+        print(as_json(results))
+    else:
+        print(f"{len(targets)} FMU(s) checked, {len(failing)} failing" + (" (warnings count)" if strict else ""))
+    return EXIT_FAILED if failing else 0
 
 
 def _cmd_check(args) -> int:
-    return check_fmus([(Path(f), Path(args.reference) if args.reference else Path(f).parent) for f in args.fmus])
+    missing = [f for f in args.fmus if not Path(f).is_file()]
+    if missing:
+        raise OrchestratorError(f"{missing[0]}: no such FMU file" if not Path(missing[0]).exists() else
+                                f"{missing[0]}: a folder, not an FMU file")
+    return check_fmus([(Path(f), Path(args.reference) if args.reference else None) for f in args.fmus],
+                      args.strict, args.tolerance, args.format)
 
 
 # -- simulate -------------------------------------------------------------------------------
@@ -390,7 +408,8 @@ ENGINE_COMMANDS: tuple[Command, ...] = (
     Command("run", "run an SSP system", add_run_arguments, _cmd_run),
     Command("info", "components, connections, parameters, unconnected inputs and experiment of an SSP system",
             _info_arguments, _cmd_info),
-    Command("check", "FMI compliance checks of FMUs, one line per problem", _check_arguments, _cmd_check),
+    Command("check", "FMI 2.0 and 3.0 compliance checks of FMUs: errors, warnings and notes", add_check_arguments,
+            _cmd_check),
     Command("simulate", "simulate one FMU alone with fmpy", _simulate_arguments, _cmd_simulate),
     Command("flatten", "write a system as one level (FMUs, FMU-to-FMU connections, start values) for tools that "
                        "read no more", _flatten_arguments, _cmd_flatten),

@@ -1,41 +1,38 @@
-"""The FMI cross-check pass criterion, as a check that returns its problems.
+"""The FMI cross-check pass criterion for one real signal.
 
-A result passes against a reference when it covers the reference's whole time
-range, has every reference variable, and for each variable at most 10 % of the
-reference samples fall outside a band of 10 % of the signal's range around the
-reference (after the result is resampled at the reference's times).
+A real signal passes against its reference when at most 10 % of the reference's samples
+fall outside a band of 10 % of the reference signal's range around it (the result taken at
+the reference's times). A reference made by the same code as the FMU is held to more: every
+sample within a relative tolerance.
 """
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["compare_to_reference"]
+__all__ = ["band_problem", "BAND", "OUTSIDE"]
 
 BAND = 0.10       # band half-width as a fraction of the reference signal's range
 OUTSIDE = 0.10    # largest fraction of samples allowed outside the band
 
 
-def compare_to_reference(result: np.ndarray, reference: np.ndarray, band: float = BAND,
-                         allowed_outside: float = OUTSIDE) -> list[str]:
-    """Problems of ``result`` against ``reference`` (both structured arrays with ``time``).
+def band_problem(values: np.ndarray, reference: np.ndarray, tolerance: float | None = None) -> str | None:
+    """Why ``values`` fail against ``reference`` (same times), or None when they pass.
 
-    Returns an empty list when the result passes.
+    ``tolerance`` None: the cross-check band; a number: every sample within
+    ``tolerance * (1 + |reference|)``.
     """
-    problems = []
-    t_ref, t = reference["time"], result["time"]
-    tol = 1e-9 * max(1.0, abs(t_ref[-1]))
-    if t[0] > t_ref[0] + tol or t[-1] < t_ref[-1] - tol:
-        problems.append(f"result covers [{t[0]:g}, {t[-1]:g}] s, the reference [{t_ref[0]:g}, {t_ref[-1]:g}] s")
-    for name in reference.dtype.names[1:]:
-        if name not in result.dtype.names:
-            problems.append(f"variable '{name}' of the reference is missing from the result")
-            continue
-        ref = reference[name].astype(float)
-        values = np.interp(t_ref, t, result[name].astype(float))
-        span = float(np.max(ref) - np.min(ref))
-        width = band * (span if span > 0.0 else max(abs(float(ref[0])), 1e-12))
-        outside = float(np.mean(np.abs(values - ref) > width))
-        if outside > allowed_outside:
-            problems.append(f"variable '{name}': {100 * outside:.1f} % of samples outside the band of "
-                            f"+-{width:.3g} around the reference (at most {100 * allowed_outside:.0f} % allowed)")
-    return problems
+    if tolerance is not None:
+        off = np.abs(values - reference) > tolerance * (1.0 + np.abs(reference))
+        off |= np.isnan(values) != np.isnan(reference)
+        if off.any():
+            worst = int(np.nanargmax(np.where(off, np.abs(values - reference), -np.inf)))
+            return (f"{int(off.sum())} of {len(off)} samples differ by more than {tolerance:g} (relative), "
+                    f"the most by {abs(values[worst] - reference[worst]):.3g}")
+        return None
+    span = float(np.max(reference) - np.min(reference))
+    width = BAND * (span if span > 0.0 else max(abs(float(reference[0])), 1e-12))
+    outside = float(np.mean(~(np.abs(values - reference) <= width)))
+    if outside > OUTSIDE:
+        return (f"{100 * outside:.1f} % of samples outside the band of +-{width:.3g} around the reference "
+                f"(at most {100 * OUTSIDE:.0f} % allowed)")
+    return None

@@ -33,6 +33,13 @@ DEFECTS = {
     "no-state-checks": "calls in a wrong state return fmi2OK",
     "unsafe-path": "the archive holds a file outside it (../outside.txt)",
     "output-exact-without-start": "an output has initial=exact and no start value",
+    "no-do-step": "fmi2DoStep is not exported",
+    "nan-output": "the first real output becomes NaN from t = 0.5 s",
+    "do-step-error": "fmi2DoStep returns fmi2Error from t = 0.5 s",
+    "crash-in-do-step": "fmi2DoStep crashes the process (a null pointer written) from t = 0.5 s",
+    "crash-on-wrong-state": "a call in a wrong state crashes the process instead of returning fmi2Error",
+    "shared-state": "the outputs depend on how many other instances are alive (a variable shared by all)",
+    "variable-step-refused": "claims canHandleVariableCommunicationStepSize, refuses a step of another size",
 }
 
 _TYPES = {"Real": ("r", "double"), "Integer": ("i", "int"), "Enumeration": ("i", "int"), "Boolean": ("b", "int"),
@@ -107,7 +114,10 @@ typedef struct {
     Values v;
     fmi2CallbackFunctions cb;
     char name[128];
+    double first_step;
 } Model;
+
+static int alive = 0;   /* instances alive, for DEFECT_SHARED_STATE */
 
 #define V(n) V_##n
 static void set_defaults(Model* m);
@@ -123,6 +133,9 @@ static int allowed(Model* m, int mask, const char* call) {
     return 1;
 #else
     if (mask & (1 << m->v.phase)) return 1;
+#ifdef DEFECT_CRASH_ON_WRONG_STATE
+    *(volatile int*)0 = 0;
+#endif
     char text[200];
     snprintf(text, sizeof text, "%s is not allowed in this state", call);
     say(m, fmi2Error, text);
@@ -147,10 +160,11 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     strncpy(m->name, name, sizeof m->name - 1);
     set_defaults(m);
     m->v.phase = INSTANTIATED;
+    alive++;
     return m;
 }
 
-EXPORT void fmi2FreeInstance(fmi2Component c) { free(c); }
+EXPORT void fmi2FreeInstance(fmi2Component c) { alive--; free(c); }
 
 EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, fmi2Real tol, fmi2Real start,
                                       fmi2Boolean stopDefined, fmi2Real stop) {
@@ -234,14 +248,26 @@ EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], 
     return fmi2OK;
 }
 
+#ifndef DEFECT_NO_DO_STEP
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     Model* m = c;
     if (!allowed(m, 1 << STEPPING, "fmi2DoStep")) return fmi2Error;
+#ifdef DEFECT_DO_STEP_ERROR
+    if (t >= 0.5 - 1e-9) { say(m, fmi2Error, "the step is refused"); return fmi2Error; }
+#endif
+#ifdef DEFECT_CRASH_IN_DO_STEP
+    if (t >= 0.5 - 1e-9) *(volatile int*)0 = 0;
+#endif
+#ifdef DEFECT_VARIABLE_STEP_REFUSED
+    if (m->first_step == 0.0) m->first_step = h;
+    else if (fabs(h - m->first_step) > 1e-12) { say(m, fmi2Error, "the step size changed"); return fmi2Error; }
+#endif
     compute_outputs(m, t);
     fmi2Status status = model_step(m, t, h);
     if (status <= fmi2Warning) m->v.time = t + h;
     return status;
 }
+#endif
 
 EXPORT fmi2Status fmi2CancelStep(fmi2Component c) { return fmi2Error; }
 EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status* value) { return fmi2Discard; }
@@ -337,7 +363,13 @@ def _source(model: CModel, guid: str) -> str:
         else:
             defaults.append(f"    V({v.name}) = {_c_literal(v)};")
     lines.append("static void set_defaults(Model* m) {\n    memset(&m->v, 0, sizeof m->v);\n" + "\n".join(defaults) + "\n}")
-    lines.append(f"static void compute_outputs(Model* m, double t) {{\n    (void)t;\n{model.outputs}\n}}")
+    first_real_output = next((slots[v.name][1] for v in model.variables if v.causality == "output" and v.type == "Real"),
+                             None)
+    tampering = ""
+    if first_real_output is not None:
+        tampering = (f"#ifdef DEFECT_NAN_OUTPUT\n    if (m->v.time >= 0.5 - 1e-9) m->v.r[{first_real_output}] = NAN;\n#endif\n"
+                     f"#ifdef DEFECT_SHARED_STATE\n    m->v.r[{first_real_output}] += 1e-3 * (alive - 1);\n#endif\n")
+    lines.append(f"static void compute_outputs(Model* m, double t) {{\n    (void)t;\n{model.outputs}\n{tampering}}}")
     lines.append(f"static fmi2Status model_step(Model* m, double t, double h) {{\n    (void)t; (void)h;\n{model.step}\n"
                  f"    return fmi2OK;\n}}")
     return "\n".join(lines) + "\n"
@@ -412,8 +444,9 @@ def _description(model: CModel, guid: str) -> bytes:
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root)
 
 
-def build(model: CModel, folder: str | os.PathLike) -> Path:
-    """Compile ``model`` and write ``folder/<name>.fmu``; returns its path."""
+def build(model: CModel, folder: str | os.PathLike, extra_files: dict[str, str] | None = None) -> Path:
+    """Compile ``model`` and write ``folder/<name>.fmu`` (with ``extra_files``: archive name -> text);
+    returns its path."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "cfmu:" + model.name)) + "}"
@@ -430,4 +463,6 @@ def build(model: CModel, folder: str | os.PathLike) -> Path:
         z.write(binary, f"binaries/linux64/{model.name}.so")
         if "unsafe-path" in model.defects:
             z.writestr("../outside.txt", "outside the FMU")
+        for name, text in (extra_files or {}).items():
+            z.writestr(name, text)
     return fmu

@@ -171,9 +171,13 @@ def _cmd_info(args) -> int:
 
 
 def _check_arguments(p):
-    p.add_argument("fmus", nargs="*", metavar="FMU", help="FMU files (default: the project's five)")
-    p.add_argument("--reference", metavar="DIR",
-                   help="folder of <Model>_ref.csv, _in.csv, _ref.opt (default: the FMU's folder)")
+    engine.add_check_arguments(p, fmus_required=False)
+    p.epilog = ("Without FMUs: the project's five, each against the reference result in its folder, which the core "
+                "made, so to 1e-12 unless --tolerance says otherwise.")
+
+
+PROJECT_TOLERANCE = 1e-12
+"""The project's FMUs are held to their references to this (relative): the references come from the same core."""
 
 
 def _cmd_check(args) -> int:
@@ -181,7 +185,9 @@ def _cmd_check(args) -> int:
         return engine.engine_command("check").run(args)
     from .build import build_fmus, folder_of
 
-    return engine.check_fmus([(path, folder_of(model)) for model, path in build_fmus().items()])
+    tolerance = PROJECT_TOLERANCE if args.tolerance is None else args.tolerance
+    return engine.check_fmus([(path, folder_of(model)) for model, path in build_fmus().items()], args.strict,
+                             tolerance, args.format)
 
 
 def _sweep_arguments(p):
@@ -304,7 +310,7 @@ COMMANDS: tuple[engine.Command, ...] = (
                    _cmd_run),
     engine.Command("info", "components, connections, parameters, unconnected inputs and experiment of an SSP system",
                    engine.engine_command("info").add_arguments, _cmd_info),
-    engine.Command("check", "FMI compliance checks (default: the project's FMUs); one line per problem",
+    engine.Command("check", "FMI compliance checks (default: the project's FMUs): errors, warnings and notes",
                    _check_arguments, _cmd_check),
     engine.engine_command("simulate"),
     engine.Command("sweep", "grids of parameters times driver seeds, in parallel, into a resumable store",

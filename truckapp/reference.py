@@ -60,15 +60,16 @@ def _input_at(signals: np.ndarray, name: str, time: float, discrete: bool):
 
 
 def core_reference(model: str, signals: np.ndarray | None = None, stop_time: float | None = None,
-                   step: float = STEP) -> np.ndarray:
-    """Run the core model of an FMU as ``fmpy.simulate_fmu`` runs the FMU.
+                   step: float = STEP, params=None) -> np.ndarray:
+    """Run the core model of an FMU as ``fmpy.simulate_fmu`` runs the FMU (with other ``params``
+    than the defaults if given).
 
     Returns every output, one row per communication point.
     """
     cls = component(model).model
     signals = input_signals(model) if signals is None else signals
     stop_time = component(model).reference.stop_time if stop_time is None else stop_time
-    core = cls()
+    core = cls(params)
     kinds = {f.name: type(f.default) for f in dataclasses.fields(cls.Inputs)}
 
     def inputs_at(time):

@@ -1,4 +1,5 @@
 """The engine's own command (``python -m orchestrator``) on other people's FMUs: runs, checks, exit codes."""
+import json
 import subprocess
 import sys
 import zipfile
@@ -56,19 +57,29 @@ def test_run_without_a_step_is_one_line_naming_what_is_missing(chain, tmp_path):
 
 
 def test_finds_the_problems_of_a_default_pythonfmu_build(plain_pythonfmu_fmu):
-    problems = check_fmu(plain_pythonfmu_fmu)
-    assert any("InitialUnknowns does not contain the expected set" in p for p in problems)
-    assert "variable 'x' is a Real without a unit" in problems
-    assert "no DefaultExperiment with stopTime and stepSize" in problems
-    assert "fmi2DoStep before initialization returned OK, not an error" in problems
-    assert not any(p.startswith("no reference result") for p in problems)  # none was asked for
+    findings = {(f.severity, f.message, f.section) for f in check_fmu(plain_pythonfmu_fmu, strict=True)}
+    assert ("error", "ModelStructure/InitialUnknowns does not contain the expected set of variables. Expected {x} but "
+                     "was {}.", "FMI 2.0, 2.2.8") in findings
+    assert ("warning", "1 real variable(s) without a unit: 'x'", "FMI 2.0, 2.2.2") in findings
+    assert ("warning", "no DefaultExperiment: importers must be told start, stop and step", "FMI 2.0, 2.2.5") in findings
+    assert ("info", "no canGetAndSetFMUstate: FMU state is not checked", "FMI 2.0, 4.3.1") in findings
+    assert any(s == "warning" and m.startswith("fmi2DoStep before initialization returned OK") and c == "FMI 2.0, 4.2.4"
+               for s, m, c in findings)
+    assert any(s == "warning" and m.startswith("no reference result") for s, m, _ in findings)
 
 
-def test_check_command_exit_status(plain_pythonfmu_fmu):
+def test_check_command_exit_status_and_json(plain_pythonfmu_fmu):
     bad = engine("check", str(plain_pythonfmu_fmu))
-    assert bad.returncode == 1
-    assert f"{plain_pythonfmu_fmu}: variable 'x' is a Real without a unit" in bad.stdout.splitlines()
-    assert bad.stdout.splitlines()[-1] == "1 FMU(s) checked, 1 with problems"
+    assert bad.returncode == 1   # the model structure error
+    lines = bad.stdout.splitlines()
+    assert f"{plain_pythonfmu_fmu}: warning: 1 real variable(s) without a unit: 'x' [FMI 2.0, 2.2.2]" in lines
+    assert lines[-1] == "1 FMU(s) checked, 1 failing"
+    report = json.loads(engine("check", str(plain_pythonfmu_fmu), "--format", "json").stdout)
+    assert report[0]["fmu"] == str(plain_pythonfmu_fmu) and report[0]["errors"] == 1
+    assert {"severity": "warning", "message": "1 real variable(s) without a unit: 'x'",
+            "section": "FMI 2.0, 2.2.2"} in report[0]["findings"]
+    missing = engine("check", str(plain_pythonfmu_fmu.parent / "nothing.fmu"))
+    assert missing.returncode == 2 and missing.stderr.count("\n") == 1 and "nothing.fmu: no such FMU file" in missing.stderr
 
 
 def make_zip(path, names):
@@ -83,14 +94,14 @@ def test_package_problems(tmp_path, plain_pythonfmu_fmu):
         description = z.read("modelDescription.xml")
     fmu = make_zip(tmp_path / "bad.fmu", {"modelDescription.xml": description, "../evil.txt": "x",
                                           "binaries/win64/Other.dll": "x", "resources\\a.txt": "x"})
-    problems = check_package(fmu)
-    assert "unsafe path in the archive: '../evil.txt'" in problems
-    assert "unsafe path in the archive: 'resources\\a.txt'" in problems
-    assert "binaries/win64/ has no PlainSlave.dll" in problems
-    assert check_package(make_zip(tmp_path / "empty.fmu", {"x.txt": "x"})) == [
-        "no modelDescription.xml at the root of the archive"]
+    findings = {str(f) for f in check_package(fmu)[0]}
+    assert "error: unsafe path in the archive: '../evil.txt' (absolute, with '..' or a backslash) [FMI 2.0, 2.3]" in findings
+    assert "error: unsafe path in the archive: 'resources\\a.txt' (absolute, with '..' or a backslash) [FMI 2.0, 2.3]" in findings
+    assert "error: binaries/win64/ has no PlainSlave.dll [FMI 2.0, 2.3]" in findings
+    empty, md = check_package(make_zip(tmp_path / "empty.fmu", {"x.txt": "x"}))
+    assert md is None and [f.message for f in empty] == ["not an FMU archive: no modelDescription.xml at the root of the archive"]
     (tmp_path / "not.fmu").write_text("not a zip")
-    assert check_package(tmp_path / "not.fmu")[0].startswith("not a zip archive")
+    assert check_package(tmp_path / "not.fmu")[0][0].message.startswith("not an FMU archive: not a zip archive")
 
 
 @pytest.fixture(scope="module")

@@ -10,11 +10,11 @@ import pytest
 
 import orchestrator
 
-from conftest import PROJECT_PACKAGES
+from isolation import PROJECT_PACKAGES
 
 ROOT = Path(__file__).resolve().parents[2]
-ENGINE_MODULES = sorted(f"orchestrator.{m.name}" for m in pkgutil.iter_modules(orchestrator.__path__)
-                        if m.name != "__main__")
+ENGINE_MODULES = sorted(m.name for m in pkgutil.walk_packages(orchestrator.__path__, "orchestrator.")
+                        if not m.name.endswith("__main__"))
 
 
 def test_every_engine_module_imports_without_the_project():

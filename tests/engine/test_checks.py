@@ -1,0 +1,182 @@
+"""The compliance checks on native FMUs made here (tests/cfmu.py): a sound one passes with no error or
+warning; each deliberately broken one is caught with the right severity and section; what the
+standard leaves to the FMU (capability flags, a request to terminate) is respected; references of
+every type and from every place are compared."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from cfmu import DEFECTS, CModel, Var, build
+from orchestrator.compliance import check_fmu
+from orchestrator.results import write_csv
+
+STEP, STOP = 0.1, 1.0
+UNITS = {"1/s": {"s": -1}, "m": {"m": 1}}
+
+# x' = -k x from x = 1 exactly over each step; y = x + u; n counts the steps; low = x < 0.5; label says so
+SOUND = CModel(
+    "Sound",
+    [Var("u", causality="input", start=0.0, unit="m"), Var("k", causality="parameter", start=2.0, unit="1/s"),
+     Var("x", causality="local", initial="exact", start=1.0, unit="m"),
+     Var("y", causality="output", unit="m"), Var("n", "Integer", causality="output"),
+     Var("low", "Boolean", causality="output"), Var("label", "String", causality="output")],
+    outputs='V(y) = V(x) + V(u); V(low) = V(x) < 0.5; strcpy(V(label), V(low) ? "low" : "high");',
+    step="V(x) *= exp(-V(k) * h); V(n) += 1;",
+    dependencies={"y": ["u"], "n": [], "low": [], "label": []}, units=UNITS, stop_time=STOP, step_size=STEP)
+
+
+def analytic_reference() -> np.ndarray:
+    """The outputs of SOUND without inputs, from x(t) = exp(-2 t), not from the FMU."""
+    t = np.arange(11) * STEP
+    x = np.exp(-2.0 * t)
+    reference = np.zeros(len(t), dtype=[("time", "f8"), ("y", "f8"), ("n", "f8"), ("low", "?"), ("label", "O")])
+    reference["time"], reference["y"], reference["n"] = t, x, np.arange(11)
+    reference["low"] = x < 0.5
+    reference["label"] = np.where(x < 0.5, "low", "high")
+    return reference
+
+
+def built(tmp_path, model=SOUND, reference=None, **kwargs):
+    fmu = build(model, tmp_path, **kwargs)
+    if reference is not None:
+        write_csv(tmp_path / f"{model.name}_out.csv", reference)
+    return fmu
+
+
+def severe(findings):
+    return [(f.severity, f.message, f.section) for f in findings if f.severity != "info"]
+
+
+def test_a_sound_fmu_passes_with_no_error_and_no_warning(tmp_path):
+    findings = check_fmu(built(tmp_path, reference=analytic_reference()), strict=True)
+    assert severe(findings) == []
+
+
+@pytest.mark.parametrize("column, row, wrong", [("y", 4, 0.9), ("n", 3, 7.0), ("low", 8, False), ("label", 8, "high")])
+def test_every_type_is_compared_with_the_reference(tmp_path, column, row, wrong):
+    reference = analytic_reference()
+    if column == "y":
+        reference[column][row:] += wrong   # beyond the cross-check band for more than 10 % of the samples
+    else:
+        reference[column][row] = wrong
+    errors = [f for f in check_fmu(built(tmp_path, reference=reference)) if f.severity == "error"]
+    assert len(errors) == 1 and f"'{column}'" in errors[0].message and errors[0].section == "FMI cross-check rules"
+    if column != "y":
+        assert f"first at t = {row * STEP:g} s" in errors[0].message
+
+
+def test_references_are_found_by_either_name_beside_inside_or_given(tmp_path):
+    reference = analytic_reference()
+    inside = tmp_path / "inside"
+    fmu = build(SOUND, inside, extra_files={"extra/org.fmi-standard.fmi-ls-ref/Sound_out.csv": _csv(tmp_path, reference)})
+    assert severe(check_fmu(fmu)) == []
+    reference["n"][2] = 9
+    given = tmp_path / "given"
+    given.mkdir()
+    write_csv(given / "Sound_ref.csv", reference)
+    (given / "Sound_ref.opt").write_text("StartTime, 0.0\nStopTime, 1.0\nStepSize, 0.1\nRelTol, 1e-6\n")
+    errors = [f.message for f in check_fmu(fmu, given) if f.severity == "error"]
+    assert errors and all("against Sound_ref.csv: 'n' (Integer)" in e for e in errors)
+
+
+def _csv(tmp_path, reference) -> str:
+    write_csv(tmp_path / "scratch.csv", reference)
+    return (tmp_path / "scratch.csv").read_text()
+
+
+def test_inputs_of_a_cross_check_reference_are_fed(tmp_path):
+    # u = 0.5 held from t = 0: y = x + 0.5
+    reference = analytic_reference()
+    reference["y"] += 0.5
+    folder = tmp_path / "ref"
+    folder.mkdir()
+    write_csv(folder / "Sound_ref.csv", reference)
+    (folder / "Sound_in.csv").write_text('"time","u"\n0.0,0.5\n1.0,0.5\n')
+    assert severe(check_fmu(build(SOUND, tmp_path), folder, tolerance=1e-12)) == []
+
+
+# -- the broken ones: (defect, model changes, strict, the finding expected) ---------------------------------
+
+def _variant(defects=(), **changes):
+    return dataclasses.replace(SOUND, defects=set(defects), **changes)
+
+
+BROKEN = {
+    "reset-keeps-state": ("error", "after fmi2Reset the run differs from the first", "FMI 2.0, 2.1.6"),
+    "serialize-loses-state": ("error", "serialized state", "FMI 2.0, 2.1.8"),
+    "no-get-boolean-status": ("error", "does not export fmi2GetBooleanStatus", "FMI 2.0, 2.1.1"),
+    "no-do-step": ("error", "does not export fmi2DoStep", "FMI 2.0, 2.1.1"),
+    "wrong-guid": ("error", "instantiation failed", "FMI 2.0, 2.1.5"),
+    "unsafe-path": ("error", "unsafe path in the archive: '../outside.txt'", "FMI 2.0, 2.3"),
+    "output-exact-without-start": ("error", "start", "FMI 2.0, 2.2.7"),
+    "nan-output": ("warning", "output 'y' became nan at t = 0.5 s", ""),
+    "do-step-error": ("error", "stepping failed at t = 0.5 s", "FMI 2.0, 4.2.2"),
+    "crash-in-do-step": ("error", "the FMU ended the checking process (signal SIGSEGV) during: life cycle",
+                         "FMI 2.0, 2.1.3"),
+    "shared-state": ("error", "two instances in one process do not keep separate state", "FMI 2.0, 4.3.1"),
+    "variable-step-refused": ("error", "though the FMU claims canHandleVariableCommunicationStepSize",
+                              "FMI 2.0, 4.3.1"),
+    "no-state-checks": ("warning", "fmi2DoStep before initialization returned OK", "FMI 2.0, 4.2.4"),
+    "crash-on-wrong-state": ("warning", "doStep before initialization: the FMU crashed (signal SIGSEGV)",
+                             "FMI 2.0, 4.2.4"),
+}
+
+
+def test_every_defect_of_the_corpus_is_tested():
+    assert set(BROKEN) == set(DEFECTS)
+
+
+@pytest.mark.parametrize("defect", sorted(BROKEN))
+def test_a_broken_fmu_is_caught(tmp_path, defect):
+    severity, text, section = BROKEN[defect]
+    findings = check_fmu(built(tmp_path, _variant({defect}), analytic_reference()), strict=True)
+    assert any(f.severity == severity and text in f.message and f.section == section for f in findings), \
+        "\n".join(map(str, findings))
+
+
+def test_an_fmu_that_crashes_on_a_wrong_call_still_gets_every_other_check(tmp_path):
+    findings = check_fmu(built(tmp_path, _variant({"crash-on-wrong-state"}), analytic_reference()), strict=True)
+    crashes = [f for f in findings if "crashed" in f.message]
+    assert len(crashes) == 3   # each probe in its own process
+    assert [f for f in findings if f.severity == "error"] == []   # the reference and state checks ran and passed
+    assert not any(f.severity == "info" and "not run" in f.message for f in findings)
+
+
+# -- what the standard leaves to the FMU ------------------------------------------------------------
+
+def test_a_capability_not_claimed_is_not_checked(tmp_path):
+    # the defects would be found if the checks ran; the FMU does not claim what they check
+    model = _variant({"shared-state", "serialize-loses-state", "variable-step-refused"},
+                     capabilities={"canBeInstantiatedOnlyOncePerProcess": True, "canGetAndSetFMUstate": True,
+                                   "canSerializeFMUstate": False, "canHandleVariableCommunicationStepSize": False})
+    findings = check_fmu(built(tmp_path, model, analytic_reference()))
+    assert severe(findings) == []
+    notes = {f.message for f in findings if f.severity == "info"}
+    assert "canBeInstantiatedOnlyOncePerProcess: two instances in one process are not checked" in notes
+    assert "no canSerializeFMUstate: serialized FMU state is not checked" in notes
+    assert "no canHandleVariableCommunicationStepSize: the FMU is only stepped at a constant step" in notes
+
+
+STAIR = CModel("Stair", [Var("counter", "Integer", causality="output")], outputs="",
+               step="V(counter) += 1;\n    if (t + h > 0.75) { m->v.time = t + h; m->v.terminated = 1; return fmi2Discard; }",
+               dependencies={"counter": []}, stop_time=1.0, step_size=0.1)
+
+
+def test_a_request_to_terminate_ends_the_runs_normally(tmp_path):
+    reference = np.zeros(9, dtype=[("time", "f8"), ("counter", "f8")])
+    reference["time"] = np.arange(9) * 0.1
+    reference["counter"] = np.arange(9)   # the FMU got to t = 0.8 s with the counter at 8
+    findings = check_fmu(built(tmp_path, STAIR, reference))
+    assert severe(findings) == []
+    assert any(f.severity == "info" and f.message.startswith("the FMU asked to terminate at t = 0.8 s")
+               and f.section == "FMI 2.0, 4.2.3" for f in findings)
+
+
+def test_no_reference_is_a_warning_and_a_folder_is_no_fmu(tmp_path):
+    findings = check_fmu(build(SOUND, tmp_path))
+    assert [(f.severity, f.message.split(" (")[0]) for f in findings if f.severity != "info"] == [
+        ("warning", "no reference result")]
+    assert check_fmu(tmp_path)[0].message == "not an FMU archive: a folder, not a file"
+    assert math.isclose(len(analytic_reference()), STOP / STEP + 1)
