@@ -27,7 +27,7 @@ from .experiment import Times, fmu_times, resolve_experiment
 from .instance import FmuInstance, FmuModel, SlaveError, SlaveTerminated, finite_problem
 from .observer import Observer
 from .ssp import SystemStructure
-from .structure import FlatSystem, flatten
+from .structure import FlatSystem, flatten, fmu_type
 
 __all__ = ["RunConfig", "Execution", "simulate"]
 
@@ -142,16 +142,24 @@ class Execution:
 
     # -- what observers read ---------------------------------------------------------
     def output_variables(self) -> list[str]:
-        """Every output of every component, and the root system's output connectors."""
+        """Every output of every component that can be recorded (not Binary, not an array, not a clock),
+        and the root system's output connectors."""
         names = [f"{name}.{v.name}" for name, c in self.flat.components.items()
-                 for v in c.model.description.modelVariables if v.causality == "output"]
+                 for v in c.model.description.modelVariables if v.causality == "output" and _recordable(v)]
         return names + list(self.flat.outputs)
 
+    def unrecorded_outputs(self) -> list[str]:
+        """The outputs :meth:`output_variables` leaves out, with their type."""
+        return [f"{name}.{v.name} ({'an array' if getattr(v, 'dimensions', None) else v.type})"
+                for name, c in self.flat.components.items()
+                for v in c.model.description.modelVariables if v.causality == "output" and not _recordable(v)]
+
     def variable_type(self, qualified: str) -> str:
+        """The SSP type (Real, Integer, Boolean, String, Enumeration) of a variable, whatever its FMI version's name."""
         if qualified in self.flat.outputs:
             component, variable, _ = self.flat.outputs[qualified]
             qualified = f"{component}.{variable}"
-        return self.variable(qualified, "recorded variable")[1].type
+        return fmu_type(self.variable(qualified, "recorded variable")[1])
 
     def value_source(self, qualified: str):
         """Where the current value of a variable (or of a root output connector) is kept:
@@ -210,7 +218,7 @@ class Execution:
         self._instance = {}
         self._all_instances = []
         for name in names:
-            instance = FmuInstance(name, self.component_models[name])
+            instance = self.component_models[name].instantiate(name)
             self.instances.append(instance)
             self._all_instances.append(instance)
             self._instance[name] = instance
@@ -333,15 +341,22 @@ class Execution:
                 raise SlaveError(problem)
 
     def warnings(self) -> list[tuple[str, str]]:
-        """(who, text) of every warning: what the system's files hold that was ignored (who: the engine, as
-        ""), then what the FMUs logged (who: the instance), in order."""
-        return [("", note) for note in self.flat.notes] + \
+        """(who, text) of every warning: what the system's files hold that was ignored and the outputs that
+        cannot be recorded (who: the engine, as ""), then what the FMUs logged (who: the instance), in order."""
+        unrecorded = self.unrecorded_outputs()
+        notes = self.flat.notes + ([f"not recorded (values the engine does not exchange): {', '.join(unrecorded)}"]
+                                   if unrecorded and self._recorded else [])
+        return [("", note) for note in notes] + \
             [w for instance in self._all_instances for w in instance.log.of_status("warning")]
 
     def close(self) -> None:
         self._free_instances()
         for model in self.models.values():
             model.close()
+
+
+def _recordable(variable) -> bool:
+    return variable.type not in ("Binary", "Clock") and not getattr(variable, "dimensions", None)
 
 
 def simulate(system: SystemStructure, config: RunConfig = RunConfig(), observers: list[Observer] = ()) -> int:

@@ -1,21 +1,22 @@
 """FMU models and instances: an FMU file loaded once, and its instantiated slaves.
 
-:class:`FmuModel` unpacks an FMU and reads its model description once, however many
-instances use it. :class:`FmuInstance` is one instantiated co-simulation slave. Its
-values go in and out through value-reference and value arrays prepared once
-(:meth:`FmuInstance.prepare`), one raw fmi2Get/Set call per variable type per
-exchange, with no per-step allocation for numbers (Reals, Integers, Booleans,
-enumerations; Strings go through a list). Every failing FMI call raises
-:class:`SlaveError` naming the instance, the call, the time and what the FMU logged;
-a step the FMU discards because it wants to stop (fmi2Discard with
-fmi2Terminated = true, FMI 2.0 4.2.3) raises :class:`SlaveTerminated` instead, which
-ends a run normally.
+:class:`FmuModel` unpacks an FMU (FMI 2.0 or 3.0, co-simulation) and reads its model
+description once, however many instances use it. :class:`FmuInstance` (FMI 2.0) and
+:class:`Fmu3Instance` (FMI 3.0) are instantiated co-simulation slaves. Their values go in
+and out through value-reference and value arrays prepared once (:meth:`FmuInstance.prepare`),
+one raw Get/Set call per variable type per exchange, with no per-step allocation for numbers
+(of every FMI type, as doubles; Strings go through a list). Every failing FMI call raises
+:class:`SlaveError` naming the instance, the call, the time and what the FMU logged; a step
+after which the FMU wants to stop (fmi2Discard with fmi2Terminated = true, FMI 2.0 4.2.3;
+terminateSimulation, FMI 3.0 4.2.1) raises :class:`SlaveTerminated` instead, which ends a
+run normally.
 """
 from __future__ import annotations
 
 import shutil
 import zipfile
-from ctypes import POINTER, byref, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
+from ctypes import (POINTER, byref, c_bool, c_char_p, c_double, c_float, c_int, c_int8, c_int16, c_int32, c_int64,
+                    c_size_t, c_uint, c_uint8, c_uint16, c_uint32, c_uint64, c_void_p)
 from pathlib import Path
 
 import fmpy
@@ -27,7 +28,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFre
 from . import OrchestratorError, RunFailed
 from .messages import STATUS_NAMES, MessageLog
 
-__all__ = ["FmuModel", "FmuInstance", "SlaveError", "SlaveTerminated", "finite_problem"]
+__all__ = ["FmuModel", "FmuInstance", "Fmu3Instance", "SlaveError", "SlaveTerminated", "finite_problem"]
 
 # FMI 2.0 type -> (ctypes element, numpy buffer type, the fmi2Get/Set suffix)
 _CTYPES = {"Real": (c_double, np.float64, "Real"), "Integer": (c_int, np.int32, "Integer"),
@@ -44,10 +45,10 @@ class SlaveError(RunFailed):
 
 
 class SlaveTerminated(OrchestratorError):
-    """An FMU discarded a step and asked to terminate: the run ends there, normally."""
+    """An FMU asked to end the simulation at a step: the run ends there, normally."""
 
-    def __init__(self, instance: str, time: float):
-        super().__init__(f"{instance} asked to terminate at t = {time:g} s (fmi2Discard, fmi2Terminated)")
+    def __init__(self, instance: str, time: float, how: str = "fmi2Discard, fmi2Terminated"):
+        super().__init__(f"{instance} asked to terminate at t = {time:g} s ({how})")
         self.instance = instance
         self.time = time
 
@@ -70,9 +71,11 @@ class FmuModel:
             self.description = fmpy.read_model_description(str(self.path), validate=False)
         except Exception as e:  # fmpy raises plain exceptions for broken archives
             raise OrchestratorError(f"{self.shown}: not a readable FMU ({e})") from None
-        if self.description.fmiVersion != "2.0" or self.description.coSimulation is None:
-            kind = "a model-exchange" if self.description.coSimulation is None else f"an FMI {self.description.fmiVersion}"
-            raise OrchestratorError(f"{self.shown}: {kind} FMU; only FMI 2.0 co-simulation FMUs are supported")
+        version = self.description.fmiVersion
+        if not version.startswith(("2.", "3.")) or self.description.coSimulation is None:
+            kind = "a model-exchange" if self.description.coSimulation is None else f"an FMI {version}"
+            raise OrchestratorError(f"{self.shown}: {kind} FMU; only FMI 2.0 and 3.0 co-simulation FMUs are supported")
+        self.version = version[0]   # "2" or "3"
         self._check_binary()
         self.variables = {v.name: v for v in self.description.modelVariables}
         self._unzip_dir: str | None = None
@@ -83,13 +86,17 @@ class FmuModel:
             deps = unknown.dependencies
             self.dependencies[unknown.variable.name] = None if deps is None else {d.name for d in deps} & inputs
 
+    def instantiate(self, name: str) -> "FmuInstance":
+        """A new instance (of the FMI version of this FMU)."""
+        return (Fmu3Instance if self.version == "3" else FmuInstance)(name, self)
+
     def depends_on(self, input_name: str) -> bool:
         """Whether some output reacts at once to this input."""
         return any(d is None or input_name in d for d in self.dependencies.values())
 
     def _check_binary(self) -> None:
         """The FMU must carry a binary for this platform (before anything is unpacked or loaded)."""
-        platform = fmpy.platform
+        platform = fmpy.platform_tuple if self.version == "3" else fmpy.platform
         identifier = self.description.coSimulation.modelIdentifier
         extension = fmpy.sharedLibraryExtension
         try:
@@ -120,24 +127,19 @@ class FmuModel:
 
 
 class FmuInstance:
-    """One instantiated co-simulation slave of an :class:`FmuModel`."""
+    """One instantiated FMI 2.0 co-simulation slave of an :class:`FmuModel` (:class:`Fmu3Instance`: FMI 3.0)."""
+
+    PREFIX = "fmi2"
+    TYPES = _CTYPES          # FMI type -> (ctypes element, numpy buffer type, the Get/Set suffix)
+    SUFFIXES = ("Real", "Integer", "Boolean")   # the order numbers take in ``in_values`` and ``out_values``
+    COUNTS = False           # whether the Get/Set functions also take the number of values (FMI 3.0)
 
     def __init__(self, name: str, model: FmuModel):
         self.name = name
         self.model = model
         self.log = MessageLog()
-        md = model.description
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=model.unzip_dir,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-        self._callbacks = fmi2CallbackFunctions()  # kept alive as long as the instance
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self.log)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self.state = "created"
-        try:
-            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
-        except Exception:
-            raise SlaveError(f"{name}: fmi2Instantiate failed ({self.log.last_problem() or 'no message'})") from None
+        self.fmu = self._instantiate()
         self.state = "instantiated"
         self.time = None
         self.input_names: list[str] = []
@@ -148,14 +150,30 @@ class FmuInstance:
         self.out_texts: list[str] = []
         self.text_input_names: list[str] = []
         self.text_output_names: list[str] = []
-        dll = self.fmu.dll
         self._component = self.fmu.component
-        self._do_step = dll.fmi2DoStep
-        self._do_step.argtypes = [c_void_p, c_double, c_double, c_int]
-        self._do_step.restype = c_int
+        self._bind_do_step(self.fmu.dll)
         self._in_groups: list = []
         self._out_groups: list = []
         self._text_in = self._text_out = None
+
+    def _instantiate(self):
+        md = self.model.description
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.model.unzip_dir,
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        self._callbacks = fmi2CallbackFunctions()  # kept alive as long as the instance
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self.log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception:
+            raise SlaveError(f"{self.name}: fmi2Instantiate failed ({self.log.last_problem() or 'no message'})") from None
+        return fmu
+
+    def _bind_do_step(self, dll) -> None:
+        self._do_step = dll.fmi2DoStep
+        self._do_step.argtypes = [c_void_p, c_double, c_double, c_int]
+        self._do_step.restype = c_int
 
     # -- checks --------------------------------------------------------------------
     def _check(self, status: int, call: str) -> None:
@@ -184,24 +202,27 @@ class FmuInstance:
 
     # -- values ----------------------------------------------------------------------
     def _group(self, names: list[str], values: np.ndarray, setter: bool) -> list:
-        """One raw fmi2Get/Set call per variable type over ``names`` (ordered by type, so each type
-        is one slice of ``values``): Reals straight from and into ``values``, the others through a
+        """One raw Get/Set call per variable type over ``names`` (ordered by type, so each type is one
+        slice of ``values``): 64-bit floats straight from and into ``values``, the others through a
         buffer of their C type."""
         groups = []
         first = 0
-        for suffix in ("Real", "Integer", "Boolean"):
-            picked = [n for n in names if _CTYPES[self.model.variables[n].type][2] == suffix]
+        for suffix in self.SUFFIXES:
+            picked = [n for n in names if self.TYPES[self.model.variables[n].type][2] == suffix]
             if not picked:
                 continue
-            ctype, dtype, _ = _CTYPES[suffix]
+            ctype, dtype, _ = next(t for t in self.TYPES.values() if t[2] == suffix)
             last = first + len(picked)
             vrs = (c_uint * len(picked))(*(self.model.variables[n].valueReference for n in picked))
-            buffer = values[first:last] if suffix == "Real" else np.zeros(len(picked), dtype=dtype)
-            function = getattr(self.fmu.dll, f"fmi2{'Set' if setter else 'Get'}{suffix}")
-            function.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(ctype)]
+            direct = dtype is np.float64
+            buffer = values[first:last] if direct else np.zeros(len(picked), dtype=dtype)
+            call = f"{self.PREFIX}{'Set' if setter else 'Get'}{suffix}"
+            function = getattr(self.fmu.dll, call)
+            function.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(ctype)] + ([c_size_t] if self.COUNTS else [])
             function.restype = c_int
-            groups.append((function, vrs, len(picked), buffer, buffer.ctypes.data_as(POINTER(ctype)),
-                           None if suffix == "Real" else values[first:last], f"fmi2{'Set' if setter else 'Get'}{suffix}"))
+            arguments = (self._component, vrs, len(picked), buffer.ctypes.data_as(POINTER(ctype))) + \
+                ((len(picked),) if self.COUNTS else ())
+            groups.append((function, arguments, buffer, None if direct else values[first:last], call))
             first = last
         return groups
 
@@ -210,10 +231,12 @@ class FmuInstance:
             return None
         vrs = (c_uint * len(names))(*(self.model.variables[n].valueReference for n in names))
         values = (c_char_p * len(names))()
-        function = getattr(self.fmu.dll, f"fmi2{'Set' if setter else 'Get'}String")
-        function.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(c_char_p)]
+        call = f"{self.PREFIX}{'Set' if setter else 'Get'}String"
+        function = getattr(self.fmu.dll, call)
+        function.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(c_char_p)] + ([c_size_t] if self.COUNTS else [])
         function.restype = c_int
-        return function, vrs, len(names), values, f"fmi2{'Set' if setter else 'Get'}String"
+        arguments = (self._component, vrs, len(names), values) + ((len(names),) if self.COUNTS else ())
+        return function, arguments, values, call
 
     def prepare(self, input_names: list[str], output_names: list[str]) -> None:
         """Fix the variables exchanged every step: connected inputs, and outputs read.
@@ -224,14 +247,18 @@ class FmuInstance:
         take those of ``in_texts`` and ``out_texts``.
         """
         def split(names):
-            numbers = [n for n in names if self.model.variables[n].type in _CTYPES]
+            numbers = [n for n in names if self.model.variables[n].type in self.TYPES]
             texts = [n for n in names if self.model.variables[n].type == "String"]
             other = [n for n in names if n not in numbers and n not in texts]
             if other:
                 v = self.model.variables[other[0]]
                 raise OrchestratorError(f"{self.name}.{v.name}: {v.type} values cannot be exchanged")
-            order = ("Real", "Integer", "Boolean")
-            return sorted(numbers, key=lambda n: order.index(_CTYPES[self.model.variables[n].type][2])), texts
+            arrays = [n for n in numbers + texts if getattr(self.model.variables[n], "dimensions", None)]
+            if arrays:
+                raise OrchestratorError(f"{self.name}.{arrays[0]}: an array; arrays are not exchanged in systems "
+                                        f"(check and simulate handle them)")
+            order = self.SUFFIXES
+            return sorted(numbers, key=lambda n: order.index(self.TYPES[self.model.variables[n].type][2])), texts
 
         self.input_names, self.text_input_names = split(input_names)
         self.output_names, self.text_output_names = split(output_names)
@@ -251,42 +278,43 @@ class FmuInstance:
         self._out_groups = self._group(self.output_names, out_values, setter=False)
 
     def set_inputs(self) -> None:
-        component = self._component
-        for function, vrs, n, buffer, pointer, converted, call in self._in_groups:
+        for function, arguments, buffer, converted, call in self._in_groups:
             if converted is not None:
                 buffer[:] = converted
-            status = function(component, vrs, n, pointer)
+            status = function(*arguments)
             if status > 1:
                 self._check(status, call)
         if self._text_in is not None:
-            function, vrs, n, values, call = self._text_in
+            function, arguments, values, call = self._text_in
             for i, text in enumerate(self.in_texts):
                 values[i] = text.encode("utf-8")
-            self._check(function(component, vrs, n, values), call)
+            self._check(function(*arguments), call)
 
     def get_outputs(self) -> None:
-        component = self._component
-        for function, vrs, n, buffer, pointer, converted, call in self._out_groups:
-            status = function(component, vrs, n, pointer)
+        for function, arguments, buffer, converted, call in self._out_groups:
+            status = function(*arguments)
             if status > 1:
                 self._check(status, call)
             if converted is not None:
                 converted[:] = buffer
         if self._text_out is not None:
-            function, vrs, n, values, call = self._text_out
-            self._check(function(component, vrs, n, values), call)
+            function, arguments, values, call = self._text_out
+            self._check(function(*arguments), call)
             self.out_texts[:] = [(v or b"").decode("utf-8", "replace") for v in values]
 
     def set_start_values(self, values: dict[str, object]) -> None:
         """Set parameters and start values (typed), before initialization."""
         for name, value in values.items():
             v = self.model.variables[name]
-            setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Enumeration": self.fmu.setInteger,
-                      "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}[v.type]
+            setter = getattr(self.fmu, f"set{self._setter_suffix(v.type)}")
             try:
                 setter([v.valueReference], [value])
             except fmpy.fmi1.FMICallException as e:
                 self._check(e.status, f"{e.function}({name})")
+
+    @staticmethod
+    def _setter_suffix(fmi_type: str) -> str:
+        return {"Enumeration": "Integer"}.get(fmi_type, fmi_type)
 
     # -- lifecycle -------------------------------------------------------------------
     def setup(self, start_time: float, stop_time: float) -> None:
@@ -332,6 +360,78 @@ class FmuInstance:
         except Exception:
             pass
         self.state = "freed"
+
+
+# FMI 3.0 type -> (ctypes element, numpy buffer type, the fmi3Get/Set suffix); enumerations are Int64
+_CTYPES3 = {"Float64": (c_double, np.float64, "Float64"), "Float32": (c_float, np.float32, "Float32"),
+            "Int8": (c_int8, np.int8, "Int8"), "UInt8": (c_uint8, np.uint8, "UInt8"),
+            "Int16": (c_int16, np.int16, "Int16"), "UInt16": (c_uint16, np.uint16, "UInt16"),
+            "Int32": (c_int32, np.int32, "Int32"), "UInt32": (c_uint32, np.uint32, "UInt32"),
+            "Int64": (c_int64, np.int64, "Int64"), "UInt64": (c_uint64, np.uint64, "UInt64"),
+            "Enumeration": (c_int64, np.int64, "Int64"), "Boolean": (c_bool, np.bool_, "Boolean")}
+
+
+class Fmu3Instance(FmuInstance):
+    """One instantiated FMI 3.0 co-simulation slave (without event mode: clocks are not exchanged).
+
+    Numbers of every FMI 3.0 type are exchanged through ``in_values`` and ``out_values`` as
+    doubles (exact for integers up to 2^53); a step after which the FMU asks to end the
+    simulation (``terminateSimulation``) raises :class:`SlaveTerminated`.
+    """
+
+    PREFIX = "fmi3"
+    TYPES = _CTYPES3
+    SUFFIXES = ("Float64", "Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64",
+                "Boolean")
+    COUNTS = True
+
+    def _instantiate(self):
+        from fmpy.fmi3 import FMU3Slave
+
+        md = self.model.description
+        fmu = FMU3Slave(guid=md.guid, unzipDirectory=self.model.unzip_dir,
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        name = self.name.encode("utf-8")
+        self._logger = lambda env, status, category, message: self.log(env, name, status, category, message)
+        try:
+            fmu.instantiate(loggingOn=True, logMessage=self._logger)
+        except Exception:
+            raise SlaveError(f"{self.name}: fmi3InstantiateCoSimulation failed "
+                             f"({self.log.last_problem() or 'no message'})") from None
+        return fmu
+
+    def _bind_do_step(self, dll) -> None:
+        self._do_step = dll.fmi3DoStep
+        self._do_step.argtypes = [c_void_p, c_double, c_double, c_bool, POINTER(c_bool), POINTER(c_bool),
+                                  POINTER(c_bool), POINTER(c_double)]
+        self._do_step.restype = c_int
+        self._event, self._terminate, self._early = c_bool(), c_bool(), c_bool()
+        self._reached = c_double()
+        self._flags = (byref(self._event), byref(self._terminate), byref(self._early), byref(self._reached))
+
+    @staticmethod
+    def _setter_suffix(fmi_type: str) -> str:
+        return {"Enumeration": "Int64"}.get(fmi_type, fmi_type)
+
+    def setup(self, start_time: float, stop_time: float) -> None:
+        self._experiment = (start_time, stop_time)   # FMI 3.0 takes them at fmi3EnterInitializationMode
+        self.time = start_time
+
+    def enter_initialization(self) -> None:
+        start, stop = self._experiment
+        self._call("enterInitializationMode", None, start, stop)
+        self.state = "initializing"
+
+    def do_step(self, t: float, h: float) -> None:
+        self.time = t
+        status = self._do_step(self._component, t, h, True, *self._flags)
+        if status > 1:
+            self._check(status, "fmi3DoStep")
+        if self._terminate.value:
+            raise SlaveTerminated(self.name, self._reached.value, "fmi3DoStep's terminateSimulation")
+
+    def _asks_to_terminate(self) -> bool:
+        return False   # FMI 3.0 says so in fmi3DoStep's terminateSimulation, not with a discard
 
 
 def finite_problem(instance: FmuInstance, t: float) -> str | None:

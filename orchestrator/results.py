@@ -31,6 +31,8 @@ RESULT_DTYPES = {"Boolean": "?", "Integer": "i8", "Enumeration": "i8", "String":
 
 
 def _format(value) -> str:
+    if isinstance(value, np.ndarray):   # an array variable: its elements, separated by spaces
+        return " ".join(_format(v) for v in value.ravel().tolist())
     if isinstance(value, (bool, np.bool_)):
         return "1" if value else "0"
     if isinstance(value, (int, np.integer)):

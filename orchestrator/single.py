@@ -1,10 +1,17 @@
-"""Simulate one FMU alone with fmpy, at a fixed communication step."""
+"""Simulate one FMU alone (FMI 2.0 or 3.0) with fmpy, at a fixed communication step.
+
+fmpy's simulation loop runs the FMU; its recorder reads numbers only, so the run gets
+:class:`_Recorder`, which records the outputs asked for in that order and of every type:
+Strings as text, FMI 3.0 Binaries as hex text, arrays as arrays (in the CSV, their elements
+separated by spaces, as the Reference FMUs write them).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import fmpy
+import fmpy.simulation
 import numpy as np
 from fmpy.fmi1 import FMICallException
 from fmpy.model_description import ModelDescription
@@ -17,6 +24,63 @@ from .results import ResultFile
 from .values import convert_value, settable_problem
 
 __all__ = ["SingleRun", "simulate_single", "convert_start_values"]
+
+_DTYPES = {"Real": np.float64, "Float64": np.float64, "Float32": np.float32, "Integer": np.int32, "Int8": np.int8,
+           "UInt8": np.uint8, "Int16": np.int16, "UInt16": np.uint16, "Int32": np.int32, "UInt32": np.uint32,
+           "Int64": np.int64, "UInt64": np.uint64, "Boolean": np.bool_, "String": object, "Binary": object}
+
+
+class _Recorder(fmpy.simulation.Recorder):
+    """fmpy's recorder, with its own columns: the variables asked for, in that order, of every type."""
+
+    def __init__(self, fmu, modelDescription, variableNames=None, interval=None):
+        super().__init__(fmu, modelDescription, variableNames, interval)
+        md = modelDescription
+        fmi3 = md.fmiVersion.startswith("3")
+        variables = {v.name: v for v in md.modelVariables}
+        names = variableNames or [v.name for v in md.modelVariables if v.causality == "output"]
+        self.order = [variables[n] for n in names if n != "time"]
+        self.cols = [("time", np.float64)] + [
+            (v.name, _DTYPES.get("Int64" if fmi3 and v.type == "Enumeration" else
+                                 "Integer" if v.type == "Enumeration" else v.type, np.float64))
+            + ((tuple(v.shape),) if getattr(v, "shape", None) else ()) for v in self.order]
+        self._reads = []   # (getter suffix, value references, [(position, count, shape)])
+        groups: dict[str, list] = {}
+        for position, v in enumerate(self.order, start=1):
+            suffix = ("Int64" if fmi3 else "Integer") if v.type == "Enumeration" else v.type
+            count = int(np.prod(v.shape)) if getattr(v, "shape", None) else 1
+            groups.setdefault(suffix, []).append((position, v.valueReference, count, getattr(v, "shape", None)))
+        for suffix, members in groups.items():
+            self._reads.append((getattr(fmu, f"get{suffix}"), [vr for _, vr, _, _ in members],
+                                sum(c for _, _, c, _ in members), [(p, c, sh) for p, _, c, sh in members], suffix))
+        self._fmi3 = fmi3
+
+    def sample(self, time, force=False):
+        row = [time] + [None] * len(self.order)
+        for getter, vrs, total, places, suffix in self._reads:
+            values = list(getter(vrs, total)) if self._fmi3 else list(getter(vrs))
+            if suffix == "Binary":
+                values = [bytes(v).hex() for v in values]
+            elif suffix == "String":
+                values = [v.decode("utf-8", "replace") if isinstance(v, bytes) else v for v in values]
+            at = 0
+            for position, count, shape in places:
+                row[position] = np.reshape(values[at:at + count], shape) if shape else values[at]
+                at += count
+        self.rows.append(tuple(row))
+
+
+class _Recording:
+    """Within it, fmpy's simulation loop builds :class:`_Recorder` instead of its own (it builds its
+    recorder by name); outside, fmpy is as it was."""
+
+    def __enter__(self):
+        self._original = fmpy.simulation.Recorder
+        fmpy.simulation.Recorder = _Recorder
+
+    def __exit__(self, *exc):
+        fmpy.simulation.Recorder = self._original
+        return False
 
 
 @dataclass(frozen=True)
@@ -59,7 +123,7 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
     fmu = Path(fmu)
     if not fmu.is_file():
         raise OrchestratorError(f"{fmu}: no such FMU file" if not fmu.exists() else f"{fmu}: a folder, not an FMU file")
-    model = FmuModel(fmu)  # a readable FMI 2.0 co-simulation FMU with a binary for this platform
+    model = FmuModel(fmu)  # a readable FMI 2.0 or 3.0 co-simulation FMU with a binary for this platform
     md = model.description
     times = resolve_experiment(Times(None, run.stop_time, run.step), Times(), {md.modelName: fmu_times(md)},
                                str(fmu), step_noun="step").require()
@@ -81,10 +145,11 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
         if csv_path is not None:
             outputs = list(run.outputs) if run.outputs else [v.name for v in md.modelVariables if v.causality == "output"]
             result_file = ResultFile(csv_path, ["time", *outputs])
-        result = fmpy.simulate_fmu(model.unzip_dir, start_time=start, stop_time=stop, step_size=step,
-                                   output_interval=step, start_values=start_values, input=run.inputs, logger=log,
-                                   debug_logging=True, output=list(run.outputs) if run.outputs else None,
-                                   step_finished=stream)
+        with _Recording():
+            result = fmpy.simulate_fmu(model.unzip_dir, start_time=start, stop_time=stop, step_size=step,
+                                       output_interval=step, start_values=start_values, input=run.inputs, logger=log,
+                                       debug_logging=True, output=list(run.outputs) if run.outputs else None,
+                                       step_finished=stream)
         if result_file is not None:
             if seen["recorder"] is not None:
                 stream(None, seen["recorder"])

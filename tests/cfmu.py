@@ -1,4 +1,5 @@
-"""Small FMI 2.0 co-simulation FMUs written in C, generated and compiled in the tests.
+"""Small FMI 2.0 (and, with tests/cfmu3.py, 3.0) co-simulation FMUs written in C, generated and compiled in
+the tests.
 
 The engine is generic, so its tests need FMUs that nobody here wrapped with the
 project's glue: native ones, of the kind tools export. A :class:`CModel` is a list of
@@ -56,6 +57,7 @@ class Var:
     start: object = None
     unit: str | None = None
     declared_type: str | None = None    # a type definition: an enumeration, or a Real type with a unit
+    dimensions: tuple[int, ...] | None = None   # FMI 3.0: an array of this shape
 
 
 @dataclass
@@ -72,6 +74,7 @@ class CModel:
     capabilities: dict[str, bool] = field(default_factory=lambda: {
         "canGetAndSetFMUstate": True, "canSerializeFMUstate": True, "canHandleVariableCommunicationStepSize": True})
     defects: set[str] = field(default_factory=set)
+    fmi_version: int = 2                # 3: an FMI 3.0 FMU (tests/cfmu3.py), the variables of FMI 3.0 types
 
 
 _API = r'''
@@ -449,9 +452,15 @@ def build(model: CModel, folder: str | os.PathLike, extra_files: dict[str, str] 
     returns its path."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "cfmu:" + model.name)) + "}"
+    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"cfmu{model.fmi_version}:" + model.name)) + "}"
+    if model.fmi_version == 3:
+        import cfmu3
+
+        text, describe, platform = cfmu3.source(model, guid), cfmu3.description, "x86_64-linux"
+    else:
+        text, describe, platform = _source(model, guid), _description, "linux64"
     source = folder / f"{model.name}.c"
-    source.write_text(_source(model, guid))
+    source.write_text(text)
     binary = folder / f"{model.name}.so"
     compiler = os.environ.get("CC", "cc")
     subprocess.run([compiler, "-shared", "-fPIC", "-O1", "-fvisibility=hidden", "-o", str(binary), str(source), "-lm"],
@@ -459,8 +468,8 @@ def build(model: CModel, folder: str | os.PathLike, extra_files: dict[str, str] 
     description_guid = "{00000000-0000-0000-0000-000000000000}" if "wrong-guid" in model.defects else guid
     fmu = folder / f"{model.name}.fmu"
     with zipfile.ZipFile(fmu, "w") as z:
-        z.writestr("modelDescription.xml", _description(model, description_guid))
-        z.write(binary, f"binaries/linux64/{model.name}.so")
+        z.writestr("modelDescription.xml", describe(model, description_guid))
+        z.write(binary, f"binaries/{platform}/{model.name}.so")
         if "unsafe-path" in model.defects:
             z.writestr("../outside.txt", "outside the FMU")
         for name, text in (extra_files or {}).items():

@@ -1,0 +1,186 @@
+"""FMI 3.0 co-simulation FMUs (compiled in the tests, tests/cfmu3.py) in simulate, check and run, alone and beside
+FMI 2.0 ones in one system; every value worked out by hand."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cfmu import CModel, Var, build
+from orchestrator import OrchestratorError
+from orchestrator.compliance import check_fmu
+from orchestrator.execution import Execution, RunConfig
+from orchestrator.observer import Recorder
+from orchestrator.results import read_csv, write_csv
+from orchestrator.single import SingleRun, simulate_single
+from orchestrator.ssp import read_system
+from test_systems import ssd
+
+STEP = 0.1
+
+# n counts the steps; the other outputs are functions of n, of the time and of the input u; the run ends
+# when the FMU asks to, at t = 0.8 s
+ALL_TYPES = CModel(
+    "AllTypes",
+    [Var("u", "Float64", causality="input", start=0.0, unit="m"),
+     Var("half", "Float32", causality="output", unit="m"), Var("minus", "Int8", causality="output"),
+     Var("big", "UInt64", causality="output"), Var("odd", "Boolean", causality="output"),
+     Var("parity", "String", causality="output"), Var("blob", "Binary", causality="output", initial="exact",
+                                                         start="666f6f"),
+     Var("vec", "Float64", causality="output", dimensions=(3,), unit="m"),
+     Var("n", "Int32", causality="output", initial="exact", start=0), Var("y", "Float64", causality="output", unit="m")],
+    outputs='V(y) = 2 * V(u); V(half) = 0.5 * V(n); V(minus) = -V(n); V(big) = 4000000000LL * V(n); V(odd) = V(n) % 2;'
+            ' strcpy(V(parity), V(odd) ? "odd" : "even"); A(vec)[0] = V(n); A(vec)[1] = 2 * V(n); A(vec)[2] = t;',
+    step="V(n) += 1; if (t + h > 0.75) m->v.terminated = 1;",
+    dependencies={"y": ["u"], "half": [], "minus": [], "big": [], "odd": [], "parity": [], "blob": [], "vec": [],
+                  "n": []},
+    units={"m": {"m": 1}}, stop_time=1.0, step_size=STEP, fmi_version=3)
+
+
+@pytest.fixture(scope="module")
+def all_types(tmp_path_factory):
+    return build(ALL_TYPES, tmp_path_factory.mktemp("fmi3"))
+
+
+def expected(n_rows: int) -> dict:
+    n = np.arange(n_rows)
+    t = n * STEP
+    return {"n": n, "half": 0.5 * n, "minus": -n, "big": 4_000_000_000 * n, "odd": n % 2 == 1,
+            "parity": np.where(n % 2 == 1, "odd", "even"), "vec": np.column_stack([n, 2 * n, t])}
+
+
+def test_simulate_records_every_type_and_stops_where_the_fmu_asks(all_types, tmp_path):
+    result = simulate_single(all_types, SingleRun(), tmp_path / "r.csv")
+    assert len(result) == 9 and result["time"][-1] == pytest.approx(0.8)   # asked to terminate at 0.8 s
+    for name, values in expected(9).items():
+        if name == "vec":
+            np.testing.assert_allclose(np.stack(result[name]), values, rtol=0, atol=1e-12)
+        else:
+            assert list(result[name]) == list(values), name
+    assert list(result["blob"]) == ["666f6f"] * 9
+    written = read_csv(tmp_path / "r.csv")
+    assert list(written["parity"][:3]) == ["even", "odd", "even"] and written["big"][2] == 8e9
+    assert written["vec"][2] == "2.0 4.0 0.2"   # an array: its elements separated by spaces
+
+
+def reference_of(rows: int) -> np.ndarray:
+    values = expected(rows)
+    reference = np.zeros(rows, dtype=[("time", "f8"), ("n", "f8"), ("minus", "f8"), ("odd", "?"), ("parity", "O"),
+                                      ("vec", "O"), ("blob", "O")])
+    reference["time"] = np.arange(rows) * STEP
+    for name in ("n", "minus", "odd", "parity"):
+        reference[name] = values[name]
+    reference["vec"] = [" ".join(repr(float(x)) for x in row) for row in values["vec"]]
+    reference["blob"] = "666f6f"
+    return reference
+
+
+def test_check_passes_a_sound_fmi3_fmu_with_its_reference(all_types, tmp_path):
+    write_csv(tmp_path / "AllTypes_out.csv", reference_of(9))
+    findings = check_fmu(all_types, tmp_path, strict=True)
+    assert [f for f in findings if f.severity != "info"] == []
+    assert any(f.message.startswith("the FMU asked to terminate at t = 0.8 s") and f.section == "FMI 3.0, 4.2.1"
+               for f in findings)
+
+
+@pytest.mark.parametrize("column, row, wrong", [("n", 3, 9), ("parity", 2, "odd"), ("vec", 4, "4.0 8.0 0.5")])
+def test_check_compares_fmi3_types_and_arrays(all_types, tmp_path, column, row, wrong):
+    reference = reference_of(9)
+    reference[column][row] = wrong
+    write_csv(tmp_path / "AllTypes_out.csv", reference)
+    errors = [f for f in check_fmu(all_types, tmp_path) if f.severity == "error"]
+    assert len(errors) == 1 and f"'{column}" in errors[0].message
+
+
+@pytest.mark.parametrize("defect, text, section", [
+    ("reset-keeps-state", "after fmi3Reset the run differs", "FMI 3.0, 2.3.1"),
+    ("serialize-loses-state", "serialized state", "FMI 3.0, 2.2.7.4"),
+    ("wrong-guid", "instantiation failed", "FMI 3.0, 2.3.1"),
+    ("no-state-checks", "fmi3DoStep before initialization returned OK", "FMI 3.0, 2.3"),
+])
+def test_check_finds_the_defects_of_an_fmi3_fmu(tmp_path, defect, text, section):
+    fmu = build(dataclasses.replace(ALL_TYPES, defects={defect}), tmp_path)
+    findings = check_fmu(fmu, strict=True)
+    assert any(text in f.message and f.section == section for f in findings), "\n".join(map(str, findings))
+
+
+# -- a system of both versions --------------------------------------------------------------------------
+
+GAIN2 = CModel("Gain2", [Var("u", causality="input", start=0.0, unit="mm"), Var("k", causality="parameter", start=3.0),
+                         Var("count", "Integer", causality="input", start=0), Var("y", causality="output", unit="mm"),
+                         Var("twice", "Integer", causality="output")],
+               outputs="V(y) = V(k) * V(u); V(twice) = 2 * V(count);", dependencies={"y": ["u"], "twice": ["count"]},
+               units={"mm": {"m": 1, "factor": 0.001}})
+
+
+def mixed_system(folder):
+    build(ALL_TYPES, folder)
+    build(GAIN2, folder)
+    return ssd(folder, '''\
+        <ssd:System name="Root">
+          <ssd:Elements>
+            <ssd:Component name="A" source="AllTypes.fmu">
+              <ssd:Connectors>
+                <ssd:Connector name="u" kind="input"><ssc:Real unit="m"/></ssd:Connector>
+                <ssd:Connector name="y" kind="output"><ssc:Real unit="m"/></ssd:Connector>
+                <ssd:Connector name="n" kind="output"><ssc:Integer/></ssd:Connector>
+              </ssd:Connectors>
+              <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet version="1.0" name="p">
+                <ssv:Parameters><ssv:Parameter name="u"><ssv:Real value="0.25"/></ssv:Parameter></ssv:Parameters>
+              </ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+            </ssd:Component>
+            <ssd:Component name="G" source="Gain2.fmu">
+              <ssd:Connectors>
+                <ssd:Connector name="u" kind="input"><ssc:Real unit="mm"/></ssd:Connector>
+                <ssd:Connector name="count" kind="input"><ssc:Integer/></ssd:Connector>
+              </ssd:Connectors>
+            </ssd:Component>
+          </ssd:Elements>
+          <ssd:Connections>
+            <ssd:Connection startElement="A" startConnector="y" endElement="G" endConnector="u"/>
+            <ssd:Connection startElement="A" startConnector="n" endElement="G" endConnector="count"/>
+          </ssd:Connections>
+        </ssd:System>
+        <ssd:Units>
+          <ssc:Unit name="m"><ssc:BaseUnit m="1"/></ssc:Unit>
+          <ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit>
+        </ssd:Units>
+        <ssd:DefaultExperiment startTime="0" stopTime="1"/>
+    ''', name="mixed")
+
+
+def test_a_system_mixes_fmi2_and_fmi3_components(tmp_path):
+    recorder = Recorder()
+    with read_system(mixed_system(tmp_path)) as system:
+        execution = Execution(system, RunConfig(step=STEP))
+        try:
+            steps = execution.run([recorder])
+            notes = [text for _, text in execution.warnings()]
+        finally:
+            execution.close()
+    result = recorder.result
+    # A asks to terminate after the step to 0.8 s: the run ends at the communication point before
+    assert steps == 7 and execution.terminated.instance == "A" and "terminateSimulation" in str(execution.terminated)
+    n = np.arange(8)
+    assert list(result["A.n"]) == list(n) and result["A.n"].dtype.kind == "i"
+    np.testing.assert_array_equal(result["G.twice"], 2 * n)
+    np.testing.assert_allclose(result["G.y"], 3.0 * 500.0)   # y = 2 u = 0.5 m = 500 mm, times k = 3
+    assert list(result["A.parity"][:2]) == ["even", "odd"] and result["A.odd"].dtype == bool
+    assert any("not recorded" in note and "A.blob (Binary)" in note and "A.vec (an array)" in note for note in notes)
+
+
+def test_arrays_and_binaries_are_not_exchanged_in_a_system(tmp_path):
+    build(ALL_TYPES, tmp_path)
+    path = ssd(tmp_path, '''\
+        <ssd:System name="Root">
+          <ssd:Elements><ssd:Component name="A" source="AllTypes.fmu"/></ssd:Elements>
+        </ssd:System>
+        <ssd:DefaultExperiment startTime="0" stopTime="1"/>
+    ''', name="arrays")
+    for name, message in (("A.vec", "A.vec: an array; arrays are not exchanged in systems"),
+                          ("A.blob", "A.blob: Binary values cannot be exchanged")):
+        with read_system(path) as system, pytest.raises(OrchestratorError, match=message):
+            execution = Execution(system, RunConfig(step=STEP))
+            try:
+                execution.run([Recorder([name])])
+            finally:
+                execution.close()
