@@ -1,12 +1,13 @@
-"""The one glue between a core model (``truckassist.model.Model``) and pythonfmu.
+"""The one glue between a core model (``truckassist.model.Model``) and pythonfmu or pythonfmu3.
 
-Every FMU script of this project is a subclass of :class:`CoreModelSlave` that names
-its core model; this module turns the model's dataclasses into FMI variables and
-its three methods into the FMI calls:
+Every FMU script of this project is a subclass of :class:`CoreModelSlave` (FMI 2.0, on
+pythonfmu) or :class:`CoreModelSlave3` (FMI 3.0, on pythonfmu3) that names its core model;
+this module turns the model's dataclasses into FMI variables and its three methods into the
+FMI calls, the same way for both versions (:class:`_Glue`):
 
 - parameters (causality parameter, fixed), inputs and outputs come from the fields
   of ``Parameters``, ``Inputs`` and ``Outputs``, with their unit, description and
-  start value;
+  start value (FMI 3.0 adds the independent variable ``time``);
 - outputs are evaluated lazily from the state and the current inputs, so outputs
   with direct feedthrough (``Model.feedthrough``) are right when an importer reads
   them after setting inputs, and others cost nothing extra;
@@ -14,8 +15,11 @@ its three methods into the FMI calls:
   what ``Model.step_warning`` finds wrong with the step's size;
 - the FMU state holds every variable and the model's whole state (pythonfmu alone
   would save only the registered variables);
-- ``to_xml`` adds units, display units, output dependencies and InitialUnknowns with
+- ``to_xml`` adds units, display units, output dependencies and initial unknowns with
   their dependencies to the model description that pythonfmu writes.
+
+Each version's classes are made when first asked for (``from truckfmu import
+CoreModelSlave3``), so that an FMU imports only the pythonfmu it bundles.
 
 This file is bundled into every FMU as the top-level module ``truckfmu``, next to
 the ``truckassist`` package; ``fingerprint.txt`` records the digests of both so that
@@ -28,17 +32,14 @@ import hashlib
 import operator
 import os
 import sys
+from types import SimpleNamespace
 from typing import Any
 from xml.etree.ElementTree import Element, SubElement
-
-from pythonfmu import (Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer,
-                       Real, String)
-from pythonfmu.enums import Fmi2Status
 
 import truckassist
 from truckassist.model import DEFAULT_STEP, UNITS, state_from_plain, state_to_plain, value_kind
 
-__all__ = ["CoreModelSlave", "GLUE_DIGEST", "FINGERPRINT_FILE"]
+__all__ = ["CoreModelSlave", "CoreModelSlave3", "GLUE_DIGEST", "FINGERPRINT_FILE"]
 
 with open(__file__, "rb") as _source:
     GLUE_DIGEST = hashlib.sha256(_source.read()).hexdigest()
@@ -47,7 +48,6 @@ FINGERPRINT_FILE = "fingerprint.txt"
 
 # the unit tools show by default, where another than the unit itself
 _DISPLAY = {"rad": "deg", "rad/s": "deg/s", "m/s": "km/h"}
-_TYPES = {"Boolean": Boolean, "Integer": Integer, "Real": Real, "String": String}
 
 _checked_fingerprints: set[str] = set()
 
@@ -84,11 +84,12 @@ def _check_fingerprint(resources: str | None) -> None:
 _script_globals_held: list[dict] = []
 
 
-class CoreModelSlave(Fmi2Slave):
-    """An FMI 2.0 co-simulation slave around one core model class (set ``model_class``)."""
+class _Glue:
+    """What every FMU of the project does, in either FMI version; ``flavour`` names the version's
+    variable classes and enumerations (see :func:`_flavour`)."""
 
     model_class: type
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=DEFAULT_STEP)
+    flavour: SimpleNamespace
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -99,8 +100,11 @@ class CoreModelSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         _check_fingerprint(self.resources)
+        self._time = 0.0
         m = self.model_class
-        self.description = (m.__doc__ or "").strip().splitlines()[0]
+        declared = getattr(type(self), "description", None)   # the script's, else the core model's first line
+        self.description = declared if isinstance(declared, str) else (m.__doc__ or "").strip().splitlines()[0]
+        self.default_experiment = self.flavour.experiment(start_time=0.0, stop_time=20.0, step_size=DEFAULT_STEP)
         self._values: dict[str, Any] = {}
         self._fields: dict[str, tuple[str, Any, dict]] = {}  # name -> (kind, default, metadata)
         self._model = None
@@ -121,6 +125,11 @@ class CoreModelSlave(Fmi2Slave):
         self._output_position = {name: i for i, name in enumerate(output_names)}
         self._output_tuple = operator.attrgetter(*output_names) if len(output_names) > 1 else \
             (lambda out, name=output_names[0]: (getattr(out, name),))
+        if self.flavour.fmi == "3":   # FMI 3.0 asks for the independent variable
+            self._fields["time"] = ("independent", 0.0, {"unit": "s", "description": "Simulation time"})
+            f = self.flavour
+            self.register_variable(f.types["Real"]("time", causality=f.causality.independent,
+                                                   variability=f.variability.continuous, getter=lambda: self._time))
         # value reference -> (FMI type, kind, name or position in the outputs' tuple)
         self._by_reference = {}
         for vr, v in self.vars.items():
@@ -129,20 +138,22 @@ class CoreModelSlave(Fmi2Slave):
 
     # -- variables ---------------------------------------------------------------
     def _register(self, kind: str, name: str, default: Any, meta) -> None:
-        vtype = _TYPES[value_kind(default)]
+        f = self.flavour
+        real = value_kind(default) == "Real"
+        vtype = f.types[value_kind(default)]
         description = meta.get("description") or None
         if kind == "output":
-            variability = Fmi2Variability.continuous if vtype is Real else Fmi2Variability.discrete
-            var = vtype(name, causality=Fmi2Causality.output, variability=variability, initial=Fmi2Initial.calculated,
+            variability = f.variability.continuous if real else f.variability.discrete
+            var = vtype(name, causality=f.causality.output, variability=variability, initial=f.initial.calculated,
                         description=description, getter=lambda: self._output(name))
         else:
             self._values[name] = default
             if kind == "parameter":
-                causality, variability = Fmi2Causality.parameter, Fmi2Variability.fixed
+                causality, variability = f.causality.parameter, f.variability.fixed
                 setter = lambda value: self._set_parameter(name, value)
             else:
-                causality = Fmi2Causality.input
-                variability = Fmi2Variability.continuous if vtype is Real else Fmi2Variability.discrete
+                causality = f.causality.input
+                variability = f.variability.continuous if real else f.variability.discrete
                 setter = lambda value: self._set_input(name, value)
             var = vtype(name, causality=causality, variability=variability, start=default,
                         description=description, getter=lambda: self._values[name], setter=setter)
@@ -193,6 +204,8 @@ class CoreModelSlave(Fmi2Slave):
             if kind == "output":
                 outputs = outputs or self._outputs()
                 values.append(outputs[key])
+            elif kind == "independent":
+                values.append(self._time)
             else:
                 values.append(self._values[key])
         return values
@@ -207,12 +220,12 @@ class CoreModelSlave(Fmi2Slave):
             elif kind == "parameter":
                 self._set_parameter(name, value)
             else:
-                raise TypeError(f"variable with valueReference={vr} is an output and cannot be set")
+                raise TypeError(f"variable with valueReference={vr} is an {kind} and cannot be set")
 
-    def get_real(self, vrs):
+    def _get_reals(self, vrs):
         return [float(v) for v in self._get(vrs, "Real")]
 
-    def get_integer(self, vrs):
+    def _get_integers(self, vrs):
         return [int(v) for v in self._get(vrs, "Integer")]
 
     def get_boolean(self, vrs):
@@ -221,10 +234,10 @@ class CoreModelSlave(Fmi2Slave):
     def get_string(self, vrs):
         return [str(v) for v in self._get(vrs, "String")]
 
-    def set_real(self, vrs, values):
+    def _set_reals(self, vrs, values):
         self._set(vrs, values, "Real")
 
-    def set_integer(self, vrs, values):
+    def _set_integers(self, vrs, values):
         self._set(vrs, values, "Integer")
 
     def set_boolean(self, vrs, values):
@@ -244,15 +257,16 @@ class CoreModelSlave(Fmi2Slave):
         if not self._stepped:
             warning = self._model.step_warning(self._state, step_size)
             if warning:
-                self.log(warning, Fmi2Status.warning)
+                self.log(warning, self.flavour.status.warning)
             self._stepped = True
         self._state = self._model.step(self._state, self._inputs(), current_time, step_size)
+        self._time = current_time + step_size
         self._outputs_now = None
         return True
 
     def _get_fmu_state(self) -> dict:
         return {"values": dict(self._values), "initialized": self._initialized, "stepped": self._stepped,
-                "state": None if self._state is None else state_to_plain(self._state)}
+                "time": self._time, "state": None if self._state is None else state_to_plain(self._state)}
 
     def _set_fmu_state(self, state: dict) -> None:
         if state["values"] != self._values:
@@ -264,29 +278,13 @@ class CoreModelSlave(Fmi2Slave):
             self._configure()
         self._initialized = state["initialized"]
         self._stepped = state["stepped"]
+        self._time = state["time"]
         if state["state"] is not None:
             self._state = state_from_plain(self.model_class.State, state["state"])
         self._outputs_now = None
 
     # -- model description -------------------------------------------------------
-    def to_xml(self, model_options: dict[str, str] = dict()) -> Element:
-        root = super().to_xml(model_options)
-        variables = root.find("ModelVariables")
-        index = {}
-        used_units = set()
-        for position, sv in enumerate(variables.findall("ScalarVariable"), start=1):
-            name = sv.get("name")
-            index[name] = position
-            unit = self._fields[name][2].get("unit")
-            real = sv.find("Real")
-            if real is not None and real.get("start") is not None:
-                real.set("start", repr(float(self._values[name])))  # 17 digits: the exact double
-            if real is not None and unit is not None:
-                real.set("unit", unit)
-                if unit in _DISPLAY:
-                    real.set("displayUnit", _DISPLAY[unit])
-                used_units.add(unit)
-
+    def _unit_definitions(self, used_units: set[str]) -> Element:
         definitions = Element("UnitDefinitions")
         for unit in sorted(used_units):
             base, display = UNITS[unit]
@@ -294,20 +292,122 @@ class CoreModelSlave(Fmi2Slave):
             SubElement(u, "BaseUnit", {k: str(v) for k, v in base.items()})
             for dname, factor in display.items():
                 SubElement(u, "DisplayUnit", name=dname, factor=repr(factor))
-        root.insert(list(root).index(root.find("CoSimulation")) + 1, definitions)
+        return definitions
 
+    def _typed(self, name: str, element: Element, used_units: set[str]) -> None:
+        """Exact start values, units and display units on the element that carries a variable's type."""
+        kind, _, meta = self._fields[name]
+        if value_kind(self._fields[name][1]) != "Real":
+            return
+        if element.get("start") is not None and kind != "independent":
+            element.set("start", repr(float(self._values[name])))  # 17 digits: the exact double
+        unit = meta.get("unit")
+        if unit is not None:
+            element.set("unit", unit)
+            if unit in _DISPLAY:
+                element.set("displayUnit", _DISPLAY[unit])
+            used_units.add(unit)
+
+    def _dependencies(self, reference_of) -> list[tuple[str, list, list]]:
+        """(output, the inputs it depends on at once, what it depends on at initialization) by ``reference_of``
+        (an index or a value reference); at initialization the outputs also depend on the parameters
+        (initial exact), which are known then."""
+        feedthrough = self.model_class.feedthrough
+        parameters = [reference_of[n] for n, (kind, _, _) in self._fields.items() if kind == "parameter"]
+        rows = []
+        for name, (kind, _, _) in self._fields.items():
+            if kind == "output":
+                inputs = [reference_of[i] for i in feedthrough.get(name, ())]
+                rows.append((name, inputs, sorted(inputs + parameters)))
+        return rows
+
+
+class _Fmi2Description:
+    """The FMI 2.0 model description: ScalarVariables, Outputs and InitialUnknowns by index."""
+
+    def to_xml(self, model_options: dict[str, str] = dict()) -> Element:
+        root = super().to_xml(model_options)
+        index, used_units = {}, set()
+        for position, sv in enumerate(root.find("ModelVariables").findall("ScalarVariable"), start=1):
+            index[sv.get("name")] = position
+            typed = sv.find("Real")
+            if typed is not None:
+                self._typed(sv.get("name"), typed, used_units)
+        root.insert(list(root).index(root.find("CoSimulation")) + 1, self._unit_definitions(used_units))
         root.remove(root.find("ModelStructure"))
         structure = SubElement(root, "ModelStructure")
         outputs = SubElement(structure, "Outputs")
         initial = SubElement(structure, "InitialUnknowns")
-        feedthrough = self.model_class.feedthrough
-        # at initialization the outputs also depend on the parameters (initial="exact"), which are known then
-        parameters = [index[n] for n, (kind, _, _) in self._fields.items() if kind == "parameter"]
-        for name, (kind, _, _) in self._fields.items():
-            if kind != "output":
-                continue
-            inputs = [index[i] for i in feedthrough.get(name, ())]
+        for name, inputs, at_start in self._dependencies(index):
             SubElement(outputs, "Unknown", index=str(index[name]), dependencies=" ".join(map(str, inputs)))
-            SubElement(initial, "Unknown", index=str(index[name]),
-                       dependencies=" ".join(map(str, sorted(inputs + parameters))))
+            SubElement(initial, "Unknown", index=str(index[name]), dependencies=" ".join(map(str, at_start)))
         return root
+
+
+class _Fmi3Description:
+    """The FMI 3.0 model description: typed variables, Output and InitialUnknown by value reference,
+    and the capability flags as built (pythonfmu3 0.3.4 writes every co-simulation flag with the value
+    of the last common one)."""
+
+    def to_xml(self, model_options: dict[str, str] = dict()) -> Element:
+        root = super().to_xml(model_options)
+        reference, used_units = {}, set()
+        for element in root.find("ModelVariables"):
+            reference[element.get("name")] = int(element.get("valueReference"))
+            self._typed(element.get("name"), element, used_units)
+        cosimulation = root.find("CoSimulation")
+        for flag, value in model_options.items():
+            if flag in cosimulation.attrib:
+                cosimulation.set(flag, str(value).lower())
+        root.insert(list(root).index(cosimulation) + 1, self._unit_definitions(used_units))
+        root.remove(root.find("ModelStructure"))
+        structure = SubElement(root, "ModelStructure")
+        rows = self._dependencies(reference)
+        for name, inputs, _ in rows:
+            SubElement(structure, "Output", valueReference=str(reference[name]), dependencies=" ".join(map(str, inputs)))
+        for name, _, at_start in rows:
+            SubElement(structure, "InitialUnknown", valueReference=str(reference[name]),
+                       dependencies=" ".join(map(str, at_start)))
+        return root
+
+
+def _flavour(version: str) -> SimpleNamespace:
+    """The variable classes, enumerations and default experiment of pythonfmu (FMI 2.0) or pythonfmu3."""
+    if version == "3":
+        import pythonfmu3 as p
+        from pythonfmu3.enums import Fmi3Status
+
+        return SimpleNamespace(fmi="3", types={"Boolean": p.Boolean, "Integer": p.Int32, "Real": p.Float64,
+                                               "String": p.String},
+                               causality=p.Fmi3Causality, variability=p.Fmi3Variability, initial=p.Fmi3Initial,
+                               status=Fmi3Status, experiment=p.DefaultExperiment, slave=p.Fmi3Slave)
+    import pythonfmu as p
+    from pythonfmu.enums import Fmi2Status
+
+    return SimpleNamespace(fmi="2", types={"Boolean": p.Boolean, "Integer": p.Integer, "Real": p.Real, "String": p.String},
+                           causality=p.Fmi2Causality, variability=p.Fmi2Variability, initial=p.Fmi2Initial,
+                           status=Fmi2Status, experiment=p.DefaultExperiment, slave=p.Fmi2Slave)
+
+
+def _slave_class(version: str) -> type:
+    f = _flavour(version)
+    description, accessors = (_Fmi3Description, {"get_float64": _Glue._get_reals, "get_int32": _Glue._get_integers,
+                                                 "set_float64": _Glue._set_reals, "set_int32": _Glue._set_integers}) \
+        if version == "3" else (_Fmi2Description, {"get_real": _Glue._get_reals, "get_integer": _Glue._get_integers,
+                                                   "set_real": _Glue._set_reals, "set_integer": _Glue._set_integers})
+    name = "CoreModelSlave3" if version == "3" else "CoreModelSlave"
+    doc = f"An FMI {version}.0 co-simulation slave around one core model class (set ``model_class``)."
+    return type(name, (description, _Glue, f.slave), {"__doc__": doc, "__module__": __name__, "flavour": f, **accessors})
+
+
+_made: dict[str, type] = {}
+
+
+def __getattr__(name: str):
+    """``CoreModelSlave`` and ``CoreModelSlave3``, made (and their pythonfmu imported) when first asked for."""
+    versions = {"CoreModelSlave": "2", "CoreModelSlave3": "3"}
+    if name not in versions:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    if name not in _made:
+        _made[name] = _slave_class(versions[name])
+    return _made[name]

@@ -1,12 +1,15 @@
-"""Build the project's FMUs with pythonfmu, each bundling the core and the glue.
+"""Build the project's FMUs with pythonfmu (FMI 2.0) or pythonfmu3 (FMI 3.0), each bundling the core and the glue.
 
 Every FMU bundles what runs inside it and nothing else: the core package
-``truckassist/`` (numpy only) and the glue ``fmus/truckfmu.py``. Its linux64 binary is
-then the project's host shim (``fmus/host/``, compiled with the system C compiler) in
-front of pythonfmu's, so that hosts without Python can load it and calls in a wrong
-FMI state get an error status.
+``truckassist/`` (numpy only) and the glue ``fmus/truckfmu.py``. The linux64 binary of an
+FMI 2.0 FMU is then the project's host shim (``fmus/host/``, compiled with the system C
+compiler) in front of pythonfmu's, so that hosts without Python can load it and calls in a
+wrong FMI state get an error status. An FMI 3.0 FMU keeps pythonfmu3's binary as it is: it
+runs in hosts that are Python programs (fmpy, this project), which provide the Python it
+needs. Its script is the FMI 2.0 one on ``CoreModelSlave3``, written at build time as
+``<folder>_fmu3.py`` (a module name of its own).
 
-``build_fmus()`` writes ``build/fmus/<Model>.fmu`` for every component of the registry
+``build_fmus()`` writes ``build/fmus/<Model>.fmu`` (``build/fmus3/`` for FMI 3.0) for every component of the registry
 (:data:`truckapp.components.COMPONENTS`) whose sources changed since its last build (the
 digest of its sources is stored in the FMU's ``resources/fingerprint.txt``). The builds
 run in a child process: pythonfmu imports each script to write its model description,
@@ -34,16 +37,17 @@ GLUE = FMU_SOURCES / "truckfmu.py"
 HOST_SHIM = FMU_SOURCES / "host" / "fmu_host_shim.c"
 HOST_GUARD = FMU_SOURCES / "host" / "fmu_host_guard.c"
 DEFAULT_OUT = ROOT / "build" / "fmus"
+DEFAULT_OUT3 = ROOT / "build" / "fmus3"
 
 # model name (the FMU's file and modelIdentifier) -> folder under fmus/
 FMUS = {c.name: c.folder for c in COMPONENTS}
 
-BUILD_OPTIONS = dict(
-    needsExecutionTool=False,
-    canHandleVariableCommunicationStepSize=True,
-    canGetAndSetFMUstate=True,
-    canSerializeFMUstate=True,
-)
+BUILD_OPTIONS = {
+    2: dict(needsExecutionTool=False, canHandleVariableCommunicationStepSize=True, canGetAndSetFMUstate=True,
+            canSerializeFMUstate=True),
+    3: dict(needsExecutionTool=False, canHandleVariableCommunicationStepSize=True, canGetAndSetFMUState=True,
+            canSerializeFMUState=True),
+}
 
 
 def folder_of(model: str) -> Path:
@@ -71,21 +75,25 @@ def digested_files(model: str) -> list[Path]:
     return [script_of(model), GLUE, HOST_SHIM, HOST_GUARD, Path(__file__).resolve(), *sorted(CORE.glob("*.py"))]
 
 
-def source_digest(model: str) -> str:
+def source_digest(model: str, fmi: int = 2) -> str:
     """Digest of everything that goes into one FMU, and of the way it is built."""
+    if fmi == 3:
+        import pythonfmu3
+
+        return _digest(digested_files(model)) + f" pythonfmu3={pythonfmu3.__version__}"
     import pythonfmu
 
     return _digest(digested_files(model)) + f" pythonfmu={pythonfmu.__version__}"
 
 
-def fingerprint_text(model: str) -> str:
+def fingerprint_text(model: str, fmi: int = 2) -> str:
     """What ``resources/fingerprint.txt`` of a fresh build of ``model`` holds."""
     sys.path.insert(0, str(FMU_SOURCES))
     try:
         import truckfmu
     finally:
         sys.path.remove(str(FMU_SOURCES))
-    return truckfmu._core_fingerprint() + f"build={source_digest(model)}\n"
+    return truckfmu._core_fingerprint() + f"build={source_digest(model, fmi)}\n"
 
 
 def built_fingerprint(fmu: Path) -> str | None:
@@ -97,14 +105,14 @@ def built_fingerprint(fmu: Path) -> str | None:
         return None
 
 
-def is_current(model: str, out_dir: Path = DEFAULT_OUT) -> bool:
+def is_current(model: str, out_dir: Path = DEFAULT_OUT, fmi: int = 2) -> bool:
     fmu = Path(out_dir) / f"{model}.fmu"
     stored = built_fingerprint(fmu)
-    return stored is not None and stored.endswith(f"build={source_digest(model)}\n")
+    return stored is not None and stored.endswith(f"build={source_digest(model, fmi)}\n")
 
 
-def build_fmus(models=None, out_dir: Path = DEFAULT_OUT, force: bool = False) -> dict[str, Path]:
-    """Build the FMUs whose sources changed (all with ``force``); returns model -> .fmu path.
+def build_fmus(models=None, out_dir: Path | None = None, force: bool = False, fmi: int = 2) -> dict[str, Path]:
+    """Build the FMUs (FMI ``fmi``: 2 or 3) whose sources changed (all with ``force``); returns model -> .fmu path.
 
     Raises
     ------
@@ -115,12 +123,14 @@ def build_fmus(models=None, out_dir: Path = DEFAULT_OUT, force: bool = False) ->
     unknown = [m for m in models if m not in FMUS]
     if unknown:
         raise ValueError(f"unknown FMU(s) {', '.join(unknown)}; the project builds {', '.join(FMUS)}")
-    out_dir = Path(out_dir)
-    stale = [m for m in models if force or not is_current(m, out_dir)]
+    if fmi not in BUILD_OPTIONS:
+        raise ValueError(f"FMI {fmi}: the project builds FMI 2.0 and 3.0 FMUs (2 or 3)")
+    out_dir = Path(out_dir) if out_dir is not None else (DEFAULT_OUT3 if fmi == 3 else DEFAULT_OUT)
+    stale = [m for m in models if force or not is_current(m, out_dir, fmi)]
     if stale:
         out_dir.mkdir(parents=True, exist_ok=True)
-        run = subprocess.run([sys.executable, "-m", "truckapp.build", "--child", "--out", str(out_dir), *stale],
-                             cwd=ROOT, capture_output=True, text=True)
+        run = subprocess.run([sys.executable, "-m", "truckapp.build", "--child", "--fmi", str(fmi), "--out",
+                              str(out_dir), *stale], cwd=ROOT, capture_output=True, text=True)
         if run.returncode != 0:
             raise RuntimeError(f"building {', '.join(stale)} failed:\n{run.stderr.strip() or run.stdout.strip()}")
     return {m: out_dir / f"{m}.fmu" for m in models}
@@ -170,18 +180,44 @@ def _build_in_this_process(model: str, out_dir: Path, shim: Path, guard: Path) -
         fingerprint = Path(tmp) / "fingerprint.txt"
         fingerprint.write_text(fingerprint_text(model))
         fmu = FmuBuilder.build_FMU(script_of(model), dest=out_dir / f"{model}.fmu",
-                                   project_files=[CORE, GLUE, fingerprint], **BUILD_OPTIONS)
+                                   project_files=[CORE, GLUE, fingerprint], **BUILD_OPTIONS[2])
     _put_host_shim(Path(fmu), model, shim, guard)
     return fmu
+
+
+def _build3_in_this_process(model: str, out_dir: Path) -> Path:
+    from pythonfmu3.builder import FmuBuilder
+
+    script = script_of(model)
+    with tempfile.TemporaryDirectory(prefix="fmi3_") as tmp:
+        fingerprint = Path(tmp) / "fingerprint.txt"
+        fingerprint.write_text(fingerprint_text(model, 3))
+        script3 = Path(tmp) / f"{script.stem}3.py"
+        # pythonfmu3 (its builder, and its binary when the FMU loads) finds the slave class by the text
+        # "class Name(...Fmi3Slave...):" in the script, so the glue's class goes by that name here
+        text = script.read_text().replace(" FMU:", " FMU (FMI 3.0):", 1)
+        text = text.replace("from truckfmu import CoreModelSlave", "from truckfmu import CoreModelSlave3 as Fmi3Slave")
+        script3.write_text(text.replace("(CoreModelSlave)", "(Fmi3Slave)"))
+        sys.path.insert(0, str(FMU_SOURCES))   # the builder imports the script, which imports the glue
+        try:
+            return FmuBuilder.build_FMU(script3, dest=out_dir, project_files=[CORE, GLUE, fingerprint],
+                                        **BUILD_OPTIONS[3])
+        finally:
+            sys.path.remove(str(FMU_SOURCES))
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m truckapp.build", description=__doc__.splitlines()[0])
     parser.add_argument("models", nargs="*", help=f"models to build (default all: {', '.join(FMUS)})")
-    parser.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default build/fmus)")
+    parser.add_argument("--out", help="output folder (default build/fmus, build/fmus3 for FMI 3.0)")
     parser.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    parser.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.child and args.fmi == 3:
+        for model in args.models:
+            _build3_in_this_process(model, Path(args.out))
+        return 0
     if args.child:
         with tempfile.TemporaryDirectory(prefix="shim_") as tmp:
             shim = compile_host_library(HOST_SHIM, Path(tmp) / "fmu_host_shim.so")
@@ -189,7 +225,8 @@ def main(argv=None) -> int:
             for model in args.models:
                 _build_in_this_process(model, Path(args.out), shim, guard)
         return 0
-    for model, path in build_fmus(args.models or None, Path(args.out), args.force).items():
+    for model, path in build_fmus(args.models or None, Path(args.out) if args.out else None, args.force,
+                                  args.fmi).items():
         print(path)
     return 0
 

@@ -64,17 +64,22 @@ def _track_values(args) -> dict[str, str]:
 
 
 def _is_ours(ssp: Path) -> bool:
-    from .systems import SSP_MODELS
+    from .systems import SSP_MODELS, SSP_OUT
 
-    return Path(ssp).resolve().parent == SSP_MODELS.resolve()
+    return Path(ssp).resolve().parent in (SSP_MODELS.resolve(), (SSP_OUT / "fmi3").resolve())
 
 
 def _build_if_ours(ssp: Path) -> None:
-    """Build the project's FMUs first when the system is one of ``ssp_models/``."""
+    """Build the project's FMUs first when the system is one of ``ssp_models/`` (of ``build/ssp/fmi3/``: the
+    FMI 3.0 ones, and those systems)."""
     if _is_ours(ssp):
         from .build import build_fmus
+        from .systems import SSP_MODELS, fmi3_systems
 
-        build_fmus()
+        if Path(ssp).resolve().parent == SSP_MODELS.resolve():
+            build_fmus()
+        else:
+            fmi3_systems()
 
 
 def _one_step(ssp: Path, step: float | None, values: dict[str, str], allow_mismatch: bool) -> dict[str, str]:
@@ -116,6 +121,7 @@ def _kpi_rows(reports) -> dict | None:
 def _run_arguments(p):
     engine.add_run_arguments(p, ssp_required=False)
     _add_track(p)
+    _add_fmi(p)
     p.add_argument("--allow-step-mismatch", action="store_true",
                    help=f"run with a {SAMPLE_TIME} other than the macro step")
 
@@ -126,8 +132,16 @@ def _cmd_run(args) -> int:
 
     out_dir = Path(args.out)
     if args.ssp:
+        if args.fmi == 3:
+            raise AppError("--fmi 3 runs the main job on the FMI 3.0 FMUs; for a system of your own, "
+                                    "reference FMI 3.0 FMUs in it (build/ssp/fmi3/ holds the project's)")
         systems = [Path(args.ssp)]
         _build_if_ours(systems[0])
+    elif args.fmi == 3:
+        from .systems import fmi3_systems
+
+        ours = fmi3_systems()
+        systems = [ours[name] for name in PAPER_RUNS]
     else:
         build_fmus()
         systems = [SSP_MODELS / f"{name}.ssd" for name in PAPER_RUNS]
@@ -290,17 +304,23 @@ def _cmd_stability(args) -> int:
     return 0
 
 
+def _add_fmi(p):
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="the FMI version of the project's FMUs (default 2; 3: build/fmus3, on pythonfmu3)")
+
+
 def _build_arguments(p):
     p.add_argument("--force", action="store_true", help="rebuild every FMU")
+    _add_fmi(p)
 
 
 def _cmd_build(args) -> int:
     from .build import build_fmus
     from .systems import pack_systems
 
-    for path in build_fmus(force=args.force).values():
+    for path in build_fmus(force=args.force, fmi=args.fmi).values():
         print(path)
-    for path in pack_systems().values():
+    for path in pack_systems(fmi=args.fmi).values():
         print(path)
     return 0
 

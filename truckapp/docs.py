@@ -1,9 +1,10 @@
-"""Write the variable tables of the FMU READMEs from the core models' fields.
+"""Write the generated parts of the FMU READMEs: the variable tables and the builds.
 
 Each ``fmus/<folder>/README.md`` has a hand-written part (what the FMU computes,
-with the equations) and a table of its variables between the markers below, which
+with the equations), a table of its variables between the markers below, which
 ``python -m truckapp.docs`` writes again from the same dataclass fields the FMU
-declares; a test fails while a table is out of date.
+declares, and the table of its builds and what each needs of a host (the same for every
+FMU, written here once); a test fails while a README is out of date.
 """
 from __future__ import annotations
 
@@ -15,8 +16,9 @@ from .build import folder_of
 from .components import COMPONENTS, component
 
 BEGIN, END = "<!-- variables: written by python -m truckapp.docs -->", "<!-- /variables -->"
+BUILDS_BEGIN, BUILDS_END = "<!-- builds: written by python -m truckapp.docs -->", "<!-- /builds -->"
 
-__all__ = ["variable_table", "readme_path", "update_readme"]
+__all__ = ["variable_table", "builds_table", "readme_path", "update_readme"]
 
 
 def _default(value, unit) -> str:
@@ -43,21 +45,42 @@ def variable_table(model: str) -> str:
     return "\n".join(lines)
 
 
+def builds_table(model: str) -> str:
+    """The builds of a model's FMU and what each needs of the host that loads it."""
+    return "\n".join([
+        "| build | file | what the host needs |",
+        "|---|---|---|",
+        f"| FMI 2.0, pythonfmu 0.7.0 behind the project's host shim | `build/fmus/{model}.fmu` (`orchestrator build`) | "
+        "any FMI 2.0 co-simulation host. A Python host (fmpy, libcosimpy, the orchestrator) needs numpy; a host "
+        "without Python gets the libpython and site-packages named in `resources/python_host.txt` (the build's), "
+        "or the same Python version from the loader's path |",
+        f"| FMI 3.0, pythonfmu3 0.3.4 | `build/fmus3/{model}.fmu` (`orchestrator build --fmi 3`) | a host that is a "
+        "Python 3.11 program with numpy (fmpy, the orchestrator): pythonfmu3's binary takes the Python C API from the "
+        "host process, and has no shim; it does not check the FMI state of a call (`check --strict` warns of two "
+        "calls in a wrong state that it answers with OK) |",
+    ])
+
+
 def readme_path(model: str):
     return folder_of(model) / "README.md"
 
 
+def _replace(text: str, begin: str, end: str, body: str, path) -> str:
+    head, found, rest = text.partition(begin)
+    if not found:
+        raise ValueError(f"{path}: no '{begin}' marker")
+    _, found, tail = rest.partition(end)
+    if not found:
+        raise ValueError(f"{path}: no '{end}' marker")
+    return f"{head}{begin}\n{body}\n{end}{tail}"
+
+
 def update_readme(model: str, write: bool = True) -> bool:
-    """Put the current table into the README; returns whether it was already current."""
+    """Put the current tables into the README; returns whether it was already current."""
     path = readme_path(model)
     text = path.read_text()
-    head, found, rest = text.partition(BEGIN)
-    if not found:
-        raise ValueError(f"{path}: no '{BEGIN}' marker")
-    _, found, tail = rest.partition(END)
-    if not found:
-        raise ValueError(f"{path}: no '{END}' marker")
-    new = f"{head}{BEGIN}\n{variable_table(model)}\n{END}{tail}"
+    new = _replace(text, BEGIN, END, variable_table(model), path)
+    new = _replace(new, BUILDS_BEGIN, BUILDS_END, builds_table(model), path)
     if write and new != text:
         path.write_text(new)
     return new == text

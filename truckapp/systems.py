@@ -16,6 +16,8 @@ everywhere), ``inattention_day.ssv`` (by scene), ``controller_unassisted.ssv`` (
 The build packs each system as ``build/ssp/<name>.ssp``, and, for tools that read one level
 only (libcosim applies neither system connectors nor system bindings), as the flat
 ``build/ssp/<name>.flat.ssp``: the same FMUs, connections and start values in one system.
+``build/ssp/fmi3/<name>.ssd`` (packed as ``build/ssp/<name>.fmi3.ssp``) is each system on the
+FMI 3.0 FMUs of ``build/fmus3/``: the same file but for the components' sources.
 """
 from __future__ import annotations
 
@@ -28,7 +30,7 @@ from orchestrator.ssp import (Component, Connection, Connector, DefaultExperimen
 from orchestrator.ssp_writer import pack_ssp, write_flat_ssd, write_ssd, write_ssv
 from truckassist.model import UNITS, value_kind
 
-from .build import DEFAULT_OUT, ROOT, build_fmus
+from .build import DEFAULT_OUT, DEFAULT_OUT3, ROOT, build_fmus
 from .components import COMPONENTS, component, shared_parameters
 from .system import CONNECTIONS, SCENARIOS, Scenario
 
@@ -37,7 +39,7 @@ SSP_OUT = ROOT / "build" / "ssp"
 SYSTEM_NAME = "TruckAssist"
 
 __all__ = ["system_structure", "structure_for", "write_systems", "pack_systems", "shared_values", "SSP_MODELS", "SSP_OUT",
-           "SYSTEM_NAME"]
+           "SYSTEM_NAME", "fmi3_systems"]
 
 
 def _unit_definitions(names) -> tuple[Unit, ...]:
@@ -189,13 +191,39 @@ def write_systems(target: Path = SSP_MODELS) -> list[Path]:
     return written
 
 
-def pack_systems(out_dir: Path = SSP_OUT) -> dict[str, Path]:
+def fmi3_systems(out_dir: Path = SSP_OUT / "fmi3") -> dict[str, Path]:
+    """Every system of ``ssp_models/`` on the FMI 3.0 FMUs (built first): ``<out_dir>/<name>.ssd`` and its
+    parameter files; returns name -> SSD."""
+    import shutil
+
+    build_fmus(fmi=3)
+    out = Path(out_dir)
+    if (out / "parameters").exists():
+        shutil.rmtree(out / "parameters")
+    shutil.copytree(SSP_MODELS / "parameters", out / "parameters")
+    fmus3 = DEFAULT_OUT3.relative_to(ROOT).as_posix()
+    fmus2 = DEFAULT_OUT.relative_to(ROOT).as_posix()
+    up = "../" * len(out.resolve().relative_to(ROOT.resolve()).parts)
+    systems = {}
+    for name in SCENARIOS:
+        text = (SSP_MODELS / f"{name}.ssd").read_text(encoding="utf-8")
+        systems[name] = out / f"{name}.ssd"
+        systems[name].write_text(text.replace(f'source="../{fmus2}/', f'source="{up}{fmus3}/'), encoding="utf-8")
+    return systems
+
+
+def pack_systems(out_dir: Path = SSP_OUT, fmi: int = 2) -> dict[str, Path]:
     """Build the FMUs and pack every system of ``ssp_models/`` as an ``.ssp`` archive, and as a flat one
-    (``<name>.flat.ssp``) for tools that read one level only; returns name -> archive (flat ones as
-    ``<name>.flat``)."""
-    build_fmus()
+    (``<name>.flat.ssp``) for tools that read one level only; with ``fmi`` 3, on the FMI 3.0 FMUs, as
+    ``<name>.fmi3.ssp``. Returns name -> archive (flat ones as ``<name>.flat``, FMI 3.0 ones as
+    ``<name>.fmi3``)."""
     out = Path(out_dir)
     archives = {}
+    if fmi == 3:
+        for name, ssd in fmi3_systems(out / "fmi3").items():
+            archives[f"{name}.fmi3"] = pack_ssp(ssd, out / f"{name}.fmi3.ssp")
+        return archives
+    build_fmus()
     for name in SCENARIOS:
         archives[name] = pack_ssp(SSP_MODELS / f"{name}.ssd", out / f"{name}.ssp")
         flat = write_flat_ssd(read_system(SSP_MODELS / f"{name}.ssd"), out / "flat" / f"{name}.ssd")

@@ -170,7 +170,7 @@ def test_two_instances_keep_separate_state(fmu_path):
         x.free()
 
 
-ALLOWED_IMPORTS = set(sys.stdlib_module_names) | {"numpy", "pythonfmu", "truckassist", "truckfmu"}
+ALLOWED_IMPORTS = set(sys.stdlib_module_names) | {"numpy", "pythonfmu", "pythonfmu3", "truckassist", "truckfmu"}  # pythonfmu3: FMI 3.0 builds
 
 
 def imported_modules(source: str) -> set[str]:
