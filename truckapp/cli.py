@@ -176,7 +176,11 @@ def _main_job_figures(results: dict, track: str | None, out_dir: Path) -> None:
     controller = SCENARIOS["day_assisted"].config.controller
     figures = write_figures(results["day_unassisted"], results["day_assisted"], track or controller.track,
                             out_dir / "figures", lane_margin(controller.lane_width, controller.truck_width))
-    print(f"\nfigures: {', '.join(str(f) for f in figures)}")
+    from .view import scene_of, write_view
+
+    view = write_view({name: results[name] for name in ("day_unassisted", "day_assisted")}, scene_of(track),
+                      out_dir / "view.html")
+    print(f"\nfigures: {', '.join(str(f) for f in figures)}\nreplay: {view}")
 
 
 def _cmd_info(args) -> int:
@@ -304,6 +308,22 @@ def _cmd_stability(args) -> int:
     return 0
 
 
+def _view_arguments(p):
+    p.add_argument("results", nargs="+", metavar="RESULTS.csv", help="one run, or two to play side by side")
+    p.add_argument("--track", metavar="NAME|CSV", help="the road the runs drove on (default: the day scene's)")
+    p.add_argument("--out", metavar="FILE", help="the page to write (default: view.html beside the first results)")
+
+
+def _cmd_view(args) -> int:
+    from .view import read_runs, scene_of, write_view
+
+    if len(args.results) > 2:
+        raise AppError(f"a replay shows one or two runs, not {len(args.results)}")
+    out = Path(args.out) if args.out else Path(args.results[0]).with_name("view.html")
+    print(f"view: {write_view(read_runs(args.results), scene_of(args.track), out)}")
+    return 0
+
+
 def _add_fmi(p):
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
                    help="the FMI version of the project's FMUs (default 2; 3: build/fmus3, on pythonfmu3)")
@@ -338,6 +358,8 @@ COMMANDS: tuple[engine.Command, ...] = (
     engine.Command("study", "assistant off vs on, day and night, over many driver seeds", _study_arguments, _cmd_study),
     engine.Command("stability", "section g: poles of the paper's model and of the full loop, and a figure",
                    _stability_arguments, _cmd_stability),
+    engine.Command("view", "a replay of one or two runs in one HTML file that any browser opens offline",
+                   _view_arguments, _cmd_view),
     engine.Command("build", "build the FMUs (those whose sources changed) and pack the SSP systems", _build_arguments,
                    _cmd_build),
 )

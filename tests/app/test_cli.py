@@ -198,6 +198,9 @@ def test_the_main_job_at_small_size_writes_results_kpis_and_figures(built_fmus, 
     figures = sorted(p.name for p in (tmp_path / "figures").glob("*.png"))
     assert figures == ["fig10_paths.png", "fig11_inattention.png", "fig12_steering_wheel.png", "fig13_speed.png",
                        "fig14_path_error.png", "steering_torque.png"]
+    assert f"replay: {tmp_path / 'view.html'}" in out
+    page = (tmp_path / "view.html").read_text()
+    assert '"name":"day_unassisted"' in page and '"name":"day_assisted"' in page
 
 
 def test_the_study_at_small_size(built_fmus, tmp_path):
