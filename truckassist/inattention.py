@@ -91,7 +91,7 @@ class AreaProfile:
         cross = turn.imag
         sweep = np.arctan2(cross, turn.real)
         edge = q - p
-        length = np.maximum(np.abs(edge), 1e-300)
+        length = np.maximum(np.abs(edge), 1e-150)   # a zero-length edge (cross = 0) adds nothing; its square stays > 0
         side = np.sign(cross)                    # the eye sees the edge turn left (+1) or right
         beta = np.arctan2(edge.imag, edge.real) - side * (0.5 * math.pi)   # the foot of the line
         start = np.where(sweep >= 0.0, angle[:-1], angle[1:])

@@ -76,6 +76,19 @@ def test_attentive_on_a_straight_road():
     assert index(monitor, 100.0, 0.0) <= 0.02
 
 
+@pytest.mark.parametrize("beyond", [-0.5, 0.0, 3.0])
+def test_at_the_end_of_an_open_road_nothing_is_visible_and_nothing_is_nan(beyond):
+    # the eye at (or past) the last point: the visible road is a cross-section, with edges of no length
+    monitor = InattentionMonitor(InattentionParameters(track="straight"))
+    eye_s = monitor.path.length + beyond
+    x, y, theta = eye_s - monitor.params.eye_offset, 0.0, 0.0
+    outputs = monitor.outputs(monitor.initial_state(), InattentionInputs(0.0, x, y, theta, 20.0))
+    if beyond >= 0.0:
+        assert (outputs.area, outputs.area_max, outputs.i_p) == (0.0, 0.0, 1.0)
+    else:   # half a metre of road, 3.5 m wide: looking sideways sees more of it than ahead
+        assert 0.0 < outputs.area <= outputs.area_max <= 0.5 * 3.5 and 0.0 < outputs.i_p < 1.0
+
+
 def test_index_rises_monotonically_to_one_as_the_gaze_turns_away():
     monitor = InattentionMonitor(InattentionParameters(track="straight"))
     for sign in (1.0, -1.0):
