@@ -23,7 +23,7 @@ from truckassist.controller import ControllerParameters
 from truckassist.driver import DriverParameters
 from truckassist.inattention import InattentionParameters
 from truckassist.model import DEFAULT_STEP, InputError
-from truckassist.tracks import BUILTIN_TRACKS, resolve_track
+from truckassist.tracks import BUILTIN_TRACKS, resolve_track, track_lane_width
 from truckassist.vehicle import TruckParameters
 
 from .components import COMPONENTS, component
@@ -153,20 +153,27 @@ SCENARIOS = {
 def track_values(track: str) -> dict[str, str]:
     """The ``Component.variable`` values that put the closed loop on another road.
 
-    Every component that reads the path gets ``track`` (a CSV file as an absolute
-    path, so that workers elsewhere find it too), and the truck starts with its rear
-    axle on the road's first point, heading along it, as on the built-in roads.
+    Every component that reads the path gets ``track`` (a file as an absolute path, so
+    that workers elsewhere find it too) and, on an OpenDRIVE road, ``lane_width`` (the
+    narrowest width of its lane), and the truck starts with its rear axle on the road's
+    first point, heading along it, as on the built-in roads.
 
     Raises
     ------
     InputError
-        When ``track`` is neither a built-in track nor a readable CSV track file.
+        When ``track`` is neither a built-in track nor a readable CSV or OpenDRIVE file.
     """
     path = resolve_track(track)
     spec = track if track in BUILTIN_TRACKS else os.path.abspath(track)
+    lane_width = track_lane_width(track)
     start = path.point_at(0.0)
-    values = {f"{c.name}.track": spec for c in COMPONENTS
-              if "track" in {f.name for f in dataclasses.fields(c.model.Parameters)}}
+    values = {}
+    for c in COMPONENTS:
+        fields = {f.name for f in dataclasses.fields(c.model.Parameters)}
+        if "track" in fields:
+            values[f"{c.name}.track"] = spec
+        if "lane_width" in fields and lane_width is not None:
+            values[f"{c.name}.lane_width"] = repr(lane_width)
     values.update({"TruckKinematics.x0": repr(start.x), "TruckKinematics.y0": repr(start.y),
                    "TruckKinematics.theta0": repr(start.heading)})
     return values

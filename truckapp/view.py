@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.results import read_csv
-from truckassist.tracks import lane_margin, resolve_track
+from truckassist.tracks import lane_margin, resolve_track, track_lane_width
 from truckassist.vehicle import point_ahead
 
 from . import AppError
@@ -62,12 +62,14 @@ class ViewScene:
 
 def scene_of(track: str | None = None) -> ViewScene:
     """The scene of the project's system on ``track`` (default: the day scene's): the parameters of the
-    scenario on that track, else the day scenario's."""
+    scenario on that track, else the day scenario's (with an OpenDRIVE lane's width)."""
     from .system import SCENARIOS
 
     scenarios = [s for s in SCENARIOS.values() if track is None or s.config.controller.track == track]
     config = (scenarios or [SCENARIOS["day_assisted"]])[0].config
-    return ViewScene(track or config.controller.track, config.controller.lane_width, config.controller.truck_width,
+    track = track or config.controller.track
+    lane_width = track_lane_width(track) or config.controller.lane_width
+    return ViewScene(track, lane_width, config.controller.truck_width,
                      config.inattention.eye_offset, config.inattention.visibility,
                      config.inattention.sector_half_angle, config.inattention.sector_range, config.truck.wheelbase)
 

@@ -1,8 +1,9 @@
-"""Named built-in tracks and tracks read from CSV files.
+"""Named built-in tracks, and tracks read from CSV files of points or from OpenDRIVE files.
 
 Every component that needs the path selects it the same way, with one string:
-a built-in name from :data:`BUILTIN_TRACKS` or the path of a CSV file of x,y points
-(:func:`resolve_track`). Built-in roads are drawn like real ones, from straights,
+a built-in name from :data:`BUILTIN_TRACKS`, the path of a CSV file of x,y points, or an
+OpenDRIVE file ``road.xodr[#road=ID|#roads=A,B,C][&lane=N]`` (:mod:`.opendrive`)
+(:func:`resolve_track`; :func:`track_lane_width` is the width of an OpenDRIVE lane). Built-in roads are drawn like real ones, from straights,
 clothoids and arcs, and sampled every metre.
 """
 from __future__ import annotations
@@ -17,7 +18,7 @@ from .model import InputError, quantity
 from .path import Path
 
 __all__ = ["BUILTIN_TRACKS", "resolve_track", "track_field", "lane_width_field", "lane_margin", "track_from_curvature",
-           "load_track_csv", "resample"]
+           "load_track_csv", "resample", "track_lane_width", "is_opendrive"]
 
 SPACING = 1.0  # m between the points of the built-in tracks
 MAX_POINTS = 2_000_000  # points of a track after resampling at most (2000 km at 1 m)
@@ -25,7 +26,8 @@ MAX_POINTS = 2_000_000  # points of a track after resampling at most (2000 km at
 
 def track_field():
     """The ``track`` parameter every component on a path declares."""
-    return quantity("day", None, "Built-in track (day, night, straight, curve_r100, lane_change, circuit) or CSV file of x,y points")
+    return quantity("day", None, "Built-in track (day, night, straight, curve_r100, lane_change, circuit), CSV file of "
+                                 "x,y points, or OpenDRIVE file road.xodr[#road=ID|#roads=A,B,C][&lane=N]")
 
 
 def lane_width_field():
@@ -183,24 +185,44 @@ def load_track_csv(filename: str) -> Path:
     return Path(resample(points, spacing, closed), closed=closed, name=os.path.basename(filename))
 
 
+def is_opendrive(spec: str) -> bool:
+    return spec.partition("#")[0].lower().endswith(".xodr")
+
+
 @functools.lru_cache(maxsize=32)
-def _cached(spec: str, mtime: float) -> Path:
+def _cached(spec: str, mtime: float):
     if spec in BUILTIN_TRACKS:
         return BUILTIN_TRACKS[spec]()
+    if is_opendrive(spec):
+        from .opendrive import load_track_xodr
+
+        return load_track_xodr(spec)
     return load_track_csv(spec)
 
 
-def resolve_track(spec: str) -> Path:
-    """The track named by ``spec``: a built-in name, else a CSV file path.
-
-    Paths are cached per process (all FMUs of a process share them); a CSV file is
-    read again when it changes.
-    """
+def _load(spec: str):
     if spec in BUILTIN_TRACKS:
         return _cached(spec, 0.0)
+    filename = spec.partition("#")[0] if is_opendrive(spec) else spec
     try:
-        mtime = os.path.getmtime(spec)
+        mtime = os.path.getmtime(filename)
     except OSError:
         names = ", ".join(BUILTIN_TRACKS)
-        raise InputError(f"track '{spec}' is neither a built-in track ({names}) nor a readable CSV file") from None
+        raise InputError(f"track '{spec}' is neither a built-in track ({names}) nor a readable CSV or OpenDRIVE "
+                         f"file") from None
     return _cached(spec, mtime)
+
+
+def resolve_track(spec: str) -> Path:
+    """The track named by ``spec``: a built-in name, else an OpenDRIVE (``.xodr``) or CSV file path.
+
+    Paths are cached per process (all FMUs of a process share them); a file is read
+    again when it changes.
+    """
+    loaded = _load(spec)
+    return loaded.path if is_opendrive(spec) else loaded
+
+
+def track_lane_width(spec: str) -> float | None:
+    """The narrowest width of the lane an OpenDRIVE track follows; None for other tracks (they have none)."""
+    return _load(spec).lane_width if is_opendrive(spec) else None

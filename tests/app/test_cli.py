@@ -203,6 +203,23 @@ def test_the_main_job_at_small_size_writes_results_kpis_and_figures(built_fmus, 
     assert '"name":"day_unassisted"' in page and '"name":"day_assisted"' in page
 
 
+def test_the_main_job_on_an_opendrive_road_keeps_the_truck_in_its_lane(built_fmus, tmp_path, capsys):
+    from truckassist.tracks import lane_margin
+
+    road = Path(__file__).resolve().parents[1] / "data" / "opendrive" / "curves.xodr"   # clothoids, R 100-200 m
+    code, out, _ = run(capsys, "run", "--track", str(road), "--stop-time", "50", "--out", str(tmp_path))
+    assert code == 0
+    assisted, unassisted = read_csv(tmp_path / "day_assisted.csv"), read_csv(tmp_path / "day_unassisted.csv")
+    margin = lane_margin(3.07, 2.55)   # the file's lane, the truck's width
+    assert not assisted["AssistController.out_of_lane"].any()
+    assert np.abs(assisted["AssistController.lateral_error"]).max() < margin
+    # the file's lane width reached the controller: out of lane exactly where the error passes its margin
+    np.testing.assert_array_equal(unassisted["AssistController.out_of_lane"],
+                                  np.abs(unassisted["AssistController.lateral_error"]) > margin)
+    assert unassisted["AssistController.out_of_lane"].any()
+    assert assisted["AssistController.progress"][-1] > 700.0   # over its curves: most of its 1150 m driven
+
+
 def test_the_study_at_small_size(built_fmus, tmp_path):
     result = child("study", "--seeds", "2", "--stop-time", "2", "--workers", "2", "--out", str(tmp_path))
     assert result.returncode == 0, result.stderr

@@ -1,0 +1,240 @@
+"""OpenDRIVE tracks: the geometries against closed forms and the files' own coordinates, lanes, chains, bad files."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.special import fresnel
+
+from truckassist.model import InputError
+from truckassist.opendrive import Geometry, load_track_xodr, read_roads, reference_line, split_spec
+from truckassist.tracks import resolve_track, track_lane_width
+
+SAMPLES = Path(__file__).resolve().parents[1] / "data" / "opendrive"
+
+
+def xodr(tmp_path, roads: str, name="road.xodr") -> str:
+    path = tmp_path / name
+    path.write_text(f'<?xml version="1.0"?>\n<OpenDRIVE><header revMajor="1" revMinor="8"/>{roads}</OpenDRIVE>')
+    return str(path)
+
+
+def road(geometries: str, road_id="1", lanes=None, link="", length=100.0) -> str:
+    lanes = lanes or '<right><lane id="-1" type="driving"><width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane></right>'
+    return (f'<road id="{road_id}" length="{length}" junction="-1">{link}<planView>{geometries}</planView>'
+            f'<lanes><laneSection s="0">{lanes}</laneSection></lanes></road>')
+
+
+def one_geometry(g: Geometry):
+    """(x, y, heading) at the end of one geometry, as the reader evaluates it."""
+    from truckassist.opendrive import Road
+
+    _, x, y, h = reference_line(Road("r", g.length, "RHT", [g], [], [], None, None))
+    return x, y, h
+
+
+# ---- against closed forms ----
+
+def clothoid(x0, y0, hdg, k0, k1, length, s):
+    """A clothoid through Fresnel integrals: heading hdg + k0 s + c s^2 / 2, c = (k1 - k0) / length."""
+    c = (k1 - k0) / length
+    scale = math.sqrt(math.pi / abs(c))
+    shift = k0 / c
+    phase = hdg - 0.5 * c * shift * shift   # heading = phase + c/2 (s + shift)^2
+    sign = math.copysign(1.0, c)
+
+    def integral(t):   # int_0^t of exp(i (phase + c/2 (s + shift)^2)) ds
+        fs, fc = fresnel((t + shift) / scale)
+        fs0, fc0 = fresnel(shift / scale)
+        z = scale * ((fc - fc0) + 1j * sign * (fs - fs0))
+        return np.exp(1j * phase) * z
+    z = integral(np.asarray(s))
+    return x0 + z.real, y0 + z.imag
+
+
+@pytest.mark.parametrize("k0, k1, hdg", [(0.0, 0.01, 0.0), (0.007, 0.0, 1.7457), (0.0, -0.01, 1.861),
+                                         (-0.01, 0.004, -0.874), (0.02, 0.021, 3.0)])
+def test_a_spiral_follows_the_fresnel_integrals(k0, k1, hdg):
+    g = Geometry(0.0, 12.0, -7.0, hdg, 120.0, "spiral", {"curvStart": k0, "curvEnd": k1})
+    x, y, h = one_geometry(g)
+    s = np.linspace(0.0, 120.0, len(x))
+    fx, fy = clothoid(12.0, -7.0, hdg, k0, k1, 120.0, s)
+    assert np.abs(np.hypot(x - fx, y - fy)).max() < 1e-6
+    np.testing.assert_allclose(h, hdg + k0 * s + 0.5 * (k1 - k0) / 120.0 * s * s, atol=1e-12)
+
+
+def test_an_arc_keeps_its_radius_and_a_line_its_heading():
+    x, y, h = one_geometry(Geometry(0.0, 5.0, 5.0, 0.3, 200.0, "arc", {"curvature": -0.02}))
+    centre = (5.0 + 50.0 * math.sin(0.3), 5.0 - 50.0 * math.cos(0.3))   # right of the start, R = 50 m
+    np.testing.assert_allclose(np.hypot(x - centre[0], y - centre[1]), 50.0, atol=1e-9)
+    assert math.hypot(x[-1] - x[0], y[-1] - y[0]) == pytest.approx(2 * 50.0 * math.sin(200.0 / 100.0), abs=1e-9)
+    x, y, h = one_geometry(Geometry(0.0, 1.0, 2.0, 2.0, 30.0, "line"))
+    assert (x[-1], y[-1]) == pytest.approx((1.0 + 30.0 * math.cos(2.0), 2.0 + 30.0 * math.sin(2.0)))
+
+
+def brute_force(u_of_p, v_of_p, p_end, s):
+    """Points at arc lengths s along (u(p), v(p)), by a polyline of a million points."""
+    p = np.linspace(0.0, p_end, 1_000_001)
+    u, v = u_of_p(p), v_of_p(p)
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(u), np.diff(v)))])
+    return np.interp(s, arc, u), np.interp(s, arc, v), arc[-1]
+
+
+def test_poly3_and_parampoly3_put_their_points_at_their_arc_length():
+    # poly3: v = 0.5 + 0.02 u^2 - 1e-4 u^3 over u in [0, 80]: its length, then the reader's points at it
+    poly = np.polynomial.Polynomial([0.5, 0.0, 0.02, -1e-4])
+    _, _, length = brute_force(lambda p: p, poly, 80.0, [0.0])
+    x, y, _ = one_geometry(Geometry(0.0, 0.0, 0.0, 0.0, length, "poly3", {"a": 0.5, "b": 0.0, "c": 0.02, "d": -1e-4}))
+    bu, bv, _ = brute_force(lambda p: p, poly, 80.0, np.linspace(0.0, length, len(x)))
+    assert np.hypot(x - bu, y - bv).max() < 0.01
+    assert x[-1] == pytest.approx(80.0, abs=0.01)
+    # paramPoly3, normalized: p in [0, 1], the points evenly along the arc
+    cu, cv = [0.0, 60.0, 10.0, -5.0], [0.0, 0.0, 20.0, -8.0]
+    u_of, v_of = np.polynomial.Polynomial(cu), np.polynomial.Polynomial(cv)
+    _, _, length = brute_force(u_of, v_of, 1.0, [0.0])
+    values = dict(zip(["aU", "bU", "cU", "dU", "aV", "bV", "cV", "dV"], cu + cv), pRange="normalized")
+    x, y, _ = one_geometry(Geometry(0.0, 0.0, 0.0, 0.0, length, "paramPoly3", values))
+    bu, bv, _ = brute_force(u_of, v_of, 1.0, np.linspace(0.0, length, len(x)))
+    assert np.hypot(x - bu, y - bv).max() < 0.01
+    # arcLength: the same curve over p in [0, length]
+    scaled = [c / length ** k for k, c in enumerate(cu)], [c / length ** k for k, c in enumerate(cv)]
+    values = dict(zip(["aU", "bU", "cU", "dU", "aV", "bV", "cV", "dV"], scaled[0] + scaled[1]), pRange="arcLength")
+    x2, y2, _ = one_geometry(Geometry(0.0, 0.0, 0.0, 0.0, length, "paramPoly3", values))
+    assert np.hypot(x2 - bu, y2 - bv).max() < 0.01
+
+
+def test_a_normalized_parampoly3_ends_at_p_1_whatever_length_the_file_gives():
+    # files round their lengths: the curve still runs from p = 0 to p = 1
+    values = dict(zip(["aU", "bU", "cU", "dU", "aV", "bV", "cV", "dV"], [0, 60, 10, -5, 0, 0, 20, -8]), pRange="normalized")
+    true_length = brute_force(np.polynomial.Polynomial([0, 60, 10, -5]), np.polynomial.Polynomial([0, 0, 20, -8]), 1.0,
+                              [0.0])[2]
+    for declared in (0.99 * true_length, 1.01 * true_length):
+        x, y, _ = one_geometry(Geometry(0.0, 0.0, 0.0, 0.0, declared, "paramPoly3", values))
+        assert (x[-1], y[-1]) == pytest.approx((65.0, 12.0), abs=1e-9)
+
+
+# ---- against the coordinates the sample files state ----
+
+SAMPLE_FILES = sorted(p.name for p in SAMPLES.glob("*.xodr"))
+
+
+@pytest.mark.parametrize("name", SAMPLE_FILES)
+def test_each_geometry_ends_where_the_file_starts_the_next(name):
+    checked = 0
+    for r in read_roads(str(SAMPLES / name)).values():
+        for g, following in zip(r.geometries, r.geometries[1:]):
+            x, y, h = one_geometry(g)
+            assert math.hypot(x[-1] - following.x, y[-1] - following.y) < 0.01, (r.id, g.s)
+            assert math.remainder(h[-1] - following.hdg, 2 * math.pi) == pytest.approx(0.0, abs=1e-3), (r.id, g.s)
+            checked += 1
+    assert checked >= (0 if name == "curve_road_mixed.xodr" else 10)
+
+
+def test_the_sampled_track_is_the_lane_centre_of_the_file():
+    track = load_track_xodr(str(SAMPLES / "curves.xodr"))
+    assert track.roads == ("1",) and track.lane == -1 and track.lane_width == pytest.approx(3.07)
+    _, x, y, _ = reference_line(read_roads(str(SAMPLES / "curves.xodr"))["1"], step=0.05)
+    points = track.path.points
+    # every track point lies half a lane (1.535 m) right of the reference line
+    distance = np.array([np.hypot(x - px, y - py).min() for px, py in points[::25]])
+    np.testing.assert_allclose(distance, 1.535, atol=0.01)
+    steps = np.hypot(*np.diff(points, axis=0).T)
+    assert steps.max() - steps.min() < 1e-4 and abs(steps.mean() - 1.0) < 0.01   # evenly spaced, as eq. 4 needs
+
+
+def test_a_chain_follows_the_links_and_drives_a_road_linked_by_its_end_backwards():
+    track = load_track_xodr(str(SAMPLES / "curve_road_mixed.xodr"))
+    assert track.roads == ("0", "1", "2")
+    points = track.path.points
+    assert np.hypot(*np.diff(points, axis=0).T).max() < 1.01   # no jump at the joints
+    roads = read_roads(str(SAMPLES / "curve_road_mixed.xodr"))
+    for road_id in ("0", "1", "2"):
+        _, x, y, _ = reference_line(roads[road_id], step=0.05)
+        near = np.array([np.hypot(x - px, y - py).min() for px, py in points[::5]])
+        assert np.any(np.abs(near - 1.5) < 0.01), road_id   # half a 3 m lane from each road's reference line
+    # all of it keeps to the right: the heading turns left along road 0 (curvature > 0) and the track's
+    # start is right of road 0's reference line
+    assert points[0][1] == pytest.approx(-1.5, abs=1e-6)
+    only_first = load_track_xodr(str(SAMPLES / "curve_road_mixed.xodr") + "#roads=0")
+    assert only_first.roads == ("0",) and only_first.path.length < 101.0
+
+
+def test_without_lane_links_the_lane_on_the_same_side_of_the_truck_goes_on(tmp_path):
+    # road 2 runs from (100, 0) back to (50, 0) and is linked by its end: driven backwards, its lane 1 is on
+    # the truck's right; no lane links say so
+    both = ('<left><lane id="1" type="driving"><width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane></left>'
+            '<right><lane id="-1" type="driving"><width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane></right>')
+    first = road('<geometry s="0" x="0" y="0" hdg="0" length="50"><line/></geometry>', lanes=both, length=50,
+                 link='<link><successor elementType="road" elementId="2" contactPoint="end"/></link>')
+    second = road(f'<geometry s="0" x="100" y="0" hdg="{math.pi}" length="50"><line/></geometry>', road_id="2",
+                  lanes=both, length=50)
+    track = load_track_xodr(xodr(tmp_path, first + second))
+    assert track.roads == ("1", "2")
+    np.testing.assert_allclose(track.path.points[:, 1], -1.75, atol=1e-9)
+    assert track.path.points[-1, 0] == pytest.approx(100.0)
+
+
+def test_lanes_offsets_and_the_rule_place_the_centre_line(tmp_path):
+    lanes = ('<left><lane id="1" type="driving"><width sOffset="0" a="3.0" b="0" c="0" d="0"/></lane></left>'
+             '<right><lane id="-1" type="driving"><width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane>'
+             '<lane id="-2" type="driving"><width sOffset="0" a="3.0" b="0" c="0" d="0"/></lane></right>')
+    offset = '<laneOffset s="0" a="0.25" b="0" c="0" d="0"/>'
+    text = road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>', lanes=lanes)
+    path = xodr(tmp_path, text.replace("<lanes>", f"<lanes>{offset}"))
+    assert load_track_xodr(path).path.points[:, 1] == pytest.approx(0.25 - 1.75)
+    assert load_track_xodr(path + "#lane=-2").path.points[:, 1] == pytest.approx(0.25 - 3.5 - 1.5)
+    assert load_track_xodr(path + "#lane=1").path.points[:, 1] == pytest.approx(0.25 + 1.5)
+    assert track_lane_width(path + "#lane=-2") == 3.0
+    lht = xodr(tmp_path, text.replace('junction="-1"', 'junction="-1" rule="LHT"'), "lht.xodr")
+    assert load_track_xodr(lht).lane == 1
+
+
+def test_a_closed_chain_is_a_closed_track(tmp_path):
+    circle = road('<geometry s="0" x="0" y="0" hdg="0" length="628.3185307179587"><arc curvature="0.01"/></geometry>',
+                  link='<link><successor elementType="road" elementId="1" contactPoint="start"/></link>',
+                  length=628.3185307179587)
+    track = load_track_xodr(xodr(tmp_path, circle))
+    assert track.path.closed
+    # lane -1 (right of the reference line) of a left turn runs outside: radius 100 + 1.75
+    assert track.path.length == pytest.approx(2 * math.pi * 101.75, rel=1e-4)
+
+
+def test_the_track_parameter_names_opendrive_roads(tmp_path):
+    path = xodr(tmp_path, road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>'))
+    assert resolve_track(path).length == pytest.approx(100.0)
+    assert resolve_track(path) is resolve_track(path)   # cached like the other tracks
+    assert track_lane_width("day") is None
+    assert split_spec("a b.xodr#road=7&lane=2") == ("a b.xodr", {"road": "7", "lane": "2"})
+
+
+# ---- bad files: one line naming the file and the element ----
+
+BAD = [
+    ("<OpenDRIVE><road", None, r"not XML"),
+    ("<Foo/>", None, r"the root element is <Foo>"),
+    (road('<geometry s="0" x="0" y="0" hdg="0" length="100"><spline/></geometry>'), None,
+     r"road '1', <geometry s='0'>: unsupported geometry <spline>"),
+    (road('<geometry s="0" x="0" y="zero" hdg="0" length="100"><line/></geometry>'), None,
+     r"road '1': <geometry> y='zero' is not a number"),
+    (road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>'), "#road=9",
+     r"no road with id '9' \(roads: 1\)"),
+    (road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>'), "#lane=-3",
+     r"road '1', laneSection s='0': no lane -3 \(lanes: -1; name another with &lane=N\)"),
+    (road('<geometry s="0" x="0" y="0" hdg="0" length="50"><line/></geometry>'
+          '<geometry s="50" x="80" y="0" hdg="0" length="50"><line/></geometry>'), None,
+     r"road '1', <geometry s='50'>: starts 30 m away"),
+    (road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>'), "#speed=3", r"unknown option 'speed=3'"),
+    (road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>',
+          lanes='<right><lane id="-1" type="driving"><border sOffset="0" a="3" b="0" c="0" d="0"/></lane></right>'),
+     None, r"lane -1: lanes given by <border> are not supported"),
+]
+
+
+@pytest.mark.parametrize("content, option, message", BAD)
+def test_a_bad_file_is_one_line_naming_the_file_and_element(tmp_path, content, option, message):
+    path = tmp_path / "bad.xodr"
+    path.write_text(content if content.startswith("<OpenDRIVE") or content.startswith("<Foo") else
+                    f"<OpenDRIVE><header/>{content}</OpenDRIVE>")
+    with pytest.raises(InputError, match=message) as caught:
+        load_track_xodr(str(path) + (option or ""))
+    assert "bad.xodr" in str(caught.value) and "\n" not in str(caught.value)
