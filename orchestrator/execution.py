@@ -260,6 +260,7 @@ class Execution:
         if values is not None:
             self.start_values = self.flat.start_values({**self.config.values, **values})
         self.terminated = None
+        self._stop_requested = False
         k = 0
         error = None
         started = []
@@ -308,6 +309,8 @@ class Execution:
                 self._check_finite(self.times[k])
                 for o in observers:
                     o.observed(k, self.times[k])
+                if self._stop_requested:
+                    break
             else:
                 k = self.n_steps
         except BaseException as e:  # also an interruption: observers must know the run did not end normally
@@ -320,6 +323,39 @@ class Execution:
             if error is not None or not keep or self.terminated is not None:
                 self._free_instances()
         return k
+
+    def stop(self) -> None:
+        """End the run normally after this communication point (an observer may call it: a person who
+        has driven enough, a window closed)."""
+        self._stop_requested = True
+
+    def set_inputs(self, values: dict[str, object]) -> None:
+        """Set inputs that no connection feeds (``Component.variable`` -> value) on the running instances,
+        for the steps that follow: what a person or a device puts in between two steps (an observer's
+        :meth:`~orchestrator.observer.Observer.observed` may call it; libcosim calls this a manipulator).
+
+        Raises
+        ------
+        OrchestratorError
+            For a name that is not such an input, or when no run is under way.
+        """
+        free = self._free_inputs()
+        by_component: dict[str, dict[str, object]] = {}
+        for qualified, value in values.items():
+            if qualified not in free:
+                raise OrchestratorError(f"{self._where}: '{qualified}' is not an input that no connection feeds")
+            component, v = self.variable(qualified, "input")
+            by_component.setdefault(component, {})[v.name] = value
+        instances = {instance.name: instance for instance in self.instances}
+        for component, named in by_component.items():
+            if component not in instances:
+                raise OrchestratorError(f"{self._where}: no run is under way to set inputs of '{component}' in")
+            instances[component].set_start_values(named)
+
+    def _free_inputs(self) -> set[str]:
+        if getattr(self, "_free", None) is None:
+            self._free = set(self.flat.unconnected_inputs())
+        return self._free
 
     @property
     def loop_statistics(self) -> tuple[int, int, int]:

@@ -303,7 +303,7 @@ class FmuInstance:
             self.out_texts[:] = [(v or b"").decode("utf-8", "replace") for v in values]
 
     def set_start_values(self, values: dict[str, object]) -> None:
-        """Set parameters and start values (typed), before initialization."""
+        """Set variables by name (typed): parameters and start values before initialization, inputs between steps."""
         for name, value in values.items():
             v = self.model.variables[name]
             setter = getattr(self.fmu, f"set{self._setter_suffix(v.type)}")

@@ -504,3 +504,38 @@ def test_an_unknown_ssp_version_is_named(tmp_path):
     path = ssd(tmp_path, '<ssd:System name="s"/>', version="3.0")
     with pytest.raises(OrchestratorError, match=r"SSP version '3.0' is not supported \(1.0 and 2.0 are\)"):
         read_system(path)
+
+
+# -- inputs set between steps (a person, a device) -----------------------------------------------
+
+def test_an_observer_sets_free_inputs_between_steps_for_the_steps_that_follow(folder):
+    # Integrator.u is fed by nobody: set to k at the k-th communication point, x gains h k over the next step
+    from orchestrator.observer import Observer
+
+    path = ssd(folder, f'''
+    <ssd:System name="root"><ssd:Elements>
+      {component("I", "Integrator", connectors(("u", "input", "Real", ""), ("x", "output", "Real", "")))}
+    </ssd:Elements></ssd:System>
+    {EXPERIMENT}''')
+
+    class Hand(Observer):
+        def prepare(self, execution):
+            self.execution = execution
+
+        def observed(self, k, t):
+            self.execution.set_inputs({"I.u": float(k)})
+            if k == 10 and stop_early:
+                self.execution.stop()
+    stop_early = False
+    recorder = Recorder()
+    with read_system(path) as system:
+        execution = Execution(system, RunConfig(step=0.1))
+        execution.run([recorder, Hand()])
+        with pytest.raises(OrchestratorError, match=r"'I.x' is not an input that no connection feeds"):
+            execution.set_inputs({"I.x": 1.0})
+    np.testing.assert_allclose(recorder.result["I.x"], 0.1 * np.cumsum(np.arange(11)) - 0.1 * np.arange(11), atol=1e-12)
+    # an observer may end the run, normally, after a communication point
+    stop_early, recorder = True, Recorder(csv_path=folder / "early.csv")
+    with read_system(path) as system:
+        assert Execution(system, RunConfig(step=0.05)).run([recorder, Hand()]) == 10
+    assert len(recorder.result) == 11 and (folder / "early.csv").exists()
