@@ -29,6 +29,13 @@ the limit) and eases off in curves to a comfortable lateral acceleration.
 Replay. With ``replay_file`` set, head yaw, steering-wheel angle and speed come
 from a recorded CSV trace (columns ``time, head_yaw, steering_wheel_angle, speed``
 in s, rad, rad, m/s; others are ignored), interpolated linearly and held after its end.
+
+Live. With ``live`` set, a person drives: the inputs ``live_head_yaw``,
+``live_steering_wheel_angle`` and ``live_pedal`` (throttle 0..1, brake as -1..0) are
+taken at the start of each step and are the outputs at its end (a sample and hold, as
+an input device is read), the wheel within the lock; the pedal moves the speed command
+at up to ``pedal_acceleration`` and ``pedal_deceleration``. Whoever sets the inputs (the
+project's ``orchestrator live``, or any FMI tool) drives.
 """
 from __future__ import annotations
 
@@ -71,6 +78,9 @@ class Glance:
 class DriverParameters:
     track: str = track_field()
     replay_file: str = quantity("", None, "CSV trace (time, head_yaw, steering_wheel_angle, speed) to replay; empty: synthetic driver")
+    live: bool = quantity(False, None, "A person drives through the live_* inputs (orchestrator live) instead of the synthetic driver")
+    pedal_acceleration: float = quantity(1.0, "m/s2", "Live mode: rate of the speed command at full throttle", low=0.0)
+    pedal_deceleration: float = quantity(3.0, "m/s2", "Live mode: rate of the speed command at full brake", low=0.0)
     seed: int = quantity(1, None, "Seed of the glance schedule", low=0, high=2**31 - 1)
     wheelbase: float = wheelbase_field()
     steering_ratio: float = steering_ratio_field()
@@ -165,6 +175,9 @@ class DriverInputs:
     y_rear: float = quantity(0.0, "m", "y of the rear-axle centre")
     theta: float = quantity(0.0, "rad", "Heading of the truck")
     u: float = quantity(0.0, "m/s", "Speed of the truck")
+    live_head_yaw: float = quantity(0.0, "rad", "Live mode: the person's head yaw relative to the truck, left positive")
+    live_steering_wheel_angle: float = quantity(0.0, "rad", "Live mode: the person's steering-wheel angle, left positive")
+    live_pedal: float = quantity(0.0, "1", "Live mode: throttle (0..1) or brake (-1..0)")
 
 
 @record
@@ -211,6 +224,8 @@ class Driver(Model):
         problems = super().validate()
         if self.params.gap_min > self.params.gap_mean:
             problems.append("parameter 'gap_min' must not exceed 'gap_mean'")
+        if self.params.live and self.params.replay_file:
+            problems.append("parameters 'live' and 'replay_file' exclude each other")
         return problems
 
     def initial_state(self) -> DriverState:
@@ -227,6 +242,16 @@ class Driver(Model):
     def _replay(self, time: float) -> tuple[float, float, float]:
         t = self.trace[:, 0]
         return tuple(float(np.interp(time, t, self.trace[:, j])) for j in (1, 2, 3))
+
+    # -- a person --------------------------------------------------------------
+    def _live_step(self, state: DriverState, inputs: DriverInputs, t_end: float, dt: float) -> DriverState:
+        p = self.params
+        lock = p.steering_ratio * p.max_wheel_angle
+        pedal = clamp(inputs.live_pedal, -1.0, 1.0)
+        rate = p.pedal_acceleration * pedal if pedal >= 0.0 else p.pedal_deceleration * pedal
+        return dataclasses.replace(state, time=t_end, head_yaw=inputs.live_head_yaw,
+                                   wheel=clamp(inputs.live_steering_wheel_angle, -lock, lock),
+                                   u_cmd=max(state.u_cmd + rate * dt, 0.0), eyes_on_road=True)
 
     # -- perception --------------------------------------------------------------
     def percept(self, inputs: DriverInputs, s_hint: float | None) -> tuple[float, float, float, float]:
@@ -255,6 +280,8 @@ class Driver(Model):
         t_end = t + dt
         if self.trace is not None:
             return dataclasses.replace(state, time=t_end)
+        if p.live:
+            return self._live_step(state, inputs, t_end, dt)
         near, far, far_curvature, s_eye = self.percept(inputs, state.s)
 
         # percepts reach the hands after the reaction delay

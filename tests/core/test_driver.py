@@ -132,3 +132,25 @@ def test_the_hands_answer_what_the_eyes_saw_one_reaction_time_earlier(reaction_t
     first = next(k for k, w in wheel.items() if w != 0.0)
     assert first * dt == pytest.approx(jump + reaction_time, abs=1e-9)
     assert wheel[first] > 0.0  # to the left, toward the road
+
+
+def test_live_mode_holds_the_persons_inputs_over_a_step_and_integrates_the_pedal():
+    from truckassist.driver import Driver, DriverInputs, DriverParameters
+
+    driver = Driver(DriverParameters(live=True, initial_speed=10.0))
+    state, lock = driver.initial_state(), driver.params.steering_ratio * driver.params.max_wheel_angle
+    person = DriverInputs(live_head_yaw=0.7, live_steering_wheel_angle=5.0 * lock, live_pedal=0.5)
+    for k in range(50):   # 1 s of half throttle, the wheel beyond its lock
+        state = driver.step(state, person, k * 0.02, 0.02)
+    out = driver.outputs(state)
+    assert (out.head_yaw, out.steering_wheel_angle) == (0.7, lock)
+    assert out.u_h == pytest.approx(10.0 + 0.5 * 1.0)
+    for k in range(50, 250):   # 4 s of full brake at 3 m/s2: down to standstill, not below
+        state = driver.step(state, DriverInputs(live_pedal=-1.0), k * 0.02, 0.02)
+    assert driver.outputs(state).u_h == 0.0
+    state = driver.step(driver.initial_state(), DriverInputs(live_pedal=-0.25), 0.0, 0.02)
+    assert driver.outputs(state).u_h == pytest.approx(10.0 - 3.0 * 0.25 * 0.02)
+    from truckassist.model import InputError
+
+    with pytest.raises(InputError, match="parameters 'live' and 'replay_file' exclude each other"):
+        Driver(DriverParameters(live=True, replay_file="x.csv"))
