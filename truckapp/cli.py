@@ -324,6 +324,40 @@ def _cmd_view(args) -> int:
     return 0
 
 
+def _live_arguments(p):
+    p.add_argument("ssp", nargs="?", metavar="SSP", help="the system (default: ssp_models/day_assisted.ssd)")
+    p.add_argument("--config", metavar="TOML", help="devices and calibration (see --write-config)")
+    p.add_argument("--write-config", metavar="FILE", help="write the default configuration to FILE and stop")
+    p.add_argument("--stop-time", type=float, metavar="T", help="end of the drive, s (default: the system's; Esc or "
+                                                                 "closing the window ends it before)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a value for the run")
+    _add_track(p)
+    p.add_argument("--no-view", action="store_true", help="no window")
+    p.add_argument("--out", default="out", help="folder of live.csv and live_trace.csv (default out)")
+
+
+def _cmd_live(args) -> int:
+    from .live import default_config_text, drive, read_config
+    from .systems import SSP_MODELS
+
+    if args.write_config:
+        Path(args.write_config).write_text(default_config_text(), encoding="utf-8")
+        print(f"live config: {args.write_config}")
+        return 0
+    config = read_config(args.config)
+    ssp = Path(args.ssp) if args.ssp else SSP_MODELS / "day_assisted.ssd"
+    _build_if_ours(ssp)
+    values = _one_step(ssp, None, {**_track_values(args), **engine.parse_assignments(args.set), "Driver.live": "true"},
+                       False)
+    done = drive(ssp, values, config, Path(args.out), args.stop_time, with_view=not args.no_view)
+    print(f"{ssp.stem}: {done.steps} steps to t = {done.result['time'][-1]:g} s: {done.csv}")
+    print(done.pacing.summary())
+    print(f"the drive's trace: {done.trace}; rerun it with the assistant on and off:\n"
+          f"  orchestrator run ssp_models/day_assisted.ssd --set Driver.replay_file={done.trace}\n"
+          f"  orchestrator run ssp_models/day_unassisted.ssd --set Driver.replay_file={done.trace}")
+    return 0
+
+
 def _add_fmi(p):
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
                    help="the FMI version of the project's FMUs (default 2; 3: build/fmus3, on pythonfmu3)")
@@ -358,6 +392,8 @@ COMMANDS: tuple[engine.Command, ...] = (
     engine.Command("study", "assistant off vs on, day and night, over many driver seeds", _study_arguments, _cmd_study),
     engine.Command("stability", "section g: poles of the paper's model and of the full loop, and a figure",
                    _stability_arguments, _cmd_stability),
+    engine.Command("live", "a person drives: the run paced to the wall clock, a wheel, head tracking, force "
+                           "feedback, a live view", _live_arguments, _cmd_live),
     engine.Command("view", "a replay of one or two runs in one HTML file that any browser opens offline",
                    _view_arguments, _cmd_view),
     engine.Command("build", "build the FMUs (those whose sources changed) and pack the SSP systems", _build_arguments,

@@ -29,7 +29,7 @@ from truckassist.vehicle import point_ahead
 
 from . import AppError
 
-__all__ = ["COLUMNS", "ViewScene", "scene_of", "write_view", "read_runs"]
+__all__ = ["COLUMNS", "ViewScene", "scene_of", "write_view", "read_runs", "lane_edges"]
 
 TEMPLATE = Path(__file__).with_name("view.html")
 
@@ -90,13 +90,19 @@ def _rounded(values, digits: int) -> list:
     return np.round(np.asarray(values, dtype=float), digits).tolist()
 
 
-def _road(road, scene: ViewScene) -> dict:
-    s = np.arange(0.0, road.length + ROAD_SPACING / 2, ROAD_SPACING)
+def lane_edges(road, lane_width: float, spacing: float = ROAD_SPACING) -> dict[str, np.ndarray]:
+    """The road's centre line and lane edges every ``spacing`` metres: arrays s, x, y, lx, ly (left edge),
+    rx, ry (right edge); what the replay page and the live view draw."""
+    s = np.arange(0.0, road.length + spacing / 2, spacing)
     s[-1] = min(s[-1], road.length)
     x, y, heading, _ = road.sample(s)
-    nx, ny = -np.sin(heading) * scene.lane_width / 2, np.cos(heading) * scene.lane_width / 2
-    return {"s": _rounded(s, 3), "x": _rounded(x, 4), "y": _rounded(y, 4), "lx": _rounded(x + nx, 4),
-            "ly": _rounded(y + ny, 4), "rx": _rounded(x - nx, 4), "ry": _rounded(y - ny, 4), "closed": road.closed}
+    nx, ny = -np.sin(heading) * lane_width / 2, np.cos(heading) * lane_width / 2
+    return {"s": s, "x": x, "y": y, "lx": x + nx, "ly": y + ny, "rx": x - nx, "ry": y - ny}
+
+
+def _road(road, scene: ViewScene) -> dict:
+    edges = lane_edges(road, scene.lane_width)
+    return {**{k: _rounded(v, 3 if k == "s" else 4) for k, v in edges.items()}, "closed": road.closed}
 
 
 def _run(name: str, result: np.ndarray, road, scene: ViewScene, where: str) -> dict:
