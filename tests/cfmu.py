@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, tostring
 
-__all__ = ["Var", "CModel", "build", "DEFECTS"]
+__all__ = ["Var", "CModel", "build", "DEFECTS", "fmu_state_functions"]
 
 DEFECTS = {
     "reset-keeps-state": "fmi2Reset does not restore the start values",
@@ -75,6 +75,47 @@ class CModel:
         "canGetAndSetFMUstate": True, "canSerializeFMUstate": True, "canHandleVariableCommunicationStepSize": True})
     defects: set[str] = field(default_factory=set)
     fmi_version: int = 2                # 3: an FMI 3.0 FMU (tests/cfmu3.py), the variables of FMI 3.0 types
+
+
+# FMU state and its serialization: the same C in FMI 2.0 and 3.0 but for the names
+_FMU_STATE = r'''
+EXPORT {p}Status {p}Get{St}({I} c, {p}{S}* state) {{
+    if (*state == NULL) *state = malloc(sizeof(Values));
+    memcpy(*state, &((Model*)c)->v, sizeof(Values));
+    return {p}OK;
+}}
+EXPORT {p}Status {p}Set{St}({I} c, {p}{S} state) {{
+    memcpy(&((Model*)c)->v, state, sizeof(Values));
+    return {p}OK;
+}}
+EXPORT {p}Status {p}Free{St}({I} c, {p}{S}* state) {{ free(*state); *state = NULL; return {p}OK; }}
+EXPORT {p}Status {p}Serialized{St}Size({I} c, {p}{S} state, size_t* size) {{
+    *size = sizeof(Values);
+    return {p}OK;
+}}
+EXPORT {p}Status {p}Serialize{St}({I} c, {p}{S} state, {p}Byte bytes[], size_t size) {{
+    if (size < sizeof(Values)) return {p}Error;
+#ifdef DEFECT_SERIALIZE_LOSES_STATE
+    memset(bytes, 0, sizeof(Values));
+#else
+    memcpy(bytes, state, sizeof(Values));
+#endif
+    return {p}OK;
+}}
+EXPORT {p}Status {p}{Deserialize}{St}({I} c, const {p}Byte bytes[], size_t size, {p}{S}* state) {{
+    if (size != sizeof(Values)) return {p}Error;
+    *state = malloc(sizeof(Values));
+    memcpy(*state, bytes, sizeof(Values));
+    return {p}OK;
+}}
+'''
+
+
+def fmu_state_functions(fmi_version: int) -> str:
+    """The C of get, set, free, serialize and deserialize FMU state for FMI ``fmi_version`` (2 or 3)."""
+    if fmi_version == 2:
+        return _FMU_STATE.format(p="fmi2", I="fmi2Component", S="FMUstate", St="FMUstate", Deserialize="DeSerialize")
+    return _FMU_STATE.format(p="fmi3", I="fmi3Instance", S="FMUState", St="FMUState", Deserialize="Deserialize")
 
 
 _API = r'''
@@ -289,36 +330,7 @@ EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, 
 #endif
 EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String* value) { return fmi2Discard; }
 
-EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* state) {
-    Model* m = c;
-    if (*state == NULL) *state = malloc(sizeof(Values));
-    memcpy(*state, &m->v, sizeof(Values));
-    return fmi2OK;
-}
-EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
-    memcpy(&((Model*)c)->v, state, sizeof(Values));
-    return fmi2OK;
-}
-EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* state) { free(*state); *state = NULL; return fmi2OK; }
-EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t* size) {
-    *size = sizeof(Values);
-    return fmi2OK;
-}
-EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
-    if (size < sizeof(Values)) return fmi2Error;
-#ifdef DEFECT_SERIALIZE_LOSES_STATE
-    memset(bytes, 0, sizeof(Values));
-#else
-    memcpy(bytes, state, sizeof(Values));
-#endif
-    return fmi2OK;
-}
-EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate* state) {
-    if (size != sizeof(Values)) return fmi2Error;
-    *state = malloc(sizeof(Values));
-    memcpy(*state, bytes, sizeof(Values));
-    return fmi2OK;
-}
+@FMU_STATE@
 EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                                const fmi2ValueReference z[], size_t nz, const fmi2Real dv[],
                                                fmi2Real dz[]) { return fmi2Error; }
@@ -356,7 +368,7 @@ def _source(model: CModel, guid: str) -> str:
              f'#define GUID "{guid}"', *(f"#define N{k.upper()} {count[k]}" for k in "ribs")]
     for d in model.defects:
         lines.append(f"#define DEFECT_{d.upper().replace('-', '_')} 1")
-    lines.append(_API)
+    lines.append(_API.replace("@FMU_STATE@", fmu_state_functions(2).strip()))
     for name, (kind, index) in slots.items():
         lines.append(f"#define V_{name} (m->v.{kind}[{index}])")
     defaults = []

@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from xml.etree.ElementTree import Element, SubElement, tostring
 
+from cfmu import fmu_state_functions
+
 __all__ = ["source", "description", "FLOATS", "INTEGERS"]
 
 FLOATS = ("Float64", "Float32")
@@ -249,35 +251,7 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance c, double t, double h, bool noSetPrior
     return status;
 }
 
-EXPORT fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState* state) {
-    if (*state == NULL) *state = malloc(sizeof(Values));
-    memcpy(*state, &((Model*)c)->v, sizeof(Values));
-    return fmi3OK;
-}
-EXPORT fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) {
-    memcpy(&((Model*)c)->v, state, sizeof(Values));
-    return fmi3OK;
-}
-EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState* state) { free(*state); *state = NULL; return fmi3OK; }
-EXPORT fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState state, size_t* size) {
-    *size = sizeof(Values);
-    return fmi3OK;
-}
-EXPORT fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, fmi3Byte bytes[], size_t size) {
-    if (size < sizeof(Values)) return fmi3Error;
-#ifdef DEFECT_SERIALIZE_LOSES_STATE
-    memset(bytes, 0, sizeof(Values));
-#else
-    memcpy(bytes, state, sizeof(Values));
-#endif
-    return fmi3OK;
-}
-EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte bytes[], size_t size, fmi3FMUState* state) {
-    if (size != sizeof(Values)) return fmi3Error;
-    *state = malloc(sizeof(Values));
-    memcpy(*state, bytes, sizeof(Values));
-    return fmi3OK;
-}
+@FMU_STATE@
 '''
 
 # the functions a co-simulation FMU of this kind does not use: exported, answering fmi3Error
@@ -327,7 +301,7 @@ def source(model, guid: str) -> str:
                   "    if (slot == T_Time) return asked == T_Float64;\n"
                   "    if (slot == T_Enumeration) return asked == T_Int64;\n"
                   "    return slot == asked;\n}")
-    lines.append(_API3.replace("@SLOTS@", slot_table))
+    lines.append(_API3.replace("@SLOTS@", slot_table).replace("@FMU_STATE@", fmu_state_functions(3).strip()))
     for t, ct in _C_TYPES.items():
         lines.append(f"GETTER({t}, {ct})\nSETTER({t}, {ct})")
     lines += [f"EXPORT fmi3Status fmi3{name}(void) {{ return fmi3Error; }}" for name in _UNUSED]
