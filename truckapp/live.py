@@ -322,7 +322,7 @@ class Drive:
 
 
 def drive(ssp: Path, values: dict[str, str], config: LiveConfig, out_dir: Path, stop_time: float | None = None,
-          devices=None, realtime: bool = True, with_view: bool = True) -> Drive:
+          devices=None, realtime: bool = True, with_view: bool = True, step: float | None = None) -> Drive:
     """Drive the system ``ssp`` (its Driver in live mode: ``values`` must set ``Driver.live``), recording
     ``out_dir/live.csv`` and ``out_dir/live_trace.csv``.
 
@@ -341,7 +341,9 @@ def drive(ssp: Path, values: dict[str, str], config: LiveConfig, out_dir: Path, 
     out_dir.mkdir(parents=True, exist_ok=True)
     csv, trace_path = out_dir / "live.csv", out_dir / "live_trace.csv"
     with read_system(ssp) as system:
-        execution = Execution(system, RunConfig(stop_time=stop_time, values=values))
+        execution = Execution(system, RunConfig(stop_time=stop_time, step=step, values=values))
+        if "Driver" not in execution.start_values:
+            raise AppError(f"{ssp}: no component 'Driver' to drive (live mode drives the project's Driver FMU)")
         track = str(execution.start_values["Driver"].get("track", "day"))
         if devices is None:
             devices = open_devices(config, with_view, resolve_track(track), scene_of(track))

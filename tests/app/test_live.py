@@ -274,6 +274,14 @@ def test_the_written_default_config_reads_back_as_the_defaults(tmp_path):
     assert done.stderr.strip().splitlines()[-1].startswith("orchestrator: error: no wheel or joystick 'no such wheel'")
 
 
+def test_a_system_without_a_driver_is_refused_with_one_line(tmp_path):
+    from fmu_factory import chain_system
+
+    ssd = chain_system(tmp_path)
+    with pytest.raises(AppError, match=r"chain.ssd: no component 'Driver' to drive"):
+        drive(ssd, {}, LiveConfig(), tmp_path, 1.0, devices=(None, None, None, None), step=0.125)
+
+
 def test_the_force_feedback_level_is_clipped_to_the_device():
     assert effect_level(1.25, 2.5) == 16384 and effect_level(-2.5, 2.5) == -32767
     assert effect_level(9.0, 2.5) == 32767 and effect_level(-9.0, 2.5) == -32767
