@@ -154,3 +154,137 @@ def test_live_mode_holds_the_persons_inputs_over_a_step_and_integrates_the_pedal
 
     with pytest.raises(InputError, match="parameters 'live' and 'replay_file' exclude each other"):
         Driver(DriverParameters(live=True, replay_file="x.csv"))
+
+
+# ---- the two-point model, the speed and the head against hand computations ----
+
+def straight_driver(**overrides):
+    return Driver(DriverParameters(track="straight", gap_mean=1e6, gap_min=1e6, **overrides))   # no glance for ages
+
+
+@pytest.mark.parametrize("offset, heading, speed", [(0.8, 0.0, 20.0), (-1.2, 0.05, 12.0), (0.0, -0.1, 25.0)])
+def test_the_near_and_far_angles_are_those_of_the_two_points_on_the_road(offset, heading, speed):
+    driver = straight_driver()
+    p = driver.params
+    x_rear = 100.0
+    inputs = DriverInputs(x_rear, offset, heading, speed)
+    near, far, curvature, s_eye = driver.percept(inputs, None)
+    ex, ey = x_rear + p.eye_offset * math.cos(heading), offset + p.eye_offset * math.sin(heading)
+    assert s_eye == pytest.approx(ex)
+    far_distance = max(p.far_time * speed, p.far_min_distance)
+    assert near == pytest.approx(math.atan2(-ey, p.near_distance) - heading)
+    assert far == pytest.approx(math.atan2(-ey, far_distance) - heading)
+    assert curvature == 0.0
+
+
+def test_on_a_straight_the_wheel_integrates_the_near_angle_after_the_reaction_delay():
+    # the truck held still 0.5 m right of the road's centre: both angles constant, so only k_I theta_near dt acts
+    driver = straight_driver(reaction_time=0.1)
+    p, dt = driver.params, 0.02
+    inputs = DriverInputs(50.0, -0.5, 0.0, 20.0)
+    near = driver.percept(inputs, None)[0]
+    state = driver.initial_state()
+    targets = []
+    for k in range(40):
+        state = driver.step(state, inputs, k * dt, dt)
+        targets.append(state.wheel_target)
+    # the first percept is due at t = 0.1 s (step 6) and only sets the reference; from step 7 on each adds
+    added = np.arange(1, 40 - 5) * p.k_integral * near * dt
+    np.testing.assert_allclose(targets[:6], 0.0)
+    np.testing.assert_allclose(targets[6:], added, rtol=1e-9)
+    assert state.wheel == pytest.approx(targets[-1])   # slow enough for the hands
+
+
+def test_the_hands_turn_the_wheel_at_their_rate_at_most():
+    driver = straight_driver(reaction_time=0.0, k_integral=200.0, max_lateral_acceleration=50.0)
+    dt, p = 0.02, driver.params
+    inputs = DriverInputs(50.0, -3.0, 0.0, 5.0)   # far off: the model asks for a large angle at once
+    state = driver.initial_state()
+    wheels = []
+    for k in range(6):
+        state = driver.step(state, inputs, k * dt, dt)
+        wheels.append(state.wheel)
+    steps = np.diff([0.0] + wheels)
+    assert steps[0] == 0.0 and steps[1:] == pytest.approx(p.max_wheel_rate * dt)
+
+
+def test_the_speed_command_approaches_the_preferred_speed_and_eases_in_curves(tmp_path):
+    driver = straight_driver(initial_speed=15.0, preferred_speed=24.0, speed_time_constant=4.0)
+    state, dt = driver.initial_state(), 0.02
+    for k in range(100):
+        state = driver.step(state, DriverInputs(50.0 + k * 0.3, 0.0, 0.0, 20.0), k * dt, dt)
+    assert state.u_cmd == pytest.approx(24.0 + (15.0 - 24.0) * math.exp(-2.0 / 4.0), rel=1e-12)
+    # on a circle of 150 m the comfortable speed is sqrt(a / kappa)
+    radius = 150.0
+    phi = np.linspace(0.0, 1.5 * np.pi, 2000)
+    track = tmp_path / "circle.csv"
+    np.savetxt(track, np.column_stack([radius * np.sin(phi), radius - radius * np.cos(phi)]), delimiter=",")
+    curve = Driver(DriverParameters(track=str(track), initial_speed=24.0, preferred_speed=30.0))
+    state = curve.initial_state()
+    p = curve.path.point_at(50.0)
+    state = curve.step(state, DriverInputs(p.x, p.y, p.heading, 20.0), 0.0, dt)
+    wanted = math.sqrt(curve.params.comfort_lateral_acceleration * radius)
+    assert state.u_cmd == pytest.approx(wanted + (24.0 - wanted) * math.exp(-dt / 4.0), rel=2e-3)
+
+
+def test_the_head_follows_the_far_point_with_its_time_constant():
+    driver = straight_driver(head_time_constant=0.12)
+    inputs = DriverInputs(50.0, 1.0, 0.0, 20.0)
+    far = driver.percept(inputs, None)[1]
+    state = driver.initial_state()
+    assert driver.outputs(state).head_yaw == 0.0 and driver.outputs(state).eyes_on_road is True
+    for k in range(10):
+        state = driver.step(state, inputs, k * 0.02, 0.02)
+    assert state.head_yaw == pytest.approx(far * (1.0 - math.exp(-0.2 / 0.12)), rel=1e-12)
+
+
+def test_the_eyes_leave_and_return_on_the_glance_schedule():
+    driver = Driver(DriverParameters(track="straight", seed=11))
+    schedule, t = [], 0.0
+    for i in range(6):   # gap, then glance, in turn
+        g = glance(driver.params, i)
+        schedule.append((t + g.gap, t + g.gap + g.duration, g.yaw))
+        t += g.gap + g.duration
+    dt, state = 0.01, driver.initial_state()
+    off = []
+    for k in range(int(schedule[-1][1] / dt) - 5):
+        p = driver.path.point_at(20.0 * k * dt)
+        state = driver.step(state, DriverInputs(p.x, p.y, p.heading, 20.0), k * dt, dt)
+        off.append(not driver.outputs(state).eyes_on_road)
+    times = (np.arange(len(off)) + 1) * dt
+    expected = np.zeros(len(off), bool)
+    for start, end, _ in schedule:
+        expected |= (times >= start - 1e-9) & (times < end - 1e-9)
+    np.testing.assert_array_equal(off, expected)
+
+
+def test_more_than_one_percept_comes_due_in_a_long_step():
+    driver = straight_driver(reaction_time=0.1)
+    inputs = DriverInputs(50.0, -0.5, 0.0, 20.0)
+    state = driver.initial_state()
+    for k in range(20):
+        state = driver.step(state, inputs, k * 0.01, 0.01)
+    state = driver.step(state, inputs, 0.2, 0.3)   # due: every percept seen before 0.2 - 0.1 s, ten of them at once
+    assert [round(t, 6) for t, _, _ in state.percepts] == [round(0.11 + 0.01 * i, 6) for i in range(10)]
+    state = driver.step(state, inputs, 0.5, 0.01)   # now those ten are due at once, and the one of 0.2 s
+    assert [round(t, 6) for t, _, _ in state.percepts] == [0.5]
+
+
+def test_a_replayed_trace_is_read_again_when_it_changes(tmp_path):
+    import os
+
+    trace = tmp_path / "trace.csv"
+    trace.write_text("time,head_yaw,steering_wheel_angle,speed\n0,0.1,0.2,10\n10,0.1,0.2,10\n")
+    first = Driver(DriverParameters(replay_file=str(trace)))
+    assert first.outputs(first.initial_state()).u_h == 10.0 and first.outputs(first.initial_state()).eyes_on_road
+    trace.write_text("time,head_yaw,steering_wheel_angle,speed\n0,0.1,0.2,12\n10,0.1,0.2,12\n")
+    os.utime(trace, (1e9, 1e9))   # a new modification time, whatever the clock's resolution
+    second = Driver(DriverParameters(replay_file=str(trace)))
+    assert second.outputs(second.initial_state()).u_h == 12.0
+
+
+def test_a_schedule_with_gaps_below_their_least_is_refused_by_name():
+    from truckassist.model import InputError
+
+    with pytest.raises(InputError, match=r"parameter 'gap_min' must not exceed 'gap_mean'"):
+        Driver(DriverParameters(gap_min=8.0, gap_mean=6.0))

@@ -32,3 +32,17 @@ def test_guidance_grows_with_inattention():
 def test_vibration_while_warning():
     fb = SteeringFeedback(FeedbackParameters(vibration_level=0.7))
     assert fb.outputs(fb.initial_state(), FeedbackInputs(warning=True)).vibration == 0.7
+
+
+@pytest.mark.parametrize("omega, expected", [(0.3, -2.2), (-0.3, 2.2)], ids=["left", "right"])
+def test_the_aligning_torque_saturates_both_ways_at_the_device_maximum(omega, expected):
+    # 25 m/s at 0.3 rad/s is 7.5 m/s2, three times the full scale of 2.5 m/s2
+    fb = SteeringFeedback(FeedbackParameters(guidance_gain=0.0))
+    assert fb.outputs(fb.initial_state(), FeedbackInputs(u=25.0, omega=omega)).torque_aligning_device == expected
+
+
+def test_an_inattention_index_beyond_one_guides_as_one():
+    fb = SteeringFeedback(FeedbackParameters(guidance_gain=1.0))
+    inputs = dict(assisted_wheel_angle=0.5, driver_wheel_angle=0.2)
+    assert (fb.outputs(fb.initial_state(), FeedbackInputs(i_p=1.6, **inputs)).torque_guidance ==
+            pytest.approx(0.3))
