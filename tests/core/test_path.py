@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+from truckassist.model import InputError
 from truckassist.path import Path, curvature_eq4, tracking_errors
 from truckassist.tracks import BUILTIN_TRACKS, lane_margin, load_track_csv, resolve_track
 
@@ -101,3 +102,62 @@ def test_unknown_track():
 @pytest.mark.parametrize("lane, width, margin", [(3.5, 2.55, 0.475), (3.75, 2.5, 0.625), (2.55, 2.55, 0.0)])
 def test_lane_margin_is_half_the_room_beside_the_vehicle(lane, width, margin):
     assert lane_margin(lane, width) == pytest.approx(margin, abs=1e-12)
+
+
+def circle(radius, n, closed):
+    phi = np.arange(n) * 2.0 * math.pi / n if closed else np.linspace(0.0, 1.5 * math.pi, n)
+    return np.column_stack([radius * np.sin(phi), radius - radius * np.cos(phi)]), phi
+
+
+@pytest.mark.parametrize("closed", [True, False], ids=["closed", "open"])
+def test_headings_and_curvature_of_a_circle_at_every_point_and_between(closed):
+    points, phi = circle(120.0, 400, closed)
+    path = Path(points, closed=closed)
+    # every point's heading is the circle's tangent there (up to the half step of a chord's direction)
+    np.testing.assert_allclose(np.cos(path.headings()[:len(phi)] - phi), 1.0, atol=1e-4)
+    np.testing.assert_allclose(path.curvature, 1.0 / 120.0, rtol=1e-3)   # at both ends too
+    s = np.linspace(0.0, path.length, 997)
+    x, y, heading, kappa = path.sample(s)
+    np.testing.assert_allclose(np.hypot(x, y - 120.0), 120.0, atol=0.01)
+    np.testing.assert_allclose(np.cos(heading - s / 120.0), 1.0, atol=1e-4)
+    assert path.s[0] == 0.0 and path.length == pytest.approx(120.0 * phi[-1] + (2 * math.pi / 400 * 120.0 if closed
+                                                                                 else 0.0), rel=1e-4)
+    if closed:   # at the closing point, the heading of the start (one turn on) and the same curvature
+        end = path.point_at(path.length - 1e-9)
+        assert math.remainder(end.heading, 2.0 * math.pi) == pytest.approx(0.0, abs=2e-3)
+        assert end.curvature == pytest.approx(1 / 120.0, rel=1e-3)
+
+
+def test_a_path_of_three_points_is_the_least_and_the_messages_name_what_is_wrong():
+    assert Path([[0, 0], [1, 0], [2, 0]], name="three").length == 2.0
+    cases = [([[0, 0], [1, 0]], r"track 'p': needs at least 3 points given as x, y"),
+             ([[0, 0, 0], [1, 0, 0], [2, 0, 0]], r"track 'p': needs at least 3 points given as x, y"),
+             ([[0, 0], [1, float("nan")], [2, 0]], r"track 'p': points must be finite numbers"),
+             ([[0, 0], [1, 0], [2e9, 0]], r"track 'p': coordinates beyond 1e\+09 m"),
+             ([[0, 0], [1, 0], [2, 0], [2, 0], [3, 0]], r"track 'p': points 2 and 3 coincide")]
+    for points, message in cases:
+        with pytest.raises(InputError, match=message):
+            Path(points, name="p")
+    with pytest.raises(InputError, match=r"track 'p': points 3 and 0 coincide"):   # the closing segment
+        Path([[0, 0], [1, 0], [1, 1], [0, 0]], closed=True, name="p")
+    assert Path([[0, 0], [1, 0], [2, 0]]).name == "path"
+
+
+def test_eq4_where_the_curvature_varies_at_the_ends_of_open_and_closed_paths():
+    # an ellipse (closed): at t = 0 the curvature is a / b^2, and it changes fastest nearby
+    a, b, n = 200.0, 100.0, 2000
+    t = np.arange(n) * 2 * math.pi / n
+    ellipse = np.column_stack([a * np.cos(t), b * np.sin(t)])
+    exact = a * b / (a * a * np.sin(t) ** 2 + b * b * np.cos(t) ** 2) ** 1.5
+    for kappa in (curvature_eq4(ellipse, closed=True), Path(ellipse, closed=True).curvature):
+        assert len(kappa) == n
+        np.testing.assert_allclose(kappa[[0, 1, -2, -1]], exact[[0, 1, -2, -1]], rtol=1e-3)
+    # a clothoid (open), curvature 0 to 0.01 over 300 m: the ends take their neighbour's value
+    from truckassist.tracks import track_from_curvature
+
+    points = track_from_curvature([(300.0, 0.0, 0.01)], spacing=1.0)
+    kappa = curvature_eq4(points, closed=False)
+    s = np.arange(len(points)) * 1.0
+    assert len(kappa) == len(points)
+    np.testing.assert_allclose(kappa[1:-1], 0.01 * s[1:-1] / 300.0, atol=2e-5)
+    assert (kappa[0], kappa[-1]) == (kappa[1], kappa[-2])
