@@ -144,14 +144,14 @@ def test_a_path_of_three_points_is_the_least_and_the_messages_name_what_is_wrong
 
 
 def test_eq4_where_the_curvature_varies_at_the_ends_of_open_and_closed_paths():
-    # an ellipse (closed): at t = 0 the curvature is a / b^2, and it changes fastest nearby
+    # an ellipse (closed), starting at t = pi / 4, where its curvature changes fast
     a, b, n = 200.0, 100.0, 2000
-    t = np.arange(n) * 2 * math.pi / n
+    t = math.pi / 4 + np.arange(n) * 2 * math.pi / n
     ellipse = np.column_stack([a * np.cos(t), b * np.sin(t)])
     exact = a * b / (a * a * np.sin(t) ** 2 + b * b * np.cos(t) ** 2) ** 1.5
     for kappa in (curvature_eq4(ellipse, closed=True), Path(ellipse, closed=True).curvature):
         assert len(kappa) == n
-        np.testing.assert_allclose(kappa[[0, 1, -2, -1]], exact[[0, 1, -2, -1]], rtol=1e-3)
+        np.testing.assert_allclose(kappa[[0, 1, -2, -1]], exact[[0, 1, -2, -1]], rtol=2e-4)
     # a clothoid (open), curvature 0 to 0.01 over 300 m: the ends take their neighbour's value
     from truckassist.tracks import track_from_curvature
 
