@@ -37,6 +37,13 @@ def test_sector_area_matches_raster_count(eye, direction):
     assert exact == pytest.approx(raster_area(PENTAGON, eye, direction, 0.6, 7.0), abs=0.05)
 
 
+def test_sector_areas_of_several_directions_at_once_are_those_of_each():
+    directions = [0.3, 3.1, -3.0, 2.0, -1.0]
+    together = sector_area(PENTAGON, (2.0, 1.0), directions, math.radians(30.0), 100.0)
+    alone = [sector_area(PENTAGON, (2.0, 1.0), [d], math.radians(30.0), 100.0)[0] for d in directions]
+    np.testing.assert_allclose(together, alone, rtol=1e-12, atol=1e-12)
+
+
 def test_sector_area_of_a_polygon_inside_the_sector_is_its_area():
     square = np.array([[5, -1], [7, -1], [7, 1], [5, 1]], float)
     assert sector_area(square, (0.0, 0.0), [0.0], 0.5, 100.0)[0] == pytest.approx(4.0, rel=1e-12)
@@ -87,6 +94,24 @@ def test_at_the_end_of_an_open_road_nothing_is_visible_and_nothing_is_nan(beyond
         assert (outputs.area, outputs.area_max, outputs.i_p) == (0.0, 0.0, 1.0)
     else:   # half a metre of road, 3.5 m wide: looking sideways sees more of it than ahead
         assert 0.0 < outputs.area <= outputs.area_max <= 0.5 * 3.5 and 0.0 < outputs.i_p < 1.0
+
+
+@pytest.mark.parametrize("f, m, peak", [
+    (lambda t: -(t - 0.3) ** 2, lambda t: -2.0 * (t - 0.3), 0.3),               # a parabola is a cubic too
+    (lambda t: t - t ** 3, lambda t: 1.0 - 3.0 * t * t, 1.0 / math.sqrt(3.0)),
+    (lambda t: 0.2 * t + 0.9 * t * t - t ** 3, lambda t: 0.2 + 1.8 * t - 3.0 * t * t, (1.8 + math.sqrt(1.8 ** 2 + 2.4)) / 6.0),
+])
+def test_the_cubic_peak_is_where_the_cubic_through_values_and_slopes_peaks(f, m, peak):
+    from truckassist.inattention import _cubic_peak
+
+    assert _cubic_peak(f(0.0), f(1.0), m(0.0), m(1.0)) == pytest.approx(peak, abs=1e-12)
+
+
+def test_no_cubic_peak_without_slopes_that_bracket_one():
+    from truckassist.inattention import _cubic_peak
+
+    assert _cubic_peak(0.0, -1.0, 0.0, -2.0) is None and _cubic_peak(0.0, 1.0, 2.0, 0.0) is None
+    assert _cubic_peak(0.0, 1.0, 2.0, 1.0) is None and _cubic_peak(0.0, 0.0, 0.5, -0.5) == pytest.approx(0.5)
 
 
 def test_index_rises_monotonically_to_one_as_the_gaze_turns_away():
@@ -145,6 +170,8 @@ def road_areas(monitor, eye, theta, s_eye, yaws, step=0.05, bins_per_degree=50):
 
 POSES = [(track, where, yaw, visibility) for track in BUILTIN_TRACKS for where in (0.1, 0.45, 0.8)
          for yaw, visibility in ((0.0, 150.0), (0.6, 60.0), (-1.2, 150.0))]
+# looking back over a shoulder: the sector across the bearing pi behind the truck
+POSES += [(track, 0.45, yaw, 150.0) for track in ("day", "night", "circuit") for yaw in (2.9, -2.75, math.pi)]
 
 
 @pytest.mark.parametrize("track, where, yaw, visibility", POSES)
