@@ -238,3 +238,79 @@ def test_a_bad_file_is_one_line_naming_the_file_and_element(tmp_path, content, o
     with pytest.raises(InputError, match=message) as caught:
         load_track_xodr(str(path) + (option or ""))
     assert "bad.xodr" in str(caught.value) and "\n" not in str(caught.value)
+
+
+def test_widths_and_offsets_that_vary_along_the_road_by_their_polynomials(tmp_path):
+    # a straight road in two geometries (0-50 m, 50-100 m); the lane offset 0.2 + 0.01 s; lane -1 in the first
+    # section (s < 60) 3.0 + 0.01 ds over its first 20 m, then 3.2 + 0.002 ds^2 - 1e-5 ds^3 (ds from s = 20),
+    # in the second section (from s = 60) 3.6 m; records given out of order
+    lanes = ('<laneOffset s="0" a="0.2" b="0.01" c="0" d="0"/>'
+             '<laneSection s="60"><right><lane id="-1" type="driving">'
+             '<width sOffset="0" a="3.6" b="0" c="0" d="0"/></lane></right></laneSection>'
+             '<laneSection s="0"><right><lane id="-1" type="driving">'
+             '<width sOffset="20" a="3.2" b="0" c="0.002" d="-1e-5"/>'
+             '<width sOffset="0" a="3.0" b="0.01" c="0" d="0"/></lane></right></laneSection>')
+    text = ('<road id="1" length="100" junction="-1"><planView>'
+            '<geometry s="0" x="0" y="0" hdg="0" length="50"><line/></geometry>'
+            '<geometry s="50" x="50" y="0" hdg="0" length="50"><arc curvature="0"/></geometry>'
+            f'</planView><lanes>{lanes}</lanes></road>')
+    track = load_track_xodr(xodr(tmp_path, text))
+    x, y = track.path.points[:, 0], track.path.points[:, 1]
+
+    def width(s):
+        if s >= 60.0:
+            return 3.6
+        if s >= 20.0:
+            ds = s - 20.0
+            return 3.2 + 0.002 * ds ** 2 - 1e-5 * ds ** 3
+        return 3.0 + 0.01 * s
+    for s in (0.0, 10.0, 19.0, 25.0, 40.0, 55.0, 63.0, 80.0, 99.0):   # not next to the jump at s = 60
+        assert np.interp(s, x, y) == pytest.approx(0.2 + 0.01 * s - 0.5 * width(s), abs=1e-3), s
+    assert track.lane_width == pytest.approx(3.0)
+
+
+def test_lane_ids_change_along_the_links_between_sections(tmp_path):
+    # lane -2 of the first section continues as lane -1 of the second (the inner lane ends at s = 50)
+    lanes = ('<laneSection s="0"><right>'
+             '<lane id="-1" type="driving"><width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane>'
+             '<lane id="-2" type="driving"><link><successor id="-1"/></link>'
+             '<width sOffset="0" a="3.0" b="0" c="0" d="0"/></lane></right></laneSection>'
+             '<laneSection s="50"><right><lane id="-1" type="driving"><link><predecessor id="-2"/></link>'
+             '<width sOffset="0" a="3.0" b="0" c="0" d="0"/></lane></right></laneSection>')
+    text = ('<road id="1" length="100" junction="-1"><planView>'
+            '<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>'
+            f'</planView><lanes>{lanes}</lanes></road>')
+    path = xodr(tmp_path, text)
+    track = load_track_xodr(path + "#lane=-2")
+    x, y = track.path.points[:, 0], track.path.points[:, 1]
+    assert np.interp(20.0, x, y) == pytest.approx(-3.5 - 1.5) and np.interp(80.0, x, y) == pytest.approx(-1.5)
+    # the link written on either side is enough
+    only_predecessor = xodr(tmp_path, text.replace('<link><successor id="-1"/></link>', ''), "predecessor.xodr")
+    assert load_track_xodr(only_predecessor + "#lane=-2").path.points[-1, 1] == pytest.approx(-1.5)
+    unlinked = xodr(tmp_path, text.replace('<link><successor id="-1"/></link>', '')
+                    .replace('<link><predecessor id="-2"/></link>', ''), "unlinked.xodr")
+    with pytest.raises(InputError, match=r"laneSection s='50': no lane -2"):
+        load_track_xodr(unlinked + "#lane=-2")
+
+
+def test_small_geometries_a_lane_with_border_and_width_and_gaps_sideways(tmp_path):
+    # a poly3 of 0.5 m: its parameter found below 1
+    tiny = road('<geometry s="0" x="0" y="0" hdg="0" length="0.5"><poly3 a="0" b="0.1" c="0" d="0"/></geometry>'
+                '<geometry s="0.5" x="0.4975" y="0.04975" hdg="0.0997" length="99.5"><line/></geometry>')
+    _, x, y, _ = reference_line(read_roads(xodr(tmp_path, tiny))["1"])
+    u_end = 0.5 / math.hypot(1.0, 0.1)
+    assert (x[1], y[1]) == pytest.approx((u_end, 0.1 * u_end), abs=1e-9)
+    # a lane with a border record and width records is read by its widths
+    both = road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>',
+                lanes='<right><lane id="-1" type="driving"><border sOffset="0" a="3" b="0" c="0" d="0"/>'
+                      '<width sOffset="0" a="3.2" b="0" c="0" d="0"/></lane></right>')
+    assert load_track_xodr(xodr(tmp_path, both, "both.xodr")).lane_width == 3.2
+    # a geometry that starts beside the end of the one before (y only) is found too
+    sideways = road('<geometry s="0" x="0" y="0" hdg="0" length="50"><line/></geometry>'
+                    '<geometry s="50" x="50" y="2" hdg="0" length="50"><line/></geometry>')
+    with pytest.raises(InputError, match=r"<geometry s='50'>: starts 2 m away"):
+        load_track_xodr(xodr(tmp_path, sideways, "sideways.xodr"))
+    for length in ("0", "-3"):
+        bad = road(f'<geometry s="0" x="0" y="0" hdg="0" length="{length}"><line/></geometry>')
+        with pytest.raises(InputError, match=r"<geometry s='0'>: length must be positive"):
+            read_roads(xodr(tmp_path, bad, "zero.xodr"))
