@@ -11,6 +11,13 @@ The tracked files are copied into a scratch folder with a ``[tool.mutmut]`` sect
 group (mutmut reads its configuration from the folder it runs in), mutmut runs there, and
 the script prints, per module, the mutants killed, surviving and not covered by any test,
 the share surviving, and the diff of every survivor. The README's table comes from it.
+
+Each survivor is sorted by what it changed (:func:`kind`): ``text`` (only the wording of a
+message or a description), ``declaration`` (a parameter's declared default, range or unit,
+in the ``*_field`` and ``quantity`` functions: held by the application's tests, which
+compare the FMUs' model descriptions, READMEs and reference results), ``road data`` (the
+shape of a built-in road, held by the main job's reference KPIs), or ``logic``: the
+survivors to look at, equivalent or not.
 """
 from __future__ import annotations
 
@@ -38,6 +45,28 @@ def config(only: list[str], tests: list[str]) -> str:
             "pytest_add_cli_args = [\"-p\", \"no:cacheprovider\", \"-q\", \"-x\"]\nalso_copy = [\"tools\", \"fmus\"]\n")
 
 
+_STRING = re.compile(r"""[rbuf]*("[^"\\]*(?:\\.[^"\\]*)*"|'[^'\\]*(?:\\.[^'\\]*)*')""")
+_ROAD_BUILDERS = re.compile(r"truckassist\.tracks\.x__(day|night|circuit|lane_change|curve_r100|straight|clothoid_curve)")
+
+
+def kind(mutant: str, diff: str) -> str:
+    """What a surviving mutant changed: text, declaration, road data or logic (see the module docstring)."""
+    if _ROAD_BUILDERS.match(mutant):
+        return "road data"
+    function = mutant.split("__mutmut")[0].rsplit(".", 1)[-1]
+    if function.endswith("_field") or function in ("x_quantity", "x__range_text"):
+        return "declaration"
+    removed = [line[1:] for line in diff.splitlines() if line.startswith("-") and not line.startswith("---")]
+    added = [line[1:] for line in diff.splitlines() if line.startswith("+") and not line.startswith("+++")]
+    blank = [_STRING.sub('""', line) for line in removed], [_STRING.sub('""', line) for line in added]
+    if blank[0] == blank[1]:
+        return "text"
+    # a message replaced by None: raise InputError(None), problems.append(None)
+    if len(removed) == len(added) == 1 and re.search(r"\((None)\)", added[0]) and _STRING.search(removed[0]):
+        return "text"
+    return "logic"
+
+
 def run_group(name: str, workers: int, keep: Path | None) -> dict:
     only, tests = GROUPS[name]
     work = Path(keep) / name if keep else Path(tempfile.mkdtemp(prefix=f"mutation_{name}_"))
@@ -55,6 +84,7 @@ def run_group(name: str, workers: int, keep: Path | None) -> dict:
                    stderr=subprocess.DEVNULL)
     listing = subprocess.run([*mutmut, "results", "--all", "true"], cwd=work, capture_output=True, text=True).stdout
     outcomes: dict[str, Counter] = {}
+    kinds: dict[str, Counter] = {}
     survivors = []
     for line in listing.splitlines():
         match = re.match(r"\s*(\S+)__mutmut_\d+: (.+)$", line)
@@ -66,9 +96,10 @@ def run_group(name: str, workers: int, keep: Path | None) -> dict:
         if outcome in ("survived", "no tests"):
             diff = subprocess.run([*mutmut, "show", mutant], cwd=work, capture_output=True, text=True).stdout
             survivors.append((mutant, outcome, diff))
+            kinds.setdefault(module, Counter())[kind(mutant, diff)] += 1
     if keep is None:
         shutil.rmtree(work, ignore_errors=True)
-    return {"outcomes": outcomes, "survivors": survivors}
+    return {"outcomes": outcomes, "kinds": kinds, "survivors": survivors}
 
 
 def main(argv=None) -> int:
@@ -77,20 +108,24 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--keep", type=Path, help="keep the scratch folders here (to look at mutants again)")
     args = parser.parse_args(argv)
-    print("| module | mutants | killed | survived | no test | surviving share |")
-    print("|---|---|---|---|---|---|")
+    print("| module | mutants | killed | survived | no test | surviving share | of which text / declaration / "
+          "road data / logic | logic share |")
+    print("|---|---|---|---|---|---|---|---|")
     survivors = []
     for group in args.groups:
         result = run_group(group, args.workers, args.keep)
         for module, c in sorted(result["outcomes"].items()):
             total = sum(c.values())
             alive = c["survived"] + c["no tests"]
+            k = result["kinds"].get(module, Counter())
+            kinds = " / ".join(str(k[name]) for name in ("text", "declaration", "road data", "logic"))
             print(f"| {module} | {total} | {c['killed'] + c['timeout']} | {c['survived']} | {c['no tests']} | "
-                  f"{100.0 * alive / max(total, 1):.1f} % |", flush=True)
+                  f"{100.0 * alive / max(total, 1):.1f} % | {kinds} | {100.0 * k['logic'] / max(total, 1):.1f} % |",
+                  flush=True)
         survivors += result["survivors"]
     print(f"\n{len(survivors)} mutants alive:")
     for mutant, outcome, diff in survivors:
-        print(f"\n## {mutant} ({outcome})\n{diff}")
+        print(f"\n## {mutant} ({outcome}, {kind(mutant, diff)})\n{diff}")
     return 0
 
 
