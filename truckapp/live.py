@@ -24,7 +24,6 @@ no longer reacts to the truck. Devices and their calibration come from a TOML fi
 from __future__ import annotations
 
 import dataclasses
-import math
 import statistics
 import sys
 import time
@@ -213,9 +212,7 @@ class LiveDrive(Observer):
     def __init__(self, wheel, head, feedback, view=None, realtime: bool = True, log=sys.stderr):
         self.wheel, self.head, self.feedback, self.view = wheel, head, feedback, view
         self.realtime, self.log = realtime, log
-        self.t = 0.0
         self.pacing: Pacing | None = None
-        self.lost: Exception | None = None
 
     def wants(self, execution) -> list[str]:
         return list(self.VIEWED)
@@ -246,7 +243,6 @@ class LiveDrive(Observer):
                 pacing.overruns.append((k, t, took))
                 print(f"orchestrator: live: the step to t = {t:.2f} s took {took * 1000:.1f} ms, longer than "
                       f"T0 = {pacing.step * 1000:g} ms", file=self.log)
-        self.t = t
         try:
             angle, pedal = self.wheel.read()
         except RunFailed as e:   # a device lost

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import operator
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -22,7 +22,7 @@ from orchestrator.algorithm import topological_order
 from truckassist.controller import ControllerParameters
 from truckassist.driver import DriverParameters
 from truckassist.inattention import InattentionParameters
-from truckassist.model import DEFAULT_STEP, InputError
+from truckassist.model import DEFAULT_STEP
 from truckassist.tracks import BUILTIN_TRACKS, resolve_track, track_lane_width
 from truckassist.vehicle import TruckParameters
 

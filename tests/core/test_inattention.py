@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from truckassist.inattention import (AreaProfile, GazeSearch, InattentionInputs, InattentionMonitor,
+from truckassist.inattention import (AreaProfile, InattentionInputs, InattentionMonitor,
                                      InattentionParameters, polygon_ring, sector_area)
 from truckassist.tracks import BUILTIN_TRACKS
 from truckassist.vehicle import point_ahead

@@ -1,11 +1,9 @@
 """Every reader of the engine on generated and mutated input: nothing but the engine's own error comes out,
 and what the writers write reads back as it was (hypothesis)."""
-import math
 import string
 from pathlib import Path
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
