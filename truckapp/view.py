@@ -120,25 +120,25 @@ def _run(name: str, result: np.ndarray, road, scene: ViewScene, where: str) -> d
         off_road = max(off_road, math.hypot(xd - on_road.x, yd - on_road.y))
     if off_road > 0.5:
         raise AppError(f"{where}: its desired path (AssistController.x_d, y_d) leaves track {scene.track!r} by "
-                       f"{off_road:.1f} m: name the run's track")
+                       f"{off_road:.1f} m: give the track it ran on (--track)")
     data["s_eye"] = _rounded(s_eye, 3)
     data["time"] = _rounded(result["time"], 6)
     data["name"] = name
     return data
 
 
-def view_data(runs: dict[str, np.ndarray], scene: ViewScene, where: str = "results") -> dict:
+def view_data(runs: dict[str, np.ndarray], scene: ViewScene) -> dict:
     """The JSON document the page reads."""
     if not 1 <= len(runs) <= 2:
         raise AppError(f"a replay shows one or two runs, not {len(runs)}")
     road = resolve_track(scene.track)
     return {"road": _road(road, scene), "scene": {**scene.__dict__, "lane_margin": scene.lane_margin},
-            "runs": [_run(name, result, road, scene, f"{where}: {name}") for name, result in runs.items()]}
+            "runs": [_run(name, result, road, scene, f"run '{name}'") for name, result in runs.items()]}
 
 
 def write_view(runs: dict[str, np.ndarray], scene: ViewScene, path: str | Path) -> Path:
     """Write the replay of ``runs`` (name -> result, one or two, played side by side) on ``scene`` to ``path``."""
-    document = json.dumps(view_data(runs, scene, str(path)), separators=(",", ":"), allow_nan=False)
+    document = json.dumps(view_data(runs, scene), separators=(",", ":"), allow_nan=False)
     html = TEMPLATE.read_text(encoding="utf-8").replace("/*REPLAY_DATA*/null", document.replace("</", "<\\/"))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -81,7 +81,7 @@ def test_a_result_without_a_column_the_page_needs_names_file_and_column(two_runs
 
 
 def test_a_run_on_another_road_than_the_one_named_is_refused(two_runs):
-    with pytest.raises(AppError, match=r"leaves track 'night'"):
+    with pytest.raises(AppError, match=r"run 'day_unassisted': its desired path .* leaves track 'night' by .* m: give the track"):
         view_data(read_runs(two_runs[:1]), scene_of("night"))
 
 
