@@ -85,6 +85,9 @@ def test_csv_track_resampled_and_closed(tmp_path):
     ("x,y\n0,0\n1,1\n", "needs at least 3 points"),
     ("x,y\n0,0\n1,oops\n2,2\n", "line 3: expected two numbers"),
     ("0,0\n1,0\n1,0\n2,0\n", "coincide"),
+    ("x,y\n0,0\n1,inf\n2,0\n", "line 3: x,y must be finite numbers"),
+    ("x,y\n0,0\n1,0\nx,y\n2,0\n", "line 4: expected two numbers x,y, got 'x,y'"),   # a header only on line 1
+    ("x,y\nfoo\n0,0\n1,0\n2,0\n", "line 2: expected two numbers x,y, got 'foo'"),
 ])
 def test_bad_csv_track_names_the_file(tmp_path, content, message):
     f = tmp_path / "bad.csv"
@@ -92,6 +95,16 @@ def test_bad_csv_track_names_the_file(tmp_path, content, message):
     with pytest.raises(ValueError, match=message) as info:
         resolve_track(str(f))
     assert str(f) in str(info.value)
+
+
+def test_a_csv_track_of_three_points_is_open_unless_it_returns_within_a_millimetre(tmp_path):
+    f = tmp_path / "three.csv"
+    f.write_text("0,0\n1,0\n2,0.5\n")
+    assert not load_track_csv(str(f)).closed
+    f.write_text("0,0\n10,0\n10,10\n0,10\n0.5,0\n")   # ends 0.5 m from its start: open
+    assert not load_track_csv(str(f)).closed
+    f.write_text("0,0\n10,0\n10,10\n0,10\n0.0005,0\n")
+    assert load_track_csv(str(f)).closed
 
 
 def test_unknown_track():
@@ -152,12 +165,12 @@ def test_eq4_where_the_curvature_varies_at_the_ends_of_open_and_closed_paths():
     for kappa in (curvature_eq4(ellipse, closed=True), Path(ellipse, closed=True).curvature):
         assert len(kappa) == n
         np.testing.assert_allclose(kappa[[0, 1, -2, -1]], exact[[0, 1, -2, -1]], rtol=2e-4)
-    # a clothoid (open), curvature 0 to 0.01 over 300 m: the ends take their neighbour's value
+    # a clothoid (open), curvature 0.002 to 0.01 over 300 m: the ends take their neighbour's value
     from truckassist.tracks import track_from_curvature
 
-    points = track_from_curvature([(300.0, 0.0, 0.01)], spacing=1.0)
+    points = track_from_curvature([(300.0, 0.002, 0.01)], spacing=1.0)
     kappa = curvature_eq4(points, closed=False)
     s = np.arange(len(points)) * 1.0
     assert len(kappa) == len(points)
-    np.testing.assert_allclose(kappa[1:-1], 0.01 * s[1:-1] / 300.0, atol=2e-5)
+    np.testing.assert_allclose(kappa[1:-1], 0.002 + 0.008 * s[1:-1] / 300.0, atol=2e-5)
     assert (kappa[0], kappa[-1]) == (kappa[1], kappa[-2])

@@ -93,3 +93,32 @@ def test_euler_option_follows_eq7():
 @pytest.mark.parametrize("theta", [0.0, 0.7, -2.5, math.pi])
 def test_jacobian_inverse(theta):
     assert jacobian_inverse(theta, 1.5) @ jacobian(theta, 1.5) == pytest.approx(np.eye(2), abs=1e-15)
+
+
+def test_at_standstill_the_wheels_keep_their_angle_unless_a_turn_is_asked():
+    truck = Truck(TruckParameters(speed_time_constant=0.0))
+    k_max = math.tan(truck.params.max_wheel_angle) / truck.params.wheelbase
+    assert truck.command_curvature(0.0, 0.3, previous=0.01) == k_max
+    assert truck.command_curvature(0.0, -0.3, previous=0.01) == -k_max
+    assert truck.command_curvature(0.0, 0.0, previous=0.01) == 0.01
+    assert truck.command_curvature(5e-7, 0.0, previous=0.02) == 0.02   # below 1 um/s: standstill
+    assert truck.command_curvature(0.5, 0.01, previous=0.0) == pytest.approx(0.02)   # slow, not standing
+    state = truck.initial_state()
+    assert (state.u, state.curvature) == (min(truck.params.u0, truck.params.max_speed), 0.0)
+
+
+def test_a_speed_lag_below_a_second_lags_and_every_output_is_the_state(delta_deg=4.0):
+    tau = 0.4
+    truck = Truck(TruckParameters(speed_time_constant=tau, u0=0.0))
+    state = drive(truck, TruckInputs(10.0, 0.0), 0.2, 0.02)
+    assert state.u == pytest.approx(10.0 * (1.0 - math.exp(-0.2 / tau)), rel=1e-12)
+    state = truck.step(state, TruckInputs(10.0, 10.0 * math.tan(math.radians(delta_deg)) / truck.params.wheelbase),
+                       0.2, 0.02)
+    out = truck.outputs(state)
+    a, L = truck.params.a, truck.params.wheelbase
+    assert (out.x, out.y) == pytest.approx((state.x_rear + a * math.cos(state.theta),
+                                            state.y_rear + a * math.sin(state.theta)), rel=1e-12)
+    assert (out.x_rear, out.y_rear, out.theta, out.u) == (state.x_rear, state.y_rear, state.theta, state.u)
+    assert out.omega == pytest.approx(state.u * math.tan(math.radians(delta_deg)) / L, rel=1e-12)
+    assert out.wheel_angle == pytest.approx(math.radians(delta_deg), rel=1e-12)
+    assert out.steering_wheel_angle == pytest.approx(truck.params.steering_ratio * math.radians(delta_deg), rel=1e-12)
