@@ -1,6 +1,6 @@
 """Mutation testing with mutmut: plant one-line bugs in the core and the engine, see which no test catches.
 
-    python tools/mutation.py [core|engine ...] [--workers N] [--keep DIR]
+    python tools/mutation.py [core|engine ...] [--workers N] [--keep DIR] [--report]
 
 Groups (each module mutated against the tests of its own layer):
 
@@ -13,11 +13,14 @@ the script prints, per module, the mutants killed, surviving and not covered by 
 the share surviving, and the diff of every survivor. The README's table comes from it.
 
 Each survivor is sorted by what it changed (:func:`kind`): ``text`` (only the wording of a
-message or a description), ``declaration`` (a parameter's declared default, range or unit,
-in the ``*_field`` and ``quantity`` functions: held by the application's tests, which
-compare the FMUs' model descriptions, READMEs and reference results), ``road data`` (the
-shape of a built-in road, held by the main job's reference KPIs), or ``logic``: the
-survivors to look at, equivalent or not.
+message or a description), ``import time`` (code that runs while the modules are imported:
+the ``*_field`` and ``quantity`` declarations and the ``record`` decorator; mutmut's runner
+imports the code before it switches a mutant on, so these mutants are never active, and what
+they declare is held by the application's tests of the FMUs' model descriptions, READMEs and
+references), ``road data`` (the shape of a built-in road, held by the main job's reference
+KPIs), or ``logic``: the survivors to look at, equivalent or not.
+
+``--report`` (with ``--keep DIR``) prints the table again from a kept run, without running.
 """
 from __future__ import annotations
 
@@ -50,12 +53,12 @@ _ROAD_BUILDERS = re.compile(r"truckassist\.tracks\.x__(day|night|circuit|lane_ch
 
 
 def kind(mutant: str, diff: str) -> str:
-    """What a surviving mutant changed: text, declaration, road data or logic (see the module docstring)."""
+    """What a surviving mutant changed: text, import time, road data or logic (see the module docstring)."""
     if _ROAD_BUILDERS.match(mutant):
         return "road data"
     function = mutant.split("__mutmut")[0].rsplit(".", 1)[-1]
-    if function.endswith("_field") or function in ("x_quantity", "x__range_text"):
-        return "declaration"
+    if function.endswith("_field") or function.startswith(("x_quantity", "x__range_text", "x__plain", "x_record")):
+        return "import time"
     removed = [line[1:] for line in diff.splitlines() if line.startswith("-") and not line.startswith("---")]
     added = [line[1:] for line in diff.splitlines() if line.startswith("+") and not line.startswith("+++")]
     blank = [_STRING.sub('""', line) for line in removed], [_STRING.sub('""', line) for line in added]
@@ -67,9 +70,16 @@ def kind(mutant: str, diff: str) -> str:
     return "logic"
 
 
-def run_group(name: str, workers: int, keep: Path | None) -> dict:
+def run_group(name: str, workers: int, keep: Path | None, report_only: bool = False) -> dict:
     only, tests = GROUPS[name]
     work = Path(keep) / name if keep else Path(tempfile.mkdtemp(prefix=f"mutation_{name}_"))
+    mutmut = [sys.executable, "-m", "mutmut"]
+    if not report_only:
+        _run(work, only, tests, workers, mutmut)
+    return _collect(work, mutmut, keep)
+
+
+def _run(work: Path, only, tests, workers: int, mutmut: list[str]) -> None:
     if work.exists():
         shutil.rmtree(work)
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
@@ -79,9 +89,11 @@ def run_group(name: str, workers: int, keep: Path | None) -> dict:
         shutil.copy2(ROOT / f, target)
     with open(work / "pyproject.toml", "a") as f:
         f.write(config(only, tests))
-    mutmut = [sys.executable, "-m", "mutmut"]
     subprocess.run([*mutmut, "run", "--max-children", str(workers)], cwd=work, stdout=subprocess.DEVNULL,
                    stderr=subprocess.DEVNULL)
+
+
+def _collect(work: Path, mutmut: list[str], keep: Path | None) -> dict:
     listing = subprocess.run([*mutmut, "results", "--all", "true"], cwd=work, capture_output=True, text=True).stdout
     outcomes: dict[str, Counter] = {}
     kinds: dict[str, Counter] = {}
@@ -107,18 +119,21 @@ def main(argv=None) -> int:
     parser.add_argument("groups", nargs="*", default=list(GROUPS), choices=list(GROUPS))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--keep", type=Path, help="keep the scratch folders here (to look at mutants again)")
+    parser.add_argument("--report", action="store_true", help="with --keep: the table of the kept run, not a new run")
     args = parser.parse_args(argv)
-    print("| module | mutants | killed | survived | no test | surviving share | of which text / declaration / "
+    if args.report and not args.keep:
+        parser.error("--report needs --keep DIR")
+    print("| module | mutants | killed | survived | no test | surviving share | of which text / import time / "
           "road data / logic | logic share |")
     print("|---|---|---|---|---|---|---|---|")
     survivors = []
     for group in args.groups:
-        result = run_group(group, args.workers, args.keep)
+        result = run_group(group, args.workers, args.keep, args.report)
         for module, c in sorted(result["outcomes"].items()):
             total = sum(c.values())
             alive = c["survived"] + c["no tests"]
             k = result["kinds"].get(module, Counter())
-            kinds = " / ".join(str(k[name]) for name in ("text", "declaration", "road data", "logic"))
+            kinds = " / ".join(str(k[name]) for name in ("text", "import time", "road data", "logic"))
             print(f"| {module} | {total} | {c['killed'] + c['timeout']} | {c['survived']} | {c['no tests']} | "
                   f"{100.0 * alive / max(total, 1):.1f} % | {kinds} | {100.0 * k['logic'] / max(total, 1):.1f} % |",
                   flush=True)
