@@ -103,7 +103,8 @@ def _collect(work: Path, mutmut: list[str], keep: Path | None) -> dict:
         if not match:
             continue
         mutant, outcome = line.strip().split(": ")[0], match.group(2).strip()
-        module = ".".join(p for p in mutant.split(".")[:2])
+        parts = mutant.split(".")
+        module = ".".join(parts[:next(i for i, p in enumerate(parts) if "__mutmut" in p)])   # a package's own: its name
         outcomes.setdefault(module, Counter())[outcome] += 1
         if outcome in ("survived", "no tests"):
             diff = subprocess.run([*mutmut, "show", mutant], cwd=work, capture_output=True, text=True).stdout
