@@ -174,3 +174,66 @@ def test_eq4_where_the_curvature_varies_at_the_ends_of_open_and_closed_paths():
     assert len(kappa) == len(points)
     np.testing.assert_allclose(kappa[1:-1], 0.002 + 0.008 * s[1:-1] / 300.0, atol=2e-5)
     assert (kappa[0], kappa[-1]) == (kappa[1], kappa[-2])
+
+
+def wavy(closed):
+    """A closed ring of radius 150 m with a ripple, or an open S of two 120 m arcs: curves of 60 m radius at least."""
+    if closed:
+        phi = np.arange(1500) * 2 * math.pi / 1500
+        r = 150.0 + 6.0 * np.sin(5 * phi)
+        return np.column_stack([r * np.cos(phi), r * np.sin(phi)])
+    from truckassist.tracks import track_from_curvature
+
+    return track_from_curvature([(80.0, 0.0, 0.0), (190.0, 1 / 120, 1 / 120), (190.0, -1 / 120, -1 / 120),
+                                 (80.0, 0.0, 0.0)], spacing=0.5)
+
+
+@pytest.mark.parametrize("closed", [False, True], ids=["open", "closed"])
+def test_the_walk_from_a_hint_finds_what_a_brute_force_search_finds(closed):
+    path = Path(wavy(closed), closed=closed)
+    a = path.points
+    b = np.roll(a, -1, axis=0) if closed else a[1:]
+    a = a if closed else a[:-1]
+
+    def brute_force(x, y):   # every segment's nearest point, written here: (distance, arc length)
+        d = b - a
+        t = np.clip(((x - a[:, 0]) * d[:, 0] + (y - a[:, 1]) * d[:, 1]) / (d ** 2).sum(axis=1), 0.0, 1.0)
+        gap = np.hypot(a[:, 0] + t * d[:, 0] - x, a[:, 1] + t * d[:, 1] - y)
+        k = int(np.argmin(gap))
+        return gap[k], path.s[k] + t[k] * math.hypot(*d[k])
+    rng = np.random.default_rng(5)
+    L = path.length
+    # about the closing point of the ring: the walk across it, forward and back, with fixed hints
+    seam = [(L - 2.3, 0.5), (L - 0.1, 3.0), (1.7, L - 3.0), (0.2, L - 30.0)] if closed else []
+    cases = [(s, None) for s in [rng.uniform(15.0, L - 45.0) for _ in range(250)]] + seam
+    for s_true, fixed_hint in cases:
+        p = path.point_at(s_true)
+        offset = rng.uniform(-2.0, 2.0)
+        x, y = p.x - offset * math.sin(p.heading), p.y + offset * math.cos(p.heading)
+        # the walk goes up to 40 m ahead of the hint and 10 m back
+        hint = fixed_hint if fixed_hint is not None else s_true - rng.uniform(-9.0, 38.0)
+        found = path.closest_point(x, y, hint)
+        distance, s_nearest = brute_force(x, y)
+        # on the inner side of a bend two neighbouring chords can both hold a nearest point, microns apart
+        # in distance: the walk keeps the one it reaches first
+        assert math.hypot(found.x - x, found.y - y) == pytest.approx(distance, abs=1e-4)
+        assert found.s == pytest.approx(s_nearest, abs=1e-6 if math.hypot(found.x - x, found.y - y) - distance < 1e-9
+                                        else 1.0)
+        everywhere = path.closest_point(x, y)   # the global search agrees, to the same microns
+        assert math.hypot(everywhere.x - x, everywhere.y - y) == pytest.approx(distance, abs=1e-9)
+        x_s, y_s, h_s, k_s = path.sample(found.s)
+        assert (found.x, found.y) == pytest.approx((float(x_s), float(y_s)), abs=1e-9)
+        assert math.cos(found.heading - float(h_s)) == pytest.approx(1.0) and found.curvature == pytest.approx(float(k_s))
+
+
+def test_arc_lengths_beyond_the_ends_are_clipped_on_an_open_path_and_wrap_on_a_closed_one():
+    open_path, closed_path = Path(wavy(False)), Path(wavy(True), closed=True)
+    for s, same in ((-5.0, 0.0), (open_path.length + 7.0, open_path.length)):
+        assert np.allclose(open_path.sample(s), open_path.sample(same))
+        assert open_path.point_at(s).s == pytest.approx(same)
+    L = closed_path.length
+    for s in (L + 12.5, -3.0, 2 * L + 0.25):
+        assert np.allclose(closed_path.sample(s), closed_path.sample(s % L))
+        assert closed_path.point_at(s).s == pytest.approx(s % L)
+        assert closed_path.segment_at(s % L) == int(np.searchsorted(closed_path.s, s % L, side="right")) - 1
+    assert open_path.segment_at(open_path.length) == open_path.n_segments - 1 and open_path.segment_at(-1.0) == 0
