@@ -5,7 +5,9 @@
 Groups (each module mutated against the tests of its own layer):
 
 - ``core``:   ``truckassist/*`` against ``tests/core``;
-- ``engine``: ``orchestrator/algorithm.py``, ``execution.py``, ``sweep.py`` against ``tests/engine``.
+- ``engine``: ``orchestrator/algorithm.py``, ``execution.py`` against ``tests/engine``;
+- ``sweep``: ``orchestrator/sweep.py`` against the sweeps of ``tests/app/test_sweep.py`` (its
+  tests run the project's systems; the engine's tests do not sweep).
 
 The tracked files are copied into a scratch folder with a ``[tool.mutmut]`` section for the
 group (mutmut reads its configuration from the folder it runs in), mutmut runs there, and
@@ -36,7 +38,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 GROUPS = {
     "core": (["truckassist/*"], ["tests/core"]),
-    "engine": (["orchestrator/algorithm.py", "orchestrator/execution.py", "orchestrator/sweep.py"], ["tests/engine"]),
+    "engine": (["orchestrator/algorithm.py", "orchestrator/execution.py"], ["tests/engine"]),
+    "sweep": (["orchestrator/sweep.py"], ["tests/app/test_sweep.py"]),
 }
 
 
