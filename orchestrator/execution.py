@@ -333,29 +333,38 @@ class Execution:
         """Set inputs that no connection feeds (``Component.variable`` -> value) on the running instances,
         for the steps that follow: what a person or a device puts in between two steps (an observer's
         :meth:`~orchestrator.observer.Observer.observed` may call it; libcosim calls this a manipulator).
+        For values set at every step, :meth:`inputs_setter` prepares the calls once."""
+        self.inputs_setter(list(values))(list(values.values()))
+
+    def inputs_setter(self, names: list[str]):
+        """A function that sets the inputs ``names`` (that no connection feeds) to the values it is given, in
+        that order: the names checked and resolved once, one FMI call per instance and type when called.
 
         Raises
         ------
         OrchestratorError
             For a name that is not such an input, or when no run is under way.
         """
-        free = self._free_inputs()
-        by_component: dict[str, dict[str, object]] = {}
-        for qualified, value in values.items():
+        free = set(self.flat.unconnected_inputs())
+        by_component: dict[str, tuple[list[int], list[str]]] = {}
+        for j, qualified in enumerate(names):
             if qualified not in free:
                 raise OrchestratorError(f"{self._where}: '{qualified}' is not an input that no connection feeds")
             component, v = self.variable(qualified, "input")
-            by_component.setdefault(component, {})[v.name] = value
+            positions, variables = by_component.setdefault(component, ([], []))
+            positions.append(j)
+            variables.append(v.name)
         instances = {instance.name: instance for instance in self.instances}
-        for component, named in by_component.items():
+        setters = []
+        for component, (positions, variables) in by_component.items():
             if component not in instances:
                 raise OrchestratorError(f"{self._where}: no run is under way to set inputs of '{component}' in")
-            instances[component].set_start_values(named)
+            setters.append((instances[component].value_setter(variables), positions))
 
-    def _free_inputs(self) -> set[str]:
-        if getattr(self, "_free", None) is None:
-            self._free = set(self.flat.unconnected_inputs())
-        return self._free
+        def set_values(values) -> None:
+            for setter, positions in setters:
+                setter([values[j] for j in positions])
+        return set_values
 
     @property
     def loop_statistics(self) -> tuple[int, int, int]:

@@ -303,14 +303,30 @@ class FmuInstance:
             self.out_texts[:] = [(v or b"").decode("utf-8", "replace") for v in values]
 
     def set_start_values(self, values: dict[str, object]) -> None:
-        """Set variables by name (typed): parameters and start values before initialization, inputs between steps."""
+        """Set parameters and start values by name (typed), before initialization; a refusal names its variable."""
         for name, value in values.items():
+            self.value_setter([name])([value])
+
+    def value_setter(self, names: list[str]):
+        """A function that sets the variables ``names`` to the values it is given (in that order), one FMI call
+        per type: the lookups made once, for values set again and again (inputs between steps)."""
+        groups: dict[str, tuple[list[int], list[int], list[str]]] = {}
+        for j, name in enumerate(names):
             v = self.model.variables[name]
-            setter = getattr(self.fmu, f"set{self._setter_suffix(v.type)}")
-            try:
-                setter([v.valueReference], [value])
-            except fmpy.fmi1.FMICallException as e:
-                self._check(e.status, f"{e.function}({name})")
+            positions, references, named = groups.setdefault(self._setter_suffix(v.type), ([], [], []))
+            positions.append(j)
+            references.append(v.valueReference)
+            named.append(name)
+        calls = [(getattr(self.fmu, f"set{suffix}"), positions, references, ", ".join(named))
+                 for suffix, (positions, references, named) in groups.items()]
+
+        def set_values(values) -> None:
+            for setter, positions, references, named in calls:
+                try:
+                    setter(references, [values[j] for j in positions])
+                except fmpy.fmi1.FMICallException as e:
+                    self._check(e.status, f"{e.function}({named})")
+        return set_values
 
     @staticmethod
     def _setter_suffix(fmi_type: str) -> str:

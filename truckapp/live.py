@@ -223,6 +223,7 @@ class LiveDrive(Observer):
     def started(self, execution, times: np.ndarray) -> None:
         self.values = execution.values
         self.at = [execution.value_source(name)[0] for name in self.VIEWED]
+        self.set_person = execution.inputs_setter(list(LIVE_INPUTS))
         self.pacing = Pacing(float(times[1] - times[0]) if len(times) > 1 else 0.0)
         self.origin = None
 
@@ -247,7 +248,7 @@ class LiveDrive(Observer):
             angle, pedal = self.wheel.read()
         except RunFailed as e:   # a device lost
             raise type(e)(f"{e} at t = {t:.2f} s") from None
-        self.execution.set_inputs({LIVE_INPUTS[0]: angle, LIVE_INPUTS[1]: pedal, LIVE_INPUTS[2]: self.head.read()})
+        self.set_person((angle, pedal, self.head.read()))
         self.feedback.send(float(self.values[self.at[-1]]))
         deadline = self.origin + k * pacing.step
         if self.view is not None:
