@@ -120,14 +120,20 @@ def _fresh_run(c: Context, slave: CheckedSlave | None = None):
     return slave, rows, stopped_at
 
 
-def rerun(c: Context) -> None:
-    slave, rows, stopped_at = _fresh_run(c)
+def _against_the_first_run(c: Context, slaves, rows, stopped_at, finding) -> None:
+    """Report ``finding(how it differs)`` when a run differs from the first one; then end the instances."""
     differs = c.difference(rows, stopped_at)
     if differs:
-        c.report(warning(f"a second run in a fresh instance differs from the first ({differs}): the FMU is not "
-                         f"deterministic"))
-    slave.terminate()
-    slave.free()
+        c.report(finding(differs))
+    for slave in slaves:
+        slave.terminate()
+        slave.free()
+
+
+def rerun(c: Context) -> None:
+    slave, rows, stopped_at = _fresh_run(c)
+    _against_the_first_run(c, [slave], rows, stopped_at, lambda differs: warning(
+        f"a second run in a fresh instance differs from the first ({differs}): the FMU is not deterministic"))
 
 
 def reset(c: Context) -> None:
@@ -136,12 +142,9 @@ def reset(c: Context) -> None:
     slave.reset()
     slave.initialize()
     rows, stopped_at = slave.run(API_STEPS)
-    differs = c.difference(rows, stopped_at)
-    if differs:
-        c.report(error(f"after {c.function('Reset')} the run differs from the first ({differs}): reset does not "
-                       f"return the instance to the state right after instantiation", cite("reset", c.version)))
-    slave.terminate()
-    slave.free()
+    _against_the_first_run(c, [slave], rows, stopped_at, lambda differs: error(
+        f"after {c.function('Reset')} the run differs from the first ({differs}): reset does not return the "
+        f"instance to the state right after instantiation", cite("reset", c.version)))
 
 
 def two_instances(c: Context) -> None:
@@ -152,13 +155,9 @@ def two_instances(c: Context) -> None:
     ahead = c.slave().start()
     ahead.run(17)   # one instance ahead; a fresh second one must not notice
     slave, rows, stopped_at = _fresh_run(c)
-    differs = c.difference(rows, stopped_at)
-    if differs:
-        c.report(error(f"two instances in one process do not keep separate state ({differs}), and the FMU does "
-                       f"not claim canBeInstantiatedOnlyOncePerProcess", cite("capabilities", c.version)))
-    for s in (ahead, slave):
-        s.terminate()
-        s.free()
+    _against_the_first_run(c, [ahead, slave], rows, stopped_at, lambda differs: error(
+        f"two instances in one process do not keep separate state ({differs}), and the FMU does not claim "
+        f"canBeInstantiatedOnlyOncePerProcess", cite("capabilities", c.version)))
 
 
 def fmu_state(c: Context) -> None:
@@ -244,16 +243,12 @@ def variable_step(c: Context) -> None:
 
 
 def reload(c: Context) -> None:
-    slave, rows, stopped_at = _fresh_run(c)
+    slave, _, _ = _fresh_run(c)
     slave.terminate()
     slave.free()
     slave, rows, stopped_at = _fresh_run(c)
-    differs = c.difference(rows, stopped_at)
-    if differs:
-        c.report(warning(f"after an instance was freed and the FMU loaded again, the run differs from the first "
-                         f"({differs})"))
-    slave.terminate()
-    slave.free()
+    _against_the_first_run(c, [slave], rows, stopped_at, lambda differs: warning(
+        f"after an instance was freed and the FMU loaded again, the run differs from the first ({differs})"))
 
 
 def reference(c: Context) -> None:
