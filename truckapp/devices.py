@@ -191,13 +191,10 @@ def effect_level(torque: float, max_torque: float) -> int:
 
 
 class NoForceFeedback:
-    """Where the wheel has no force feedback, or it is off: the torques are only counted."""
-
-    def __init__(self):
-        self.sent = 0
+    """Where the wheel has no force feedback, or it is off: the torques go nowhere."""
 
     def send(self, torque: float) -> None:
-        self.sent += 1
+        pass
 
     def close(self) -> None:
         pass
@@ -220,13 +217,11 @@ class ConstantForce:
         if self.id < 0:
             raise AppError(f"force feedback: {self.sdl.SDL_GetError().decode(errors='replace')}")
         self.sdl.SDL_HapticRunEffect(haptic, self.id, 1)
-        self.sent = 0
 
     def send(self, torque: float) -> None:
         # the models' torque is positive to the left, SDL's x direction to the right
         self.effect.constant.level = -effect_level(torque, self.max_torque)
         self.sdl.SDL_HapticUpdateEffect(self.haptic, self.id, ctypes.byref(self.effect))
-        self.sent += 1
 
     def close(self) -> None:
         self.sdl.SDL_HapticStopEffect(self.haptic, self.id)

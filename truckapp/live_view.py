@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from truckassist.vehicle import point_ahead
+
 from .devices import sdl
 from .view import ViewScene, lane_edges
 
@@ -65,7 +67,6 @@ class LiveView:
         self.edges = lane_edges(road, scene.lane_width)
         self.s_eye = None
         self.frame_cost = 0.0
-        self.frames = 0
 
     # -- drawing ---------------------------------------------------------------------
     def _screen(self, x, y, ox, oy):
@@ -103,7 +104,7 @@ class LiveView:
         shown (after showing, the renderer's buffer is undefined)."""
         started = time.perf_counter()
         scene, e = self.scene, self.edges
-        eye = (f.x_rear + scene.eye_offset * math.cos(f.theta), f.y_rear + scene.eye_offset * math.sin(f.theta))
+        eye = point_ahead(f.x_rear, f.y_rear, f.theta, scene.eye_offset)
         self.s_eye = self.road.closest_point(eye[0], eye[1], self.s_eye).s
         ox, oy = eye[0] + AHEAD * math.cos(f.theta), eye[1] + AHEAD * math.sin(f.theta)
         self._colour(GRASS)
@@ -151,7 +152,6 @@ class LiveView:
             f"torque {f.torque:+.2f} N m" + (" | EYES ON THE ROAD" if f.warning else "")).encode())
         shot = self._pixels() if capture else None
         self.sdl.SDL_RenderPresent(self.renderer)
-        self.frames += 1
         self.frame_cost = time.perf_counter() - started
         return shot
 

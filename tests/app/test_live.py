@@ -89,11 +89,9 @@ class ScriptedHead(OpenTrackReceiver):
 
 class RecordingFeedback(NoForceFeedback):
     def __init__(self):
-        super().__init__()
         self.torques = []
 
     def send(self, torque):
-        super().send(torque)
         self.torques.append(torque)
 
 
