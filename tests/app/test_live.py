@@ -21,8 +21,9 @@ from orchestrator.ssp import read_system  # noqa: E402
 from truckapp import AppError  # noqa: E402
 from truckapp.cli import _one_step  # noqa: E402
 from truckapp.systems import SSP_MODELS  # noqa: E402
-from truckassist.inattention import InattentionInputs, InattentionMonitor, InattentionParameters  # noqa: E402
-from truckassist.vehicle import TruckParameters  # noqa: E402
+from fine_eq5 import inattention_index  # noqa: E402
+from truckassist.inattention import InattentionMonitor, InattentionParameters  # noqa: E402
+from truckassist.vehicle import TruckParameters, point_ahead  # noqa: E402
 
 pytest.importorskip("sdl2", reason="live mode needs pysdl2 (the test extra installs it)")
 
@@ -134,13 +135,14 @@ def test_head_yaw_sent_over_udp_raises_i_p_as_eq_5_says(built_fmus, tmp_path):
     k = int(round(1.0 / T0)) + 1   # the datagram read at t = 1 s is the Driver's head yaw from the next step on
     assert r["Driver.head_yaw"][k - 1] == 0.0 and r["Driver.head_yaw"][k] == pytest.approx(math.radians(60.0))
     assert r["Inattention.i_p"][:k].max() < 0.1 and r["Inattention.i_p"][k:].min() > 0.5
-    # i_p against the core's eq. 5 from the recorded pose and head yaw
+    # i_p against eq. 5 evaluated independently (the road cut into 5 cm cells), from the recorded pose and head yaw
     monitor = InattentionMonitor(InattentionParameters())
-    for j in (k, k + 20, len(r) - 1):
-        inputs = InattentionInputs(float(r["Driver.head_yaw"][j]), float(r["TruckKinematics.x_rear"][j]),
-                                   float(r["TruckKinematics.y_rear"][j]), float(r["TruckKinematics.theta"][j]),
-                                   float(r["TruckKinematics.u"][j]))
-        assert r["Inattention.i_p"][j] == pytest.approx(monitor.outputs(monitor.initial_state(), inputs).i_p, abs=1e-9)
+    for j in (k - 1, k, k + 20, len(r) - 1):
+        theta = float(r["TruckKinematics.theta"][j])
+        eye = point_ahead(float(r["TruckKinematics.x_rear"][j]), float(r["TruckKinematics.y_rear"][j]), theta,
+                          monitor.params.eye_offset)
+        fine = inattention_index(monitor, eye, theta, float(r["Driver.head_yaw"][j]))
+        assert r["Inattention.i_p"][j] == pytest.approx(fine, abs=0.01)
 
 
 def test_the_recorded_trace_replays_to_the_same_trajectory(built_fmus, tmp_path):

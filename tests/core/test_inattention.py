@@ -9,6 +9,8 @@ from truckassist.inattention import (AreaProfile, InattentionInputs, Inattention
 from truckassist.tracks import BUILTIN_TRACKS
 from truckassist.vehicle import point_ahead
 
+from fine_eq5 import road_areas
+
 
 def raster_area(polygon, eye, direction, half_angle, radius, n=1200):
     """Area of polygon and sector by counting the centres of an n x n grid (independent check)."""
@@ -135,37 +137,6 @@ def test_in_a_curve_the_attentive_gaze_is_into_the_curve():
     half, reach = monitor.params.sector_half_angle, monitor.params.sector_range
     seen = {d: raster_area(polygon, eye, theta + out.attentive_yaw + math.radians(d), half, reach) for d in (-10, 0, 10)}
     assert seen[0] > seen[-10] and seen[0] > seen[10]
-
-
-def road_areas(monitor, eye, theta, s_eye, yaws, step=0.05, bins_per_degree=50):
-    """Areas of the visible road within the sectors about ``theta + yaws``, independently of the
-    polygon and of its closed form: the curved lane corridor ahead of the eye (along the path's
-    normals, the path's own sampling) cut into cells of ``step`` x ``step`` m in road coordinates,
-    each of area ds dn (1 - n curvature), summed into bins of bearing from the eye."""
-    p = monitor.params
-    w = 0.5 * p.lane_width
-    path = monitor.path
-    length = min(p.visibility, path.length - s_eye) if not path.closed else p.visibility
-    s = s_eye + (np.arange(int(round(length / step))) + 0.5) * step
-    n = -w + (np.arange(int(round(2 * w / step))) + 0.5) * (2 * w / round(2 * w / step))
-    x, y, heading, _ = path.sample(s)
-    curvature = np.gradient(np.unwrap(heading), s)
-    px = x[:, None] - np.sin(heading)[:, None] * n
-    py = y[:, None] + np.cos(heading)[:, None] * n
-    cell = step * (2 * w / len(n)) * (1.0 - n[None, :] * curvature[:, None])
-    dx, dy = px - eye[0], py - eye[1]
-    cell = np.where(dx * dx + dy * dy <= p.sector_range ** 2, cell, 0.0)
-    bearing = (np.arctan2(dy, dx) - theta + math.pi) % (2 * math.pi) - math.pi
-    edges = np.radians(np.arange(-180.0, 180.0 + 1e-9, 1.0 / bins_per_degree))
-    cumulative = np.concatenate([[0.0], np.cumsum(np.histogram(bearing, edges, weights=cell)[0])])
-
-    def upto(phi):  # the cells' area at bearings below phi, phi in [-pi, pi]
-        return np.interp(phi, edges, cumulative)
-
-    lo, hi = yaws - p.sector_half_angle, yaws + p.sector_half_angle   # within [-3 pi/2, 3 pi/2]
-    turn = 2 * math.pi
-    return (upto(np.minimum(hi, math.pi)) - upto(np.maximum(lo, -math.pi))
-            + np.where(hi > math.pi, upto(hi - turn), 0.0) + np.where(lo < -math.pi, cumulative[-1] - upto(lo + turn), 0.0))
 
 
 POSES = [(track, where, yaw, visibility) for track in BUILTIN_TRACKS for where in (0.1, 0.45, 0.8)
