@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, tostring
 
-__all__ = ["Var", "CModel", "build", "DEFECTS", "fmu_state_functions"]
+__all__ = ["Var", "CModel", "build", "DEFECTS", "fmu_state_functions", "step_defects"]
 
 DEFECTS = {
     "reset-keeps-state": "fmi2Reset does not restore the start values",
@@ -116,6 +116,26 @@ def fmu_state_functions(fmi_version: int) -> str:
     if fmi_version == 2:
         return _FMU_STATE.format(p="fmi2", I="fmi2Component", S="FMUstate", St="FMUstate", Deserialize="DeSerialize")
     return _FMU_STATE.format(p="fmi3", I="fmi3Instance", S="FMUState", St="FMUState", Deserialize="Deserialize")
+
+
+# the defects of doStep (see DEFECTS): the same C in FMI 2.0 and 3.0 but for the names
+_STEP_DEFECTS = r'''
+#ifdef DEFECT_DO_STEP_ERROR
+    if (t >= 0.5 - 1e-9) {{ say(m, {p}Error, "the step is refused"); return {p}Error; }}
+#endif
+#ifdef DEFECT_CRASH_IN_DO_STEP
+    if (t >= 0.5 - 1e-9) *(volatile int*)0 = 0;
+#endif
+#ifdef DEFECT_VARIABLE_STEP_REFUSED
+    if (m->first_step == 0.0) m->first_step = h;
+    else if (fabs(h - m->first_step) > 1e-12) {{ say(m, {p}Error, "the step size changed"); return {p}Error; }}
+#endif
+'''
+
+
+def step_defects(fmi_version: int) -> str:
+    """The C of the doStep defects for FMI ``fmi_version`` (2 or 3)."""
+    return _STEP_DEFECTS.format(p=f"fmi{fmi_version}")
 
 
 _API = r'''
@@ -296,16 +316,7 @@ EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], 
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     Model* m = c;
     if (!allowed(m, 1 << STEPPING, "fmi2DoStep")) return fmi2Error;
-#ifdef DEFECT_DO_STEP_ERROR
-    if (t >= 0.5 - 1e-9) { say(m, fmi2Error, "the step is refused"); return fmi2Error; }
-#endif
-#ifdef DEFECT_CRASH_IN_DO_STEP
-    if (t >= 0.5 - 1e-9) *(volatile int*)0 = 0;
-#endif
-#ifdef DEFECT_VARIABLE_STEP_REFUSED
-    if (m->first_step == 0.0) m->first_step = h;
-    else if (fabs(h - m->first_step) > 1e-12) { say(m, fmi2Error, "the step size changed"); return fmi2Error; }
-#endif
+@STEP_DEFECTS@
     compute_outputs(m, t);
     fmi2Status status = model_step(m, t, h);
     if (status <= fmi2Warning) m->v.time = t + h;
@@ -368,7 +379,8 @@ def _source(model: CModel, guid: str) -> str:
              f'#define GUID "{guid}"', *(f"#define N{k.upper()} {count[k]}" for k in "ribs")]
     for d in model.defects:
         lines.append(f"#define DEFECT_{d.upper().replace('-', '_')} 1")
-    lines.append(_API.replace("@FMU_STATE@", fmu_state_functions(2).strip()))
+    lines.append(_API.replace("@FMU_STATE@", fmu_state_functions(2).strip())
+                 .replace("@STEP_DEFECTS@\n", step_defects(2).lstrip("\n")))
     for name, (kind, index) in slots.items():
         lines.append(f"#define V_{name} (m->v.{kind}[{index}])")
     defaults = []

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from xml.etree.ElementTree import Element, SubElement, tostring
 
-from cfmu import fmu_state_functions
+from cfmu import fmu_state_functions, step_defects
 
 __all__ = ["source", "description", "FLOATS", "INTEGERS"]
 
@@ -233,16 +233,7 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance c, double t, double h, bool noSetPrior
     Model* m = c;
     *eventHandlingNeeded = false; *terminateSimulation = false; *earlyReturn = false; *lastSuccessfulTime = t;
     if (!allowed(m, 1 << STEPPING, "fmi3DoStep")) return fmi3Error;
-#ifdef DEFECT_DO_STEP_ERROR
-    if (t >= 0.5 - 1e-9) { say(m, fmi3Error, "the step is refused"); return fmi3Error; }
-#endif
-#ifdef DEFECT_CRASH_IN_DO_STEP
-    if (t >= 0.5 - 1e-9) *(volatile int*)0 = 0;
-#endif
-#ifdef DEFECT_VARIABLE_STEP_REFUSED
-    if (m->first_step == 0.0) m->first_step = h;
-    else if (fabs(h - m->first_step) > 1e-12) { say(m, fmi3Error, "the step size changed"); return fmi3Error; }
-#endif
+@STEP_DEFECTS@
     compute_outputs(m, t);
     fmi3Status status = model_step(m, t, h);
     if (status <= fmi3Warning) m->v.time = t + h;
@@ -301,7 +292,8 @@ def source(model, guid: str) -> str:
                   "    if (slot == T_Time) return asked == T_Float64;\n"
                   "    if (slot == T_Enumeration) return asked == T_Int64;\n"
                   "    return slot == asked;\n}")
-    lines.append(_API3.replace("@SLOTS@", slot_table).replace("@FMU_STATE@", fmu_state_functions(3).strip()))
+    lines.append(_API3.replace("@SLOTS@", slot_table).replace("@FMU_STATE@", fmu_state_functions(3).strip())
+                 .replace("@STEP_DEFECTS@\n", step_defects(3).lstrip("\n")))
     for t, ct in _C_TYPES.items():
         lines.append(f"GETTER({t}, {ct})\nSETTER({t}, {ct})")
     lines += [f"EXPORT fmi3Status fmi3{name}(void) {{ return fmi3Error; }}" for name in _UNUSED]
