@@ -29,6 +29,7 @@ from truckassist.driver import Driver
 from truckassist.feedback import SteeringFeedback
 from truckassist.inattention import InattentionMonitor
 from truckassist.model import Model
+from truckassist.path import beside
 from truckassist.tracks import resolve_track
 from truckassist.vehicle import Truck, TruckParameters, point_ahead
 
@@ -63,7 +64,7 @@ def _along_path(t: np.ndarray, speed: float, lateral=None, yaw_offset=None):
     """Rear-axle pose of a truck driving along the day track at ``speed``."""
     x, y, heading, _ = resolve_track("day").sample(speed * t)
     if lateral is not None:
-        x, y = x - np.sin(heading) * lateral, y + np.cos(heading) * lateral
+        x, y = beside(x, y, heading, lateral)
     if yaw_offset is not None:
         heading = heading + yaw_offset
     return x, y, heading

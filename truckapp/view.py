@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.results import read_csv
+from truckassist.path import beside
 from truckassist.tracks import lane_margin, resolve_track, track_lane_width
 from truckassist.vehicle import point_ahead
 
@@ -96,8 +97,8 @@ def lane_edges(road, lane_width: float, spacing: float = ROAD_SPACING) -> dict[s
     s = np.arange(0.0, road.length + spacing / 2, spacing)
     s[-1] = min(s[-1], road.length)
     x, y, heading, _ = road.sample(s)
-    nx, ny = -np.sin(heading) * lane_width / 2, np.cos(heading) * lane_width / 2
-    return {"s": s, "x": x, "y": y, "lx": x + nx, "ly": y + ny, "rx": x - nx, "ry": y - ny}
+    (lx, ly), (rx, ry) = beside(x, y, heading, lane_width / 2), beside(x, y, heading, -lane_width / 2)
+    return {"s": s, "x": x, "y": y, "lx": lx, "ly": ly, "rx": rx, "ry": ry}
 
 
 def _road(road, scene: ViewScene) -> dict:

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .model import InputError
-from .path import Path
+from .path import Path, beside
 
 __all__ = ["OpenDriveTrack", "load_track_xodr", "read_roads", "Road", "reference_line", "split_spec"]
 
@@ -424,7 +424,7 @@ def load_track_xodr(spec: str) -> OpenDriveTrack:
         lanes = lanes_along(road, entry, forward)
         offset, width = lane_centre(road, lanes, s, at)
         own_lane = lanes[0] if forward else lanes[-1]
-        px, py = x - offset * np.sin(heading), y + offset * np.cos(heading)
+        px, py = beside(x, y, heading, offset)
         if not forward:
             px, py = px[::-1], py[::-1]
         if xs and math.hypot(px[0] - xs[-1][-1], py[0] - ys[-1][-1]) > MAX_GAP:

@@ -15,7 +15,7 @@ import numpy as np
 
 from .model import InputError, record
 
-__all__ = ["Path", "Corridor", "PathPoint", "TrackingErrors", "curvature_eq4", "wrap_angle", "tracking_errors"]
+__all__ = ["Path", "Corridor", "PathPoint", "TrackingErrors", "curvature_eq4", "wrap_angle", "tracking_errors", "beside"]
 
 MAX_COORDINATE = 1e9  # m: beyond, the squares and cubes of eq. 4 leave the range of doubles
 
@@ -31,6 +31,12 @@ def wrap_angle(angle):
     if isinstance(angle, float):
         return (angle + math.pi) % _TWO_PI - math.pi
     return (np.asarray(angle) + math.pi) % _TWO_PI - math.pi
+
+
+def beside(x, y, heading, lateral):
+    """The point ``lateral`` metres left (negative: right) of (x, y) across the heading: lane edges and lane
+    centres beside a reference line (arrays; the corridor keeps its own complex form for speed)."""
+    return x - lateral * np.sin(heading), y + lateral * np.cos(heading)
 
 
 def curvature_eq4(points: np.ndarray, closed: bool = False) -> np.ndarray:
