@@ -233,7 +233,8 @@ def test_the_window_under_xvfb_shows_road_and_truck(built_fmus, tmp_path):
             f"np.save({str(tmp_path / 'shot.npy')!r}, view.render(sample_frame(), capture=True))\n"
             "view.close()\n")
         env = {**os.environ, "DISPLAY": display, "SDL_VIDEODRIVER": "x11",
-               "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")])}
+               "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), str(Path(__file__).parents[1]),
+                                              os.environ.get("PYTHONPATH", "")])}
         done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=60)
         assert done.returncode == 0, done.stderr
         assert done.stdout.strip() == "x11"
