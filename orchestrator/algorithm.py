@@ -257,7 +257,7 @@ class Wiring:
                                                          l.src in inside and not l.text]] for i in group])
 
     def _solve_loop(self, group: list[int], t: float) -> None:
-        previous = None
+        previous, change = None, np.inf
         for iteration in range(1, self.loops.max_iterations + 1):
             for i in group:
                 self.pull_inputs(i)
@@ -266,15 +266,17 @@ class Wiring:
             values = self._loop_inputs(group)
             if not np.all(np.isfinite(values)):
                 return  # nothing to converge to; the run reports the output that became NaN or infinite
-            if previous is not None and np.all(np.abs(values - previous) <= self.loops.tolerance * (1.0 + np.abs(values))):
-                self.loop_solves += 1
-                self.loop_iterations += iteration
-                self.loop_max_iterations = max(self.loop_max_iterations, iteration)
-                return
+            if previous is not None:
+                change = np.abs(values - previous)
+                if np.all(change <= self.loops.tolerance * (1.0 + np.abs(values))):
+                    self.loop_solves += 1
+                    self.loop_iterations += iteration
+                    self.loop_max_iterations = max(self.loop_max_iterations, iteration)
+                    return
             previous = values
         names = [f"{self.slaves[i].name}.{self.slaves[i].input_names[l.dst_slot]}" for i in group
                  for l in self.links if l.dst == i and l.src in group and not l.text]
-        change = float(np.max(np.abs(values - previous)))
+        change = float(np.max(change))
         raise LoopError(f"the algebraic loop of {', '.join(self.slaves[i].name for i in group)} did not converge at "
                         f"t = {t:g} s: after {self.loops.max_iterations} iterations {', '.join(names)} still change "
                         f"by up to {change:.3g}")

@@ -27,6 +27,7 @@ KPIs), or ``logic``: the survivors to look at, equivalent or not.
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import shutil
 import subprocess
@@ -100,7 +101,7 @@ def _collect(work: Path, mutmut: list[str], keep: Path | None) -> dict:
     listing = subprocess.run([*mutmut, "results", "--all", "true"], cwd=work, capture_output=True, text=True).stdout
     outcomes: dict[str, Counter] = {}
     kinds: dict[str, Counter] = {}
-    survivors = []
+    alive = []
     for line in listing.splitlines():
         match = re.match(r"\s*(\S+)__mutmut_\d+: (.+)$", line)
         if not match:
@@ -110,12 +111,32 @@ def _collect(work: Path, mutmut: list[str], keep: Path | None) -> dict:
         module = ".".join(parts[:next(i for i, p in enumerate(parts) if "__mutmut" in p)])   # a package's own: its name
         outcomes.setdefault(module, Counter())[outcome] += 1
         if outcome in ("survived", "no tests"):
-            diff = subprocess.run([*mutmut, "show", mutant], cwd=work, capture_output=True, text=True).stdout
-            survivors.append((mutant, outcome, diff))
-            kinds.setdefault(module, Counter())[kind(mutant, diff)] += 1
+            alive.append((module, mutant, outcome))
+    diffs = _diffs(work, [mutant for _, mutant, _ in alive])
+    survivors = []
+    for module, mutant, outcome in alive:
+        survivors.append((mutant, outcome, diffs[mutant]))
+        kinds.setdefault(module, Counter())[kind(mutant, diffs[mutant])] += 1
     if keep is None:
         shutil.rmtree(work, ignore_errors=True)
     return {"outcomes": outcomes, "kinds": kinds, "survivors": survivors}
+
+
+_DIFFS = """
+import json, sys
+from mutmut.mutation.diff_apply import get_diff_for_mutant
+print(json.dumps({name: get_diff_for_mutant(name) for name in json.load(sys.stdin)}))
+"""
+
+
+def _diffs(work: Path, mutants: list[str]) -> dict[str, str]:
+    """The diff of each mutant, all from one process (``mutmut show`` costs half a second a mutant)."""
+    done = subprocess.run([sys.executable, "-c", _DIFFS], cwd=work, input=json.dumps(mutants),
+                          capture_output=True, text=True)
+    if done.returncode == 0:
+        return json.loads(done.stdout)
+    return {m: subprocess.run([sys.executable, "-m", "mutmut", "show", m], cwd=work, capture_output=True,
+                              text=True).stdout for m in mutants}   # another mutmut version: its command
 
 
 def main(argv=None) -> int:

@@ -240,3 +240,92 @@ def test_time_is_counted_in_steps():
 def test_bad_time_grid(start, stop, step, message):
     with pytest.raises(OrchestratorError, match=message):
         time_grid(start, stop, step)
+
+
+class Scripted:
+    """Outputs that follow a script, one value per read (the last one held), whatever the inputs; it counts
+    its reads and sets. After a step it follows ``after_step`` instead."""
+
+    feedthrough = True
+
+    def __init__(self, name, script, inputs=("u",), after_step=None):
+        self.name, self.script, self.after_step = name, list(script), after_step
+        self.input_names, self.output_names = list(inputs), ["y"]
+        self.in_values, self.out_values = np.zeros(len(inputs)), np.zeros(1)
+        self.in_texts, self.out_texts = [], []
+        self.gets = self.sets = 0
+
+    def set_inputs(self):
+        self.sets += 1
+
+    def get_outputs(self):
+        self.out_values[0] = self.script[min(self.gets, len(self.script) - 1)]
+        self.gets += 1
+
+    def do_step(self, t, h):
+        if self.after_step is not None:
+            self.script, self.gets = self.after_step, 0
+
+
+def self_loop(slave, **settings):
+    return Wiring([slave], [Link(0, 0, 0, 0)], lambda dst, slot: True, LoopSettings(**settings))
+
+
+# A loop's input u at iteration n is the output read at iteration n - 1 (0 at the first): a loop has converged
+# at iteration n when |u_n - u_n-1| <= tolerance (1 + |u_n|)
+@pytest.mark.parametrize("script, tolerance, max_iterations, iterations", [
+    ([1.0, 1.15], 0.1, 3, 3),     # |1.15 - 1| = 0.15 <= 0.1 * 2.15
+    ([1.0, 1.25], 0.1, 4, 4),     # 0.25 > 0.1 * 2.25: one more, then no change
+    ([1.0, 1.0], 0.0, 3, 3),      # no change at all meets a tolerance of 0
+    ([0.0], 0.0, 2, 2),
+])
+def test_a_loop_converges_at_the_iteration_its_tolerance_says(script, tolerance, max_iterations, iterations):
+    slave = Scripted("s", script)
+    wiring = self_loop(slave, tolerance=tolerance, max_iterations=max_iterations)
+    Jacobi().initialize(wiring, 0.0)
+    assert (wiring.loop_solves, wiring.loop_iterations, wiring.loop_max_iterations) == (1, iterations, iterations)
+    assert slave.gets == slave.sets == iterations   # a loop's inputs are set once per iteration, not again after
+    Jacobi().step(wiring, 0.0, 0.5)   # the script held: the next solve needs 2 iterations
+    assert (wiring.loop_solves, wiring.loop_iterations, wiring.loop_max_iterations) == (2, iterations + 2, iterations)
+
+
+def test_a_loop_that_keeps_changing_is_read_as_often_as_allowed_and_names_the_change():
+    # a.y -> b.u, b.y -> a.from_b (slot 1 of a; a.ext is fed from nowhere): the outputs go 0, 1, 2, ...
+    a = Scripted("a", range(100), inputs=("ext", "from_b"))
+    b = Scripted("b", range(100))
+    wiring = Wiring([a, b], [Link(0, 0, 1, 0), Link(1, 0, 0, 1)], lambda dst, slot: True,
+                    LoopSettings(tolerance=1e-10, max_iterations=5))
+    with pytest.raises(LoopError, match=r"^the algebraic loop of a, b did not converge at t = 0 s: after 5 iterations "
+                                        r"a\.from_b, b\.u still change by up to 1$"):
+        Jacobi().initialize(wiring, 0.0)
+    assert a.gets == b.gets == 5
+
+
+def test_a_loop_diverging_in_a_step_is_named_with_the_time_it_reached():
+    slave = Scripted("s", [1.0], after_step=range(1000))
+    wiring = self_loop(slave, max_iterations=10)
+    Jacobi().initialize(wiring, 0.25)
+    with pytest.raises(LoopError, match=r"did not converge at t = 0\.5 s"):
+        Jacobi().step(wiring, 0.25, 0.25)
+
+
+def test_the_slaves_after_a_loop_are_read_at_the_same_point():
+    loop, gain = Scripted("s", [2.0]), Gain("g", 3.0)
+    wiring = Wiring([loop, gain], [Link(0, 0, 0, 0), Link(0, 0, 1, 0)], lambda dst, slot: True)
+    Jacobi().initialize(wiring, 0.0)
+    assert wiring.cycles == [[0]] and gain.out_values[0] == 6.0
+
+
+def test_a_system_without_loops_solves_none():
+    slaves, links = chain()
+    wiring = wire(slaves, links)
+    run(Jacobi(), slaves, links, 3, 1.0, wiring)
+    assert wiring.cycles == [] and (wiring.loop_solves, wiring.loop_iterations) == (0, 0)
+
+
+def test_a_link_through_a_mapping_table_maps_the_value():
+    source, gain = Scripted("n", [2.0], inputs=()), Gain("g", 1.0)
+    table = {1.0: 10.0, 2.0: 20.0}
+    wiring = Wiring([source, gain], [Link(0, 0, 1, 0, mapping=table.__getitem__)], lambda dst, slot: True)
+    Jacobi().initialize(wiring, 0.0)
+    assert gain.in_values[0] == 20.0 and gain.out_values[0] == 20.0

@@ -4,7 +4,6 @@ Every system here is an SSD written out in full, as a tool would write it, aroun
 compiled from C in the tests (``cfmu``); each expectation is worked out by hand.
 """
 import shutil
-import textwrap
 import zipfile
 from pathlib import Path
 
@@ -16,20 +15,7 @@ from orchestrator import OrchestratorError
 from orchestrator.execution import Execution, RunConfig, simulate
 from orchestrator.observer import Recorder
 from orchestrator.ssp import read_system
-
-HEAD = ('<?xml version="1.0" encoding="UTF-8"?>\n'
-        '<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
-        'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
-        'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
-        'xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping" version="{version}" name="{name}">\n')
-TAIL = '</ssd:SystemStructureDescription>\n'
-
-
-def ssd(folder: Path, body: str, name: str = "t", version: str = "1.0", file: str = "system.ssd") -> Path:
-    path = folder / file
-    path.write_text(HEAD.format(name=name, version=version) + textwrap.dedent(body) + TAIL)
-    return path
-
+from ssd_text import EXPERIMENT, HEAD, TAIL, component, connection, connectors, ssd, values
 
 def run(path, **config):
     recorder = Recorder()
@@ -92,32 +78,6 @@ def folder(tmp_path, fmus):
     for path in fmus.values():
         shutil.copy(path, tmp_path / path.name)
     return tmp_path
-
-
-def component(name, fmu, connectors="", bindings=""):
-    return f'<ssd:Component name="{name}" source="{fmu}.fmu">{connectors}{bindings}</ssd:Component>'
-
-
-def connectors(*items):
-    return "<ssd:Connectors>" + "".join(f'<ssd:Connector name="{n}" kind="{k}"><ssc:{t}{attrs}/></ssd:Connector>'
-                                        for n, k, t, attrs in items) + "</ssd:Connectors>"
-
-
-def connection(start, end, inner=""):
-    def ends(x, side):
-        element, _, connector = x.rpartition(".")
-        return (f'{side}Element="{element}" ' if element else "") + f'{side}Connector="{connector}"'
-    return f"<ssd:Connection {ends(start, 'start')} {ends(end, 'end')}>{inner}</ssd:Connection>"
-
-
-def values(*params, units=""):
-    items = "".join(f'<ssv:Parameter name="{n}"><ssv:{t} value="{v}"{a}/></ssv:Parameter>' for n, t, v, a in params)
-    return (f'<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet version="1.0" '
-            f'name="p"><ssv:Parameters>{items}</ssv:Parameters>{units}</ssv:ParameterSet></ssd:ParameterValues>'
-            f'</ssd:ParameterBinding></ssd:ParameterBindings>')
-
-
-EXPERIMENT = '<ssd:DefaultExperiment startTime="0" stopTime="1"/>'
 
 
 # -- hierarchy and parameters --------------------------------------------------------------------

@@ -1,0 +1,297 @@
+"""An execution's life on small native FMUs: what observers are told, runs again, kept instances, values,
+non-finite outputs, loop settings, and what an execution says before it ran.
+
+Each expectation is worked out by hand from the C of the FMUs below.
+"""
+import shutil
+import warnings
+
+import numpy as np
+import pytest
+
+from cfmu import CModel, Var, build
+from orchestrator import OrchestratorError
+from orchestrator.execution import Execution, RunConfig
+from orchestrator.observer import Observer, Recorder
+from orchestrator.ssp import read_system
+from ssd_text import component, connection, connectors, ssd, values
+
+CLOCK = CModel("Clock", [Var("y", causality="output")], outputs="V(y) = t;", dependencies={})
+# y = k u + c at once
+AFFINE = CModel("Affine", [Var("u", causality="input", start=0.0), Var("k", causality="parameter", start=1.0),
+                           Var("c", causality="parameter", start=0.0), Var("y", causality="output")],
+                outputs="V(y) = V(k) * V(u) + V(c);", dependencies={"y": ["u"]})
+INTEGRATOR = CModel("Integrator", [Var("u", causality="input", start=1.0),
+                                   Var("x", causality="output", initial="exact", start=0.0)],
+                    step="V(x) += h * V(u);", dependencies={"x": []})
+NAN_LATER = CModel("NanLater", [Var("ok", causality="output"), Var("y", causality="output")],
+                   outputs="V(ok) = 1.0; V(y) = t > 0.25 ? NAN : 1.0;", dependencies={"ok": [], "y": []})
+NAN_AT_ONCE = CModel("NanAtOnce", [Var("y", causality="output")], outputs="V(y) = INFINITY;", dependencies={})
+HUGE = CModel("Huge", [Var("a", causality="output"), Var("b", causality="output")],
+              outputs="V(a) = 1e308; V(b) = 1e308;", dependencies={"a": [], "b": []})
+ENDING = CModel("Ending", [Var("n", "Integer", "output", initial="exact", start=0)],
+                step="if (t + h > 0.35) { m->v.terminated = 1; return fmi2Discard; }\n    V(n) += 1;",
+                dependencies={"n": []})
+COUNTER = CModel("Counter", [Var("n", "Integer", "output", initial="exact", start=1)], step="V(n) += 1;",
+                 dependencies={"n": []})
+INT_COPY = CModel("IntCopy", [Var("i", "Integer", "input", start=0), Var("y", causality="output")],
+                  outputs="V(y) = V(i);", dependencies={"y": ["i"]})
+TIMELESS = CModel("Timeless", [Var("y", causality="output")], outputs="V(y) = 1.0;", dependencies={},
+                  stop_time=None)
+MODELS = (CLOCK, AFFINE, INTEGRATOR, NAN_LATER, NAN_AT_ONCE, HUGE, ENDING, COUNTER, INT_COPY, TIMELESS)
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fmus")
+    return [build(m, folder) for m in MODELS]
+
+
+@pytest.fixture
+def folder(tmp_path, fmus):
+    for path in fmus:
+        shutil.copy(path, tmp_path / path.name)
+    return tmp_path
+
+
+def system(folder, elements, connections="", experiment='<ssd:DefaultExperiment startTime="0" stopTime="1"/>',
+           system_connectors=""):
+    return ssd(folder, f'''
+    <ssd:System name="Root">{system_connectors}
+      <ssd:Elements>{elements}</ssd:Elements>
+      {f"<ssd:Connections>{connections}</ssd:Connections>" if connections else ""}
+    </ssd:System>{experiment}''')
+
+
+class Log(Observer):
+    """What an observer is told: the points (k, t) and the end (k, error)."""
+
+    def __init__(self):
+        self.points, self.end = [], None
+
+    def observed(self, k, t):
+        self.points.append((k, t))
+
+    def finished(self, k_last, error):
+        self.end = (k_last, error)
+
+
+@pytest.fixture
+def prepared():
+    """Execution(read_system(path), RunConfig(**config)), closed after the test."""
+    made = []
+
+    def prepare(path, times_required=True, **config):
+        made.append(Execution(read_system(path), RunConfig(**config), times_required))
+        return made[-1]
+    yield prepare
+    for execution in made:
+        execution.close()
+
+
+def chain(folder):
+    # Clock.y -> A.u (k = 2), A.y -> B.u (k = 3), B.y -> C.u (k = 5)
+    gains = "".join(component(n, "Affine", bindings=values(("k", "Real", k, ""))) for n, k in
+                    (("A", 2), ("B", 3), ("C", 5)))
+    return system(folder, component("Clock", "Clock") + gains,
+                  connection("Clock.y", "A.u") + connection("A.y", "B.u") + connection("B.y", "C.u"))
+
+
+def loop(folder, k_a=2.0, k_b=1.5):
+    # A.y = k_a u + 1 -> B.u, B.y = k_b u -> A.u: the fixed point y_A = 1 / (1 - k_a k_b), diverging for k_a k_b > 1
+    return system(folder, component("A", "Affine", bindings=values(("k", "Real", k_a, ""), ("c", "Real", 1, ""))) +
+                  component("B", "Affine", bindings=values(("k", "Real", k_b, ""))),
+                  connection("A.y", "B.u") + connection("B.y", "A.u"))
+
+
+# -- what observers are told -------------------------------------------------------------------
+
+def test_observers_are_told_every_point_at_its_time_and_the_last_step(folder, prepared):
+    log = Log()
+    execution = prepared(system(folder, component("Clock", "Clock")), start_time=0.5, stop_time=1.0, step=0.1)
+    assert execution.run([log]) == 5
+    assert [k for k, _ in log.points] == [0, 1, 2, 3, 4, 5]
+    assert [t for _, t in log.points] == pytest.approx([0.5, 0.6, 0.7, 0.8, 0.9, 1.0], abs=1e-12)
+    assert log.end == (5, None)
+
+
+def test_an_observer_that_cannot_prepare_ends_the_ones_before_and_nothing_is_instantiated(folder, prepared):
+    class Refusing(Observer):
+        def prepare(self, execution):
+            raise OrchestratorError("cannot")
+
+    log, execution = Log(), prepared(system(folder, component("Clock", "Clock")))
+    with pytest.raises(OrchestratorError, match="cannot") as raised:
+        execution.run([log, Refusing()])
+    assert log.end == (0, raised.value) and execution.instances == []
+
+
+def test_an_output_not_finite_at_the_start_fails_the_initialization_at_the_start_time(folder, prepared):
+    log = Log()
+    execution = prepared(system(folder, component("N", "NanAtOnce")), start_time=0.5, stop_time=1.0, step=0.1)
+    with pytest.raises(OrchestratorError, match=r": initialization failed: N\.y became inf at t = 0\.5 s$") as raised:
+        execution.run([Recorder(), log])   # outputs that are read: those recorded and those connected
+    assert log.points == [] and log.end == (0, raised.value)
+
+
+def test_an_output_becoming_nan_is_named_with_the_time_and_the_observers_know_the_step(folder, prepared):
+    log = Log()
+    execution = prepared(system(folder, component("N", "NanLater")), step=0.1)
+    with pytest.raises(OrchestratorError, match=r"^N\.y became nan at t = 0\.3 s$") as raised:
+        execution.run([Recorder(), log])
+    assert [k for k, _ in log.points] == [0, 1, 2] and log.end == (3, raised.value)
+
+
+def test_finite_outputs_whose_sum_overflows_run_without_a_warning(folder, prepared):
+    recorder = Recorder()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert prepared(system(folder, component("H", "Huge")), step=0.5).run([recorder]) == 2
+    assert list(recorder.result["H.a"]) == [1e308] * 3
+
+
+# -- runs again, and kept instances ----------------------------------------------------------------
+
+def test_a_run_without_observers_runs(folder, prepared):
+    assert prepared(chain(folder), step=0.25).run() == 4
+
+
+def test_kept_instances_are_reset_for_the_next_run_not_made_again(folder, prepared):
+    execution = prepared(system(folder, component("I", "Integrator")), step=0.25)
+    first, second = Recorder(), Recorder()
+    execution.run([first], keep=True)
+    kept = list(execution.instances)
+    execution.run([second], keep=True)
+    assert execution.instances == kept and len(kept) == 1
+    assert list(first.result["I.x"]) == list(second.result["I.x"]) == [0.0, 0.25, 0.5, 0.75, 1.0]
+    execution.run([Recorder()])
+    assert execution.instances == []   # not kept unless asked
+
+
+def test_instances_are_not_kept_after_a_failure_or_a_termination(folder, prepared):
+    failing = prepared(system(folder, component("N", "NanLater")), step=0.1)
+    with pytest.raises(OrchestratorError):
+        failing.run([Recorder()], keep=True)
+    assert failing.instances == []
+    ending = prepared(system(folder, component("E", "Ending")), step=0.1)
+    assert ending.run([Recorder()], keep=True) == 3
+    assert ending.terminated is not None and ending.instances == []
+
+
+def test_a_kept_run_after_a_terminated_one_is_not_terminated(folder, prepared):
+    execution = prepared(system(folder, component("E", "Ending")), step=0.1)
+    execution.run([Recorder()])
+    assert execution.terminated is not None
+    short = prepared(system(folder, component("E", "Ending")), step=0.1, stop_time=0.3)
+    assert short.run([Recorder()], keep=True) == 3 and short.terminated is None and len(short.instances) == 1
+
+
+def test_the_values_of_a_run_go_over_those_of_the_configuration(folder, prepared):
+    execution = prepared(chain(folder), step=0.5, values={"A.k": 7.0})
+    configured, given = Recorder(["C.y"]), Recorder(["C.y"])
+    execution.run([configured])
+    execution.run([given], values={"A.k": 11.0})
+    assert list(configured.result["C.y"]) == pytest.approx([0.0, 52.5, 105.0])   # t * 7 * 3 * 5
+    assert list(given.result["C.y"]) == pytest.approx([0.0, 82.5, 165.0])        # t * 11 * 3 * 5
+
+
+# -- what is recorded --------------------------------------------------------------------------
+
+def test_every_input_and_output_of_a_chain_is_recorded_where_it_is(folder, prepared):
+    names = ["Clock.y", "A.u", "A.y", "B.u", "B.y", "C.u", "C.y"]
+    recorder = Recorder(names)
+    prepared(chain(folder), step=0.5).run([recorder])
+    t = np.array([0.0, 0.5, 1.0])
+    for name, expected in zip(names, (t, t, 2 * t, 2 * t, 6 * t, 6 * t, 30 * t)):
+        assert list(recorder.result[name]) == pytest.approx(list(expected), abs=1e-12), name
+
+
+def test_recording_one_output_still_reads_the_outputs_the_connections_need(folder, prepared):
+    recorder = Recorder(["C.y"])
+    prepared(chain(folder), step=0.5).run([recorder])
+    assert list(recorder.result["C.y"]) == pytest.approx([0.0, 15.0, 30.0])
+
+
+def test_a_root_output_is_recorded_through_the_transformation_of_its_connection(folder, prepared):
+    path = system(folder, component("Clock", "Clock"),
+                  connection("Clock.y", "shown", '<ssc:LinearTransformation factor="2" offset="1"/>'),
+                  system_connectors=connectors(("shown", "output", "Real", "")))
+    recorder = Recorder(["shown"])
+    prepared(path, step=0.5).run([recorder])
+    assert list(recorder.result["shown"]) == pytest.approx([1.0, 2.0, 3.0])
+
+
+def test_an_integer_connection_through_a_mapping_table(folder, prepared):
+    table = ('<ssc:IntegerMappingTransformation><ssc:MapEntry source="1" target="10"/>'
+             '<ssc:MapEntry source="2" target="20"/><ssc:MapEntry source="3" target="30"/>'
+             '</ssc:IntegerMappingTransformation>')
+    path = system(folder, component("N", "Counter") + component("Copy", "IntCopy"), connection("N.n", "Copy.i", table))
+    recorder = Recorder(["N.n", "Copy.y"])
+    prepared(path, step=0.5).run([recorder])
+    assert list(recorder.result["N.n"]) == [1, 2, 3]
+    assert list(recorder.result["Copy.y"]) == [10.0, 20.0, 30.0]
+
+
+def test_no_warning_of_unrecorded_outputs_when_every_output_can_be_recorded(folder, prepared):
+    execution = prepared(chain(folder), step=0.5)
+    execution.run([Recorder()])
+    assert execution.warnings() == []
+
+
+def test_a_recorded_variable_that_does_not_exist_is_named(folder, prepared):
+    with pytest.raises(OrchestratorError, match=r"^recorded variable: component 'A' \(Affine\.fmu\) has no variable 'nothing'$"):
+        prepared(chain(folder), step=0.5).run([Recorder(["A.nothing"])])
+
+
+# -- before a run --------------------------------------------------------------------------------
+
+def test_an_execution_that_has_not_run_has_no_statistics_warnings_or_termination(folder, prepared):
+    execution = prepared(chain(folder), step=0.5)
+    assert execution.loop_statistics == (0, 0, 0)
+    assert execution.warnings() == [] and execution.terminated is None
+
+
+def test_without_a_stop_time_an_execution_is_refused_unless_times_are_not_required(folder, prepared):
+    path = system(folder, component("T", "Timeless"), experiment="")
+    with pytest.raises(OrchestratorError, match="stop time"):
+        prepared(path)
+    execution = prepared(path, times_required=False)
+    assert execution.experiment.problems
+    with pytest.raises(OrchestratorError, match="stop time"):
+        execution.run([Recorder()])
+
+
+def test_the_times_of_the_configuration_go_over_the_defaults(folder, prepared):
+    execution = prepared(system(folder, component("Clock", "Clock")), start_time=0.2, stop_time=0.6, step=0.2)
+    assert (execution.start_time, execution.stop_time, execution.step, execution.n_steps) == (0.2, 0.6, 0.2, 2)
+
+
+def test_a_binding_that_matches_nothing_is_a_warning_or_with_strict_an_error(folder, prepared):
+    path = system(folder, component("A", "Affine", bindings=values(("nothing", "Real", 1, ""))))
+    assert any("nothing" in text for _, text in prepared(path).warnings())
+    with pytest.raises(OrchestratorError, match="nothing"):
+        prepared(path, strict=True)
+
+
+# -- algebraic loops ------------------------------------------------------------------------------
+
+def test_a_loop_is_told_apart_from_a_cycle_through_a_state(folder, prepared):
+    through_state = system(folder, component("I", "Integrator") + component("A", "Affine"),
+                           connection("I.x", "A.u") + connection("A.y", "I.u"))
+    assert prepared(through_state, step=0.5).cycles == []
+    assert prepared(loop(folder), step=0.5).cycles == [["A", "B"]]
+
+
+def test_the_loop_settings_of_the_configuration_are_used(folder, prepared):
+    execution = prepared(loop(folder), start_time=0.5, stop_time=1.0, step=0.5, loop_iterations=3)
+    with pytest.raises(OrchestratorError, match=r"did not converge at t = 0\.5 s: after 3 iterations A\.u, B\.u"):
+        execution.run([Recorder()])
+
+
+def test_a_converging_loop_reaches_its_fixed_point_within_the_tolerance_asked_for(folder, prepared):
+    # y_A = 1 / (1 - 0.25) = 4/3; each iteration shrinks the error by k_a k_b = 1/4
+    loose, tight = Recorder(["A.y"]), Recorder(["A.y"])
+    prepared(loop(folder, 0.5, 0.5), step=0.5, loop_tolerance=1e-2).run([loose])
+    prepared(loop(folder, 0.5, 0.5), step=0.5, loop_tolerance=1e-12).run([tight])
+    assert tight.result["A.y"][0] == pytest.approx(4.0 / 3.0, abs=1e-11)
+    assert 1e-5 < abs(loose.result["A.y"][0] - 4.0 / 3.0) < 1e-1
