@@ -33,10 +33,12 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import tomllib
 from collections import Counter
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+EXPLANATIONS = ROOT / "tools" / "mutation-survivors.toml"
 GROUPS = {
     "core": (["truckassist/*"], ["tests/core"]),
     "engine": (["orchestrator/algorithm.py", "orchestrator/execution.py"], ["tests/engine"]),
@@ -56,22 +58,49 @@ _STRING = re.compile(r"""[rbuf]*("[^"\\]*(?:\\.[^"\\]*)*"|'[^'\\]*(?:\\.[^'\\]*)
 _ROAD_BUILDERS = re.compile(r"truckassist\.tracks\.x__(day|night|circuit|lane_change|curve_r100|straight|clothoid_curve)")
 
 
-def kind(mutant: str, diff: str) -> str:
-    """What a surviving mutant changed: text, import time, road data or logic (see the module docstring)."""
+def function_of(mutant: str) -> str:
+    """The function a mutant is in, as the code spells it: ``Path.closest_point``, ``wrap_angle``."""
+    mangled = mutant.split("__mutmut")[0].rsplit(".", 1)[-1]
+    if mangled.startswith("xǁ"):
+        return ".".join(part for part in mangled[2:].split("ǁ") if part)
+    return mangled[2:] if mangled.startswith("x_") else mangled
+
+
+def change_of(diff: str) -> str:
+    """A mutant's change on one line: the lines it removed ``=>`` the lines it added, stripped."""
+    removed = [line[1:].strip() for line in diff.splitlines() if line.startswith("-") and not line.startswith("---")]
+    added = [line[1:].strip() for line in diff.splitlines() if line.startswith("+") and not line.startswith("+++")]
+    return " / ".join(removed) + " => " + " / ".join(added)
+
+
+def load_explanations(path: Path = EXPLANATIONS) -> list[dict]:
+    """The survivors explained by hand: ``function`` (``*``: any), ``change`` (a regular expression searched
+    in :func:`change_of`), ``why``, and ``kind`` when not ``equivalent``."""
+    with open(path, "rb") as f:
+        return tomllib.load(f)["survivor"]
+
+
+def kind(mutant: str, diff: str, explanations: list[dict] = ()) -> tuple[str, str]:
+    """What a surviving mutant changed and why it stays: (kind, why); see the module docstring."""
     if _ROAD_BUILDERS.match(mutant):
-        return "road data"
-    function = mutant.split("__mutmut")[0].rsplit(".", 1)[-1]
-    if function.endswith("_field") or function.startswith(("x_quantity", "x__range_text", "x__plain", "x_record")):
-        return "import time"
+        return "road data", "the shape of a built-in road: held by the main job's reference KPIs"
+    function = function_of(mutant)
+    if function.endswith("_field") or function.startswith(("quantity", "_range_text", "_plain", "record")):
+        return "import time", "runs while the modules are imported: mutmut never switches it on"
     removed = [line[1:] for line in diff.splitlines() if line.startswith("-") and not line.startswith("---")]
     added = [line[1:] for line in diff.splitlines() if line.startswith("+") and not line.startswith("+++")]
     blank = [_STRING.sub('""', line) for line in removed], [_STRING.sub('""', line) for line in added]
+    text = "only the wording of a message or a description"
     if blank[0] == blank[1]:
-        return "text"
+        return "text", text
     # a message replaced by None: raise InputError(None), problems.append(None)
     if len(removed) == len(added) == 1 and re.search(r"\((None)\)", added[0]) and _STRING.search(removed[0]):
-        return "text"
-    return "logic"
+        return "text", text
+    change = change_of(diff)
+    for e in explanations:
+        if e["function"] in (function, "*") and re.search(e["change"], change):
+            return e.get("kind", "equivalent"), e["why"]
+    return "logic", ""
 
 
 def run_group(name: str, workers: int, keep: Path | None, report_only: bool = False) -> dict:
@@ -100,7 +129,6 @@ def _run(work: Path, only, tests, workers: int, mutmut: list[str]) -> None:
 def _collect(work: Path, mutmut: list[str], keep: Path | None) -> dict:
     listing = subprocess.run([*mutmut, "results", "--all", "true"], cwd=work, capture_output=True, text=True).stdout
     outcomes: dict[str, Counter] = {}
-    kinds: dict[str, Counter] = {}
     alive = []
     for line in listing.splitlines():
         match = re.match(r"\s*(\S+)__mutmut_\d+: (.+)$", line)
@@ -113,13 +141,9 @@ def _collect(work: Path, mutmut: list[str], keep: Path | None) -> dict:
         if outcome in ("survived", "no tests"):
             alive.append((module, mutant, outcome))
     diffs = _diffs(work, [mutant for _, mutant, _ in alive])
-    survivors = []
-    for module, mutant, outcome in alive:
-        survivors.append((mutant, outcome, diffs[mutant]))
-        kinds.setdefault(module, Counter())[kind(mutant, diffs[mutant])] += 1
     if keep is None:
         shutil.rmtree(work, ignore_errors=True)
-    return {"outcomes": outcomes, "kinds": kinds, "survivors": survivors}
+    return {"outcomes": outcomes, "alive": [(module, mutant, outcome, diffs[mutant]) for module, mutant, outcome in alive]}
 
 
 _DIFFS = """
@@ -139,34 +163,62 @@ def _diffs(work: Path, mutants: list[str]) -> dict[str, str]:
                               text=True).stdout for m in mutants}   # another mutmut version: its command
 
 
+KINDS = ("text", "import time", "road data", "equivalent", "logic")
+
+
+def report(results: list[dict], explanations: list[dict]) -> str:
+    """The table per module and every survivor with its kind and why it stays, as Markdown."""
+    lines = ["| module | mutants | killed | alive | of which " + " / ".join(KINDS) + " | logic share |",
+             "|---|---|---|---|---|---|"]
+    survivors = []
+    for result in results:
+        kinds: dict[str, Counter] = {}
+        for module, mutant, outcome, diff in result["alive"]:
+            what, why = kind(mutant, diff, explanations)
+            kinds.setdefault(module, Counter())[what] += 1
+            survivors.append((module, mutant, outcome, diff, what, why))
+        for module, c in sorted(result["outcomes"].items()):
+            total = sum(c.values())
+            k = kinds.get(module, Counter())
+            lines.append(f"| {module} | {total} | {c['killed'] + c['timeout']} | {c['survived'] + c['no tests']} | "
+                         f"{' / '.join(str(k[name]) for name in KINDS)} | {100.0 * k['logic'] / max(total, 1):.1f} % |")
+    lines += ["", f"{len(survivors)} mutants alive (\"no tests\": no test of the group runs the code).", ""]
+    for module, mutant, outcome, diff, what, why in survivors:
+        number = mutant.rsplit("_", 1)[-1]
+        change = change_of(diff).replace("|", "\\|")
+        lines.append(f"- `{module}` `{function_of(mutant)}` #{number} ({outcome}, **{what}**"
+                     f"{': ' + why if why else ''}): `{change}`")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("groups", nargs="*", default=list(GROUPS), choices=list(GROUPS))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--keep", type=Path, help="keep the scratch folders here (to look at mutants again)")
     parser.add_argument("--report", action="store_true", help="with --keep: the table of the kept run, not a new run")
+    parser.add_argument("--markdown", type=Path, help="also write the report to this file (docs/mutation.md)")
     args = parser.parse_args(argv)
     if args.report and not args.keep:
         parser.error("--report needs --keep DIR")
-    print("| module | mutants | killed | survived | no test | surviving share | of which text / import time / "
-          "road data / logic | logic share |")
-    print("|---|---|---|---|---|---|---|---|")
-    survivors = []
-    for group in args.groups:
-        result = run_group(group, args.workers, args.keep, args.report)
-        for module, c in sorted(result["outcomes"].items()):
-            total = sum(c.values())
-            alive = c["survived"] + c["no tests"]
-            k = result["kinds"].get(module, Counter())
-            kinds = " / ".join(str(k[name]) for name in ("text", "import time", "road data", "logic"))
-            print(f"| {module} | {total} | {c['killed'] + c['timeout']} | {c['survived']} | {c['no tests']} | "
-                  f"{100.0 * alive / max(total, 1):.1f} % | {kinds} | {100.0 * k['logic'] / max(total, 1):.1f} % |",
-                  flush=True)
-        survivors += result["survivors"]
-    print(f"\n{len(survivors)} mutants alive:")
-    for mutant, outcome, diff in survivors:
-        print(f"\n## {mutant} ({outcome}, {kind(mutant, diff)})\n{diff}")
+    results = [run_group(group, args.workers, args.keep, args.report) for group in args.groups]
+    text = report(results, load_explanations())
+    print(text, end="")
+    if args.markdown:
+        args.markdown.write_text(MARKDOWN_HEAD + text)
     return 0
+
+
+MARKDOWN_HEAD = """# Mutation testing: the mutants no test kills, and why they stay
+
+Written by `python tools/mutation.py core engine sweep --markdown docs/mutation.md` (mutmut; see the
+tool's docstring for the groups and kinds). Kinds: **text** changes only the wording of a message;
+**import time** is code that runs while the modules are imported, which mutmut never switches on;
+**road data** is the shape of a built-in road; **equivalent** is explained by hand in
+`tools/mutation-survivors.toml` (no input tells it apart, or why it is left); **logic** is what is
+left: a test is missing.
+
+"""
 
 
 if __name__ == "__main__":
