@@ -22,7 +22,9 @@ corridor on a 5 cm grid in road coordinates, summed by bearing
 (``tests/core/test_inattention.py``), A_i and A_max agree within 0.25 % of A_max on
 every built-in track, day and night (the chords' departure makes most of it: it shrinks
 with the departure allowed), and the peak found is within 0.1 % of the best of a 0.01 deg
-grid of the same closed form: well within the 1 % required.
+grid of the same closed form (a millionth on most poses; 0.3 % with the truck heading 70-85
+deg off its road, where the best gaze is near the end of the yaw range): well within the 1 %
+required.
 
 The warning follows the EU rule for advanced driver distraction warning
 (Regulation (EU) 2023/2590): eyes off the road for more than 3.5 s above 50 km/h, or

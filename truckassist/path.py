@@ -198,7 +198,7 @@ class Path:
 
         With ``s_hint`` (the arc length found at the previous step) the search follows
         progress: from the segment at ``s_hint`` it walks along the path, forward or
-        back, as long as the distance decreases, but not beyond ``SEARCH_BEHIND``
+        back, as long as the nearest point is the segment's end, but not beyond ``SEARCH_BEHIND``
         metres before it and ``SEARCH_AHEAD`` metres after it. Without it, the whole
         path is searched.
         """
@@ -208,38 +208,30 @@ class Path:
         i = self.segment_at(s_hint)
         s_hint = self._wrap_s(float(s_hint))
         project = self._project
-        d, t = project(i, x, y)
+        t = project(i, x, y)
         if t >= 1.0:
             reach = self._arcs[i + 1] - s_hint   # from the hint to the start of the next segment
+            # at t = 1 the point is nearest the next segment's start, so the next segment is never farther
             while reach < SEARCH_AHEAD and (i + 1 < n or self.closed):
-                j = i + 1 if i + 1 < n else 0
-                d_next, t_next = project(j, x, y)
-                if d_next > d:
-                    break
-                i, d, t = j, d_next, t_next
-                reach += lengths[j]
+                i = i + 1 if i + 1 < n else 0
+                t = project(i, x, y)
+                reach += lengths[i]
                 if t < 1.0:
                     break
         elif t <= 0.0:
             reach = s_hint - self._arcs[i]       # from the end of the previous segment to the hint
             while reach < SEARCH_BEHIND and (i > 0 or self.closed):
-                j = i - 1 if i > 0 else n - 1
-                d_prev, t_prev = project(j, x, y)
-                if d_prev > d:
-                    break
-                i, d, t = j, d_prev, t_prev
-                reach += lengths[j]
+                i = i - 1 if i > 0 else n - 1
+                t = project(i, x, y)
+                reach += lengths[i]
                 if t > 0.0:
                     break
         return self._point_on(i, t)
 
-    def _project(self, i: int, x: float, y: float) -> tuple[float, float]:
-        """(squared distance, parameter in [0, 1]) of the point of segment ``i`` closest to (x, y)."""
-        px, py, dx, dy = x - self._xs[i], y - self._ys[i], self._dxs[i], self._dys[i]
-        t = (px * dx + py * dy) / self._squared_lengths[i]
-        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-        ex, ey = px - t * dx, py - t * dy
-        return ex * ex + ey * ey, t
+    def _project(self, i: int, x: float, y: float) -> float:
+        """The parameter in [0, 1] of the point of segment ``i`` closest to (x, y)."""
+        t = ((x - self._xs[i]) * self._dxs[i] + (y - self._ys[i]) * self._dys[i]) / self._squared_lengths[i]
+        return 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
 
     def _closest_of_all(self, x: float, y: float) -> PathPoint:
         px = x - self._vertices[:-1, 0]
@@ -258,10 +250,10 @@ class Corridor:
     """The lane corridor of a path: polygons of its edges between two arc lengths.
 
     The lane's edges run ``half_width`` left and right of the path. A polygon's vertices
-    are the edges' points at its two ends and at fixed arc lengths between (knots),
-    chosen once so that each chord between two knots departs from the curved edge by
-    about ``deviation`` at most: on a road of curvature k, chords of length
-    sqrt(8 deviation / k) (sagitta L^2 k / 8); on a straight there are none.
+    are the edges' points at its two ends and at points of the path between (knots),
+    chosen once, each as far from the one before as it can be while the chords of both
+    edges stay within ``deviation`` of the edges at every point of the path and half way
+    between (:func:`_knots`); on a straight there are none.
 
     Parameters
     ----------
@@ -276,12 +268,16 @@ class Corridor:
         self.path = path
         self.half_width = half_width
         heading = path.headings()
-        arcs = path.s
-        # sum of sqrt(k ds^2 / (8 deviation)) over the segments: one per chord of that sagitta
-        chords = np.concatenate([[0.0], np.cumsum(np.sqrt(np.abs(np.diff(heading)) * np.diff(arcs) / (8.0 * deviation)))])
-        knots = np.flatnonzero(np.diff(np.floor(chords)) > 0) + 1
-        knots = knots[(knots > 0) & (knots < len(arcs) - 1)]
         points = np.vstack([path.points, path.points[:1]]) if path.closed else path.points
+        centre = points[:, 0] + 1j * points[:, 1]
+        # the edges at every point and half way between (the headings there interpolated as in sample())
+        half_way = 0.5 * (centre[:-1] + centre[1:])
+        fine_centre = np.empty(2 * len(centre) - 1, dtype=complex)
+        fine_centre[0::2], fine_centre[1::2] = centre, half_way
+        fine_heading = np.interp(np.arange(len(fine_centre)) / 2.0, np.arange(len(heading)), heading)
+        fine_normal = 1j * half_width * np.exp(1j * fine_heading)
+        knots = _knots([fine_centre + fine_normal, fine_centre - fine_normal], deviation)[1:-1]
+        arcs = path.s
         s, xy, h = arcs[knots], points[knots], heading[knots]
         if path.closed:  # two turns, for corridors across the closing point
             s, xy, h = (np.concatenate([s, [path.length], s + path.length]), np.vstack([xy, points[:1], xy]),
@@ -322,6 +318,34 @@ class Corridor:
         centre = complex(p.x, p.y)
         normal = 1j * self.half_width * complex(math.cos(p.heading), math.sin(p.heading))
         return centre + normal, centre - normal
+
+
+def _knots(edges: list[np.ndarray], deviation: float) -> np.ndarray:
+    """The points (indices k into ``edges[e][2 k]``; the odd entries lie half way between) where the chords of
+    every edge start and end: the first and the last point, and each other one as far from the one before as
+    the chords' distance from the edge points they pass stays within ``deviation`` (found by doubling, then
+    bisection)."""
+    n = (len(edges[0]) + 1) // 2
+
+    def fits(a: int, b: int) -> bool:
+        for edge in edges:
+            start, chord = edge[2 * a], edge[2 * b] - edge[2 * a]
+            between = edge[2 * a + 1:2 * b]
+            if np.abs(((between - start) * chord.conjugate()).imag).max(initial=0.0) > deviation * abs(chord):
+                return False
+        return True
+
+    knots = [0]
+    while knots[-1] < n - 1:
+        a, step = knots[-1], 1
+        while a + 2 * step <= n - 1 and fits(a, a + 2 * step):
+            step *= 2
+        good, bad = a + step, min(a + 2 * step, n)      # good fits (a chord to the next point always does)
+        while bad - good > 1:
+            middle = (good + bad) // 2
+            good, bad = (middle, bad) if fits(a, middle) else (good, middle)
+        knots.append(good)
+    return np.array(knots)
 
 
 def tracking_errors(path: Path, x: float, y: float, theta: float, s_hint: float | None = None) -> TrackingErrors:

@@ -102,6 +102,9 @@ def test_at_the_end_of_an_open_road_nothing_is_visible_and_nothing_is_nan(beyond
     (lambda t: -(t - 0.3) ** 2, lambda t: -2.0 * (t - 0.3), 0.3),               # a parabola is a cubic too
     (lambda t: t - t ** 3, lambda t: 1.0 - 3.0 * t * t, 1.0 / math.sqrt(3.0)),
     (lambda t: 0.2 * t + 0.9 * t * t - t ** 3, lambda t: 0.2 + 1.8 * t - 3.0 * t * t, (1.8 + math.sqrt(1.8 ** 2 + 2.4)) / 6.0),
+    # a small cubic term (|a| < |b| + |c| of the slope a t^2 + b t + c) and a discriminant below 1
+    (lambda t: 0.1 * (t - 0.75 * t * t - 0.4 / 3.0 * t ** 3), lambda t: 0.1 * (1.0 - 1.5 * t - 0.4 * t * t),
+     (-1.5 + math.sqrt(1.5 ** 2 + 1.6)) / 0.8),
 ])
 def test_the_cubic_peak_is_where_the_cubic_through_values_and_slopes_peaks(f, m, peak):
     from truckassist.inattention import _cubic_peak
@@ -159,11 +162,8 @@ def test_areas_against_an_independent_fine_evaluation_of_the_road(track, where, 
     assert road_areas(monitor, eye, theta, s_eye, np.array([best_yaw]))[0] == pytest.approx(a_max, abs=2.5e-3 * a_max)
 
 
-@pytest.mark.parametrize("track", list(BUILTIN_TRACKS))
-@pytest.mark.parametrize("where", [0.2, 0.5, 0.7])
-@pytest.mark.parametrize("heading_off", [0.0, -0.2, 0.3])
-@pytest.mark.parametrize("visibility", [60.0, 150.0])
-def test_the_gaze_search_finds_the_best_of_a_fine_grid(track, where, heading_off, visibility):
+def gaze_search_shortfall(track, where, heading_off, visibility):
+    """(1 - the peak found / the best of a 0.01 deg grid of the same closed form, the direction found)."""
     monitor = InattentionMonitor(InattentionParameters(track=track, visibility=visibility))
     x, y, theta = pose_on(monitor, where * monitor.path.length)
     theta += heading_off
@@ -172,8 +172,41 @@ def test_the_gaze_search_finds_the_best_of_a_fine_grid(track, where, heading_off
     direction, peak, _ = monitor.gaze_search(profile, 0.0)
     fine = profile.sectors(np.radians(np.arange(-90.0, 90.0 + 1e-9, 0.01)), monitor.params.sector_half_angle,
                            slopes=False)
-    assert 0.999 * fine.max() <= peak <= (1 + 1e-6) * fine.max()   # a continuous search may beat the grid a little
     assert profile.sectors([direction], monitor.params.sector_half_angle, slopes=False)[0] == pytest.approx(peak)
+    return 1.0 - peak / fine.max(), direction
+
+
+ALONG_THE_ROAD = [(track, where, heading_off, visibility) for track in BUILTIN_TRACKS for where in (0.2, 0.5, 0.7)
+                  for heading_off in (0.0, -0.2, 0.3) for visibility in (60.0, 150.0)]
+
+
+@pytest.mark.parametrize("track, where, heading_off, visibility", ALONG_THE_ROAD)
+def test_the_gaze_search_finds_the_best_of_a_fine_grid(track, where, heading_off, visibility):
+    shortfall, _ = gaze_search_shortfall(track, where, heading_off, visibility)
+    assert -1e-6 <= shortfall <= 1e-3   # a continuous search may beat the grid a little
+
+
+def test_the_gaze_search_refines_the_grid_to_a_fraction_of_a_millionth_on_most_poses():
+    # the 5 deg grid alone falls short by 6e-5 (median) and 2e-4 (90th percentile) of these poses
+    shortfalls = [gaze_search_shortfall(*pose)[0] for pose in ALONG_THE_ROAD]
+    assert np.median(shortfalls) < 1e-6 and np.percentile(shortfalls, 90) < 2e-6
+
+
+@pytest.mark.parametrize("track, heading_off", [("curve_r100", 1.45), ("night", 1.2), ("day", -1.45),
+                                                ("circuit", 1.2)])
+def test_with_the_road_at_the_side_the_gaze_search_still_finds_the_best_within_0_3_percent(track, heading_off):
+    # the truck heading 70-85 deg off its road: the best gaze near the end of the yaw range, and the area of
+    # the sectors there less smooth than the cubic between two grid points assumes
+    shortfall, direction = gaze_search_shortfall(track, 0.5, heading_off, 150.0)
+    assert -1e-6 <= shortfall <= 3e-3 and abs(direction) > math.radians(60.0)
+
+
+def test_the_gaze_search_grid_is_5_degrees_from_minus_to_plus_90():
+    from truckassist.inattention import GazeSearch
+
+    grid = GazeSearch(math.radians(30.0)).grid
+    assert len(grid) == 37 and (grid[0], grid[-1]) == (-0.5 * math.pi, 0.5 * math.pi)
+    assert np.allclose(np.diff(grid), math.radians(5.0), rtol=1e-12)
 
 
 def run_gaze(monitor, yaws, speed, dt=0.02):
@@ -193,14 +226,98 @@ def run_gaze(monitor, yaws, speed, dt=0.02):
 @pytest.mark.parametrize("speed_kmh, limit", [(80.0, 3.5), (30.0, 6.0)])
 def test_warning_after_the_eu_eyes_off_road_time(speed_kmh, limit):
     monitor = InattentionMonitor(InattentionParameters(track="straight"))
-    dt = 0.02
+    dt, attentive = 0.02, 50                         # the first glance away at t = 1 s
     off_steps = int(round((limit + 1.0) / dt))
-    yaws = [1.2] * off_steps + [0.0] * 10
-    warnings, times, count = run_gaze(monitor, yaws + [1.2] * off_steps, speed_kmh / 3.6, dt)
+    yaws = [0.0] * attentive + [1.2] * off_steps + [0.0] * 10 + [1.2] * off_steps
+    warnings, times, count = run_gaze(monitor, yaws, speed_kmh / 3.6, dt)
+    assert not warnings[:attentive].any() and np.all(times[:attentive] == 0.0)
+    assert times[attentive] == pytest.approx(dt, abs=1e-12)          # eyes off since the glance began
     first = int(np.argmax(warnings))
-    assert times[first] == pytest.approx(limit + dt, abs=1e-9)   # first step beyond the limit
-    assert warnings[off_steps - 1] and not warnings[off_steps]     # cleared when the gaze returns
+    assert times[first] == pytest.approx(limit + dt, abs=1e-9)       # first step beyond the limit
+    assert first == attentive + int(round(limit / dt))
+    end = attentive + off_steps
+    assert warnings[end - 1] and not warnings[end] and times[end] == 0.0   # cleared when the gaze returns
+    assert times[end + 10] == pytest.approx(dt, abs=1e-12)           # and counted afresh from the next glance
     assert count == 2  # raised again by the second long glance
+
+
+@pytest.mark.parametrize("speed, limit", [(50.0 / 3.6, 6.0), (50.0 / 3.6 + 1e-9, 3.5), (20.0 / 3.6, 6.0),
+                                          (20.0 / 3.6 - 1e-9, math.inf), (0.0, math.inf)])
+def test_the_eyes_off_road_limits_at_the_speeds_between_them(speed, limit):
+    from truckassist.inattention import distraction_time_limit
+
+    params = InattentionParameters()
+    assert (params.speed_fast, params.speed_slow) == pytest.approx((50.0 / 3.6, 20.0 / 3.6))
+    assert distraction_time_limit(speed, params) == limit
+
+
+def test_the_speeds_of_the_limits_are_checked_and_a_monitor_starts_attentive():
+    from truckassist.model import InputError
+
+    assert InattentionMonitor(InattentionParameters(speed_slow=10.0, speed_fast=10.0)).validate() == []
+    with pytest.raises(InputError, match=r"^parameter 'speed_slow' must not exceed 'speed_fast'$"):
+        InattentionMonitor(InattentionParameters(speed_slow=12.0, speed_fast=10.0))
+    with pytest.raises(InputError, match=r"lane_width.*; parameter 'speed_slow' must not exceed 'speed_fast'$"):
+        InattentionMonitor(InattentionParameters(lane_width=0.5, speed_slow=12.0, speed_fast=10.0))
+    monitor = InattentionMonitor(InattentionParameters(track="straight"))
+    x, y, theta = pose_on(monitor, 50.0)
+    out = monitor.outputs(monitor.initial_state(), InattentionInputs(0.0, x, y, theta, 20.0))
+    assert (out.eyes_off_road_time, out.warning, out.warning_count) == (0.0, False, 0)
+    assert out.warning is False
+
+
+def test_the_eye_keeps_to_its_branch_where_the_road_passes_near_itself(tmp_path):
+    # a hairpin: out along y = 0, a half circle of radius 3 m, back along y = 6; the eye drifts from the
+    # outward lane towards the return one: the visible road stays the outward one
+    out = np.column_stack([np.arange(0.0, 300.0, 1.0), np.zeros(300)])
+    phi = np.linspace(-math.pi / 2, math.pi / 2, 12)[1:-1]
+    bend = np.column_stack([300.0 + 3.0 * np.cos(phi), 3.0 + 3.0 * np.sin(phi)])
+    back = np.column_stack([np.arange(300.0, 0.0, -1.0), np.full(300, 6.0)])
+    track = tmp_path / "hairpin.csv"
+    np.savetxt(track, np.vstack([out, bend, back]), delimiter=",", header="x,y", comments="")
+    monitor = InattentionMonitor(InattentionParameters(track=str(track), lane_width=3.0, visibility=60.0))
+    state, offset = monitor.initial_state(), monitor.params.eye_offset
+    for k, lateral in enumerate(np.linspace(0.0, 3.4, 30)):   # 3.4 m: nearer the return lane than its own
+        x = 100.0 + k - offset
+        inputs = InattentionInputs(0.0, x, lateral, 0.0, 20.0)
+        state = monitor.step(state, inputs, 0.02 * k, 0.02)
+        assert state.s == pytest.approx(x + offset, abs=1e-9)
+    a_i, a_max, _, s_eye = monitor.areas((x + offset, lateral), 0.0, 0.0, state.s)
+    fine = road_areas(monitor, (x + offset, lateral), 0.0, s_eye, np.array([0.0]))
+    assert s_eye == pytest.approx(x + offset) and a_i == pytest.approx(fine[0], rel=3e-3)
+
+
+def test_an_eye_before_the_start_of_an_open_road_sees_the_road_ahead_of_it():
+    monitor = InattentionMonitor(InattentionParameters(track="straight"))
+    eye = (-4.0, 0.5)                        # not on the start's cross-section: not a vertex of the road
+    yaws = np.array([0.0, 0.4, -0.3])
+    areas = [monitor.areas(eye, 0.0, yaw)[0] for yaw in yaws]
+    s_eye = monitor.areas(eye, 0.0, 0.0)[3]
+    assert s_eye == 0.0
+    assert areas == pytest.approx(list(road_areas(monitor, eye, 0.0, 0.0, yaws)), rel=3e-3)
+
+
+def test_a_small_polygon_has_its_area_in_a_sector_that_holds_it():
+    small = PENTAGON * 0.05                 # 2 x 0.0075 m2 < 1 m2: the orientation from the sign alone
+    area = 0.5 * abs(np.sum(small[:, 0] * np.roll(small[:, 1], -1) - np.roll(small[:, 0], -1) * small[:, 1]))
+    for polygon in (small, small[::-1]):
+        assert sector_area(polygon, (-1.0, 0.2), [0.0], math.radians(60.0), 10.0)[0] == pytest.approx(area, rel=1e-12)
+
+
+def test_on_a_tight_roundabout_the_road_is_seen_over_the_shoulder(tmp_path):
+    # a closed circle of 20 m radius, 150 m visible: the road ahead comes round behind the eye
+    phi = np.arange(127) * 2 * math.pi / 126           # the first point again at the end: a closed track
+    track = tmp_path / "roundabout.csv"
+    np.savetxt(track, np.column_stack([20.0 * np.sin(phi), 20.0 - 20.0 * np.cos(phi)]), delimiter=",",
+               header="x,y", comments="")
+    monitor = InattentionMonitor(InattentionParameters(track=str(track), visibility=150.0))
+    assert monitor.path.closed
+    x, y, theta = pose_on(monitor, 10.0)
+    eye = point_ahead(x, y, theta, monitor.params.eye_offset)
+    for yaw in (math.pi, 2.8, -2.9):
+        a_i, _, _, s_eye = monitor.areas(eye, theta, yaw)
+        fine = road_areas(monitor, eye, theta, s_eye, np.array([yaw]))[0]
+        assert fine > 5.0 and a_i == pytest.approx(fine, rel=5e-3)
 
 
 def test_no_warning_below_20_kmh():

@@ -1,5 +1,6 @@
 """The Model contract helpers: parameter validation and state serialization."""
 import math
+from pathlib import Path
 
 import pytest
 
@@ -36,3 +37,27 @@ def test_state_round_trips_through_plain_types():
         state = driver.step(state, driver.Inputs(0.0, 0.0, 0.0, 20.0), k * 0.02, 0.02)
     plain = state_to_plain(state)
     assert state_from_plain(Driver.State, plain) == state
+
+
+def test_the_fingerprint_of_the_core_tells_copies_apart_by_their_sources(tmp_path):
+    import importlib.util
+    import re
+    import shutil
+
+    import truckassist
+
+    def fingerprint_of(folder):
+        spec = importlib.util.spec_from_file_location(f"copy_{folder.name}", folder / "__init__.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module.fingerprint()
+
+    source = Path(truckassist.__file__).parent
+    same, changed = tmp_path / "same", tmp_path / "changed"
+    for copy in (same, changed):
+        shutil.copytree(source, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    (changed / "path.py").write_text((changed / "path.py").read_text() + "\n")
+    assert re.fullmatch(r"[0-9a-f]{64}", truckassist.fingerprint())
+    assert fingerprint_of(same) == truckassist.fingerprint() != fingerprint_of(changed)
+    (same / "renamed.py").write_bytes(b"")   # a file more, of no content, is another core too
+    assert fingerprint_of(same) != truckassist.fingerprint()

@@ -237,3 +237,184 @@ def test_arc_lengths_beyond_the_ends_are_clipped_on_an_open_path_and_wrap_on_a_c
         assert closed_path.point_at(s).s == pytest.approx(s % L)
         assert closed_path.segment_at(s % L) == int(np.searchsorted(closed_path.s, s % L, side="right")) - 1
     assert open_path.segment_at(open_path.length) == open_path.n_segments - 1 and open_path.segment_at(-1.0) == 0
+
+
+def straight_path(length=100, spacing=1.0):
+    x = np.arange(0.0, length + spacing / 2, spacing)
+    return Path(np.column_stack([x, 0.0 * x]))
+
+
+@pytest.mark.parametrize("hint, x, expected", [
+    (10.5, 80.0, 51.0),    # ahead: to the first segment end at or beyond 40 m from the hint
+    (10.0, 80.0, 50.0),    # a window that ends on a point ends there
+    (60.5, 5.0, 50.0),     # behind: to the first segment start at or before 10 m from the hint
+    (60.0, 5.0, 50.0),
+    (95.5, 130.0, 100.0),  # not beyond the ends of an open path
+    (4.5, -30.0, 0.0),
+])
+def test_the_walk_from_a_hint_stays_within_its_window(hint, x, expected):
+    assert straight_path().closest_point(x, 0.5, hint).s == expected
+
+
+def open_ring():
+    """A ring of radius 150 m left open: its last point 0.63 m short of its first."""
+    phi = np.arange(1500) * 2 * math.pi / 1500
+    return Path(np.column_stack([150.0 * np.cos(phi), 150.0 * np.sin(phi)]))
+
+
+def test_the_walk_does_not_run_from_one_end_of_an_open_path_onto_its_other_end():
+    path = open_ring()
+    near_start = (150.0 * math.cos(0.001), 150.0 * math.sin(0.001))   # 15 cm after the start
+    assert path.closest_point(*near_start, s_hint=path.length - 3.0).s == pytest.approx(path.length)
+    near_end = (150.0 * math.cos(-0.008), 150.0 * math.sin(-0.008))   # beyond the end, before the start
+    assert path.closest_point(*near_end, s_hint=2.0).s == 0.0
+
+
+def test_a_point_found_at_the_closing_point_of_a_closed_path_is_at_arc_length_0():
+    points, _ = circle(120.0, 400, closed=True)
+    path = Path(points, closed=True)
+    outside = 1.01 * points[0] - 0.01 * np.array([0.0, 120.0])   # radially out from the first point
+    for hint in (0.2, path.length - 0.2):
+        found = path.closest_point(*outside, s_hint=hint)
+        assert found.s == pytest.approx(0.0, abs=1e-9) and 0.0 <= found.s < path.length
+        assert (found.x, found.y) == pytest.approx(tuple(points[0]), abs=1e-9)
+
+
+def mid_segment_headings(path):
+    """At the middle of every segment (the closing one too), the heading and the direction half way between
+    the tangents at its two ends (worked out here from the points: central differences, as eq. 4's P')."""
+    p = path.points
+    n = len(p)
+    tangent = np.roll(p, -1, axis=0) - np.roll(p, 1, axis=0)
+    u = tangent / np.hypot(*tangent.T)[:, None]
+    between = u + np.roll(u, -1, axis=0)
+    expected = np.arctan2(between[:, 1], between[:, 0])
+    middles = path.s[:-1] + 0.5 * np.diff(path.s)
+    found = np.array([path.point_at(float(s)).heading for s in middles])
+    return found[:n], expected[:n]
+
+
+@pytest.mark.parametrize("shape", ["triangle", "clockwise", "figure_eight", "twice_around"])
+def test_headings_between_the_points_of_a_closed_path_turn_the_short_way(shape):
+    phi = np.arange(300) * 2 * math.pi / 300
+    points = {
+        "triangle": np.array([[0.0, 0.0], [10.0, 0.0], [5.0, 8.0]]),
+        "clockwise": np.column_stack([50.0 * np.cos(-phi), 50.0 * np.sin(-phi)]),
+        "figure_eight": np.column_stack([60.0 * np.sin(phi), 30.0 * np.sin(2.0 * phi)]),   # no net turn
+        # a limacon with an inner loop: winds twice around its inner point
+        "twice_around": np.column_stack([(20.0 + 40.0 * np.cos(phi)) * np.cos(phi),
+                                         (20.0 + 40.0 * np.cos(phi)) * np.sin(phi)]),
+    }[shape]
+    found, expected = mid_segment_headings(Path(points, closed=True))
+    assert np.all(np.cos(found - expected) > 1.0 - 1e-9)
+    assert np.all((-math.pi <= found) & (found < math.pi))
+
+
+def test_between_points_the_curvature_is_interpolated_linearly():
+    # a parabola y = x^2 / 200: eq. 4's curvature varies from point to point
+    x = np.arange(0.0, 60.0, 1.0)
+    path = Path(np.column_stack([x, x * x / 200.0]))
+    k = path.curvature
+    middles = path.s[:-1] + 0.3 * np.diff(path.s)
+    expected = k[:-1] + 0.3 * np.diff(k)
+    assert [path.point_at(float(s)).curvature for s in middles] == pytest.approx(list(expected), rel=1e-12)
+    assert list(path.sample(middles)[3]) == pytest.approx(list(expected), rel=1e-12)
+    assert (path.sample(0.4)[3], path.point_at(0.4).curvature) == pytest.approx((k[0], k[0]))
+
+
+def test_a_path_samples_the_same_from_a_scalar_and_an_array_and_steps_of_any_length():
+    path = Path([[0.0, 0.0], [2.0, 0.0], [4.0, 1.0], [7.0, 1.0]])   # segments of 2, 2.24 and 3 m
+    for s in (0.5, 1.0, 2.9, 5.5):
+        p = path.point_at(s)
+        assert [float(v[0]) for v in path.sample(np.array([s]))] == pytest.approx([p.x, p.y, p.heading, p.curvature])
+    # the nearest point of a segment longer than a metre
+    assert path.closest_point(5.5, 3.0, s_hint=4.7).x == pytest.approx(5.5)
+    assert path.closest_point(1.5, -1.0, s_hint=0.2).s == pytest.approx(1.5)
+
+
+def test_the_arrays_of_a_path_cannot_be_changed_by_its_users():
+    path = straight_path(10)
+    for array in (path.points, path.s, path.curvature, path.headings()):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 1.0
+
+
+def test_coordinates_up_to_the_limit_are_accepted_and_named_in_repr():
+    path = Path([[0.0, 0.0], [1e9, 0.0], [1e9, 1.0]], name="far")
+    assert repr(path) == "Path('far', 3 points, open, 1000000001.0 m)"
+    assert repr(Path([[0, 0], [3, 0], [0, 4]], closed=True, name="t")) == "Path('t', 3 points, closed, 12.0 m)"
+
+
+def test_eq4_takes_a_path_as_open_unless_told():
+    points = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.5], [3.0, 1.5]])
+    assert list(curvature_eq4(points)) == list(curvature_eq4(points, closed=False))
+    assert list(curvature_eq4(points)) != list(curvature_eq4(points, closed=True))
+
+
+def distance_to_boundary(points, ring):
+    """The distance of each point to the closed polyline ``ring`` (complex, first vertex repeated at the end)."""
+    a, b = ring[:-1], ring[1:]
+    d = b - a
+    z = points[:, None]
+    t = np.clip(((z - a) * d.conjugate()).real / np.maximum(np.abs(d) ** 2, 1e-300), 0.0, 1.0)
+    return np.abs(z - (a + t * d)).min(axis=1)
+
+
+def ring_area(ring):
+    return 0.5 * abs(float((ring[:-1].conjugate() * ring[1:]).imag.sum()))
+
+
+@pytest.mark.parametrize("track, s_start, length", [("night", 150.0, 300.0), ("circuit", 1300.0, 200.0),
+                                                    ("day", 0.0, 400.0)])
+def test_the_corridor_keeps_within_a_centimetre_of_the_lane_edges_with_no_more_chords_than_that_needs(
+        track, s_start, length):
+    from truckassist.path import Corridor
+
+    path, half_width, deviation = resolve_track(track), 1.75, 0.01
+    corridor = Corridor(path, half_width)
+    ring = corridor.ring(s_start, length)
+    # the true edges, every 5 cm, written here from the path's points and headings
+    s = s_start + np.linspace(0.0, length, int(length / 0.05) + 1)
+    x, y, heading, _ = path.sample(s)
+    centre, normal = x + 1j * y, 1j * half_width * np.exp(1j * heading)
+    gap = distance_to_boundary(np.concatenate([centre + normal, centre - normal]), ring)
+    assert gap.max() < deviation + 2e-4
+    # the vertices lie on the edges: half a lane width across the heading at a point, which is a few
+    # micrometres more than from the path's chords in a curve
+    vertices = ring[:-1]
+    to_path = np.array([math.hypot(v.real - p.x, v.imag - p.y) for v in vertices
+                        for p in [path.closest_point(v.real, v.imag)]])
+    assert np.abs(to_path - half_width).max() < 5e-5
+    # as few chords as a sagitta of 1 cm allows: one per sqrt(8 deviation / k) of edge
+    k = np.abs(path.sample(s)[3])
+    needed = 2.0 * float(np.sum(np.sqrt(k / (8.0 * deviation)) * 0.05))
+    assert len(vertices) <= needed * 1.25 + 8
+    if k.max() > 1e-3:
+        assert gap.max() > 0.5 * deviation   # no chords needlessly short
+    # its area is the strip's, 2 w L, less the chords' segments
+    assert 0.0 < 2.0 * half_width * length - ring_area(ring) < 2.0 * deviation * length
+
+
+def test_a_corridor_of_a_closed_path_goes_across_the_closing_point_once_at_most():
+    from truckassist.path import Corridor
+
+    path = resolve_track("circuit")
+    corridor = Corridor(path, 1.75)
+    whole = corridor.ring(100.0, 10.0 * path.length)            # one turn at most
+    assert ring_area(whole) == pytest.approx(ring_area(corridor.ring(100.0, path.length - 1e-6)), rel=1e-6)
+    strip = ring_area(corridor.ring(path.length - 20.0, 50.0))   # across the seam, as a 50 m strip
+    assert strip == pytest.approx(2.0 * 1.75 * 50.0, rel=1e-3)
+
+
+def test_a_corridor_of_an_open_path_starts_and_ends_where_asked_within_the_path():
+    from truckassist.path import Corridor
+
+    corridor = Corridor(straight_path(100), 1.75)
+    for s_start, length, expected in ((0.3, 50.0, 50.0), (10.0, 0.5, 0.5), (-5.0, 20.0, 20.0), (90.0, 30.0, 10.0)):
+        assert ring_area(corridor.ring(s_start, length)) == pytest.approx(3.5 * expected, rel=1e-12)
+    eye = complex(10.0, 0.3)
+    with_apex = corridor.ring(10.0, 20.0, apex=eye)
+    assert eye in with_apex and len(with_apex) == len(corridor.ring(10.0, 20.0)) + 1
+    polygon = corridor.polygon(10.0, 20.0)
+    ring = corridor.ring(10.0, 20.0)
+    assert np.array_equal(polygon[:, 0] + 1j * polygon[:, 1], ring[:-1])
