@@ -314,3 +314,191 @@ def test_small_geometries_a_lane_with_border_and_width_and_gaps_sideways(tmp_pat
         bad = road(f'<geometry s="0" x="0" y="0" hdg="0" length="{length}"><line/></geometry>')
         with pytest.raises(InputError, match=r"<geometry s='0'>: length must be positive"):
             read_roads(xodr(tmp_path, bad, "zero.xodr"))
+
+
+def lane(lane_id, width=3.5, predecessor=None, successor=None):
+    links = "".join(f'<{kind} id="{value}"/>' for kind, value in (("predecessor", predecessor), ("successor", successor))
+                    if value is not None)
+    return (f'<lane id="{lane_id}" type="driving">{f"<link>{links}</link>" if links else ""}'
+            f'<width sOffset="0" a="{width}" b="0" c="0" d="0"/></lane>')
+
+
+def three_roads(tmp_path):
+    """Road 1 from (0, 0) to (100, 0); road 2 drawn from (200, 0) back to (100, 0), its end linked to road 1's
+    end; road 3 from (200, 0) to (300, 0), linked to road 2's start. Road 2 has three lane sections, where
+    the truck's lane is lane 2, 3 and 1 (beside lanes of no width), linked from the middle section's lane
+    to those either side; road 3's lane -3 goes on from road 2's lane 2 (beside lanes of no width). The lane
+    links say which lane goes on, and none of them is the lane on the same side of the truck by number."""
+    first = ('<road id="1" length="100" junction="-1"><link><successor elementType="road" elementId="2" '
+             'contactPoint="end"/></link><planView><geometry s="0" x="0" y="0" hdg="0" length="100"><line/>'
+             f'</geometry></planView><lanes><laneSection s="0"><left>{lane(1)}</left><right>{lane(-1, successor=1)}'
+             '</right></laneSection></lanes></road>')
+    second = ('<road id="2" length="100" junction="-1"><link>'
+              '<predecessor elementType="road" elementId="3" contactPoint="start"/>'
+              '<successor elementType="road" elementId="1" contactPoint="end"/></link><planView>'
+              f'<geometry s="0" x="200" y="0" hdg="{math.pi}" length="100"><line/></geometry></planView><lanes>'
+              f'<laneSection s="0"><left>{lane(1, width=0.0)}{lane(2, predecessor=-3)}</left>'
+              f'<right>{lane(-1)}</right></laneSection>'
+              f'<laneSection s="33"><left>{lane(1, width=0.0)}{lane(2, width=0.0)}{lane(3, predecessor=2, successor=1)}'
+              f'</left><right>{lane(-1)}</right></laneSection>'
+              f'<laneSection s="66"><left>{lane(1)}</left><right>{lane(-1)}</right></laneSection>'
+              '</lanes></road>')
+    third = ('<road id="3" length="100" junction="-1"><link><predecessor elementType="road" elementId="2" '
+             'contactPoint="start"/></link><planView><geometry s="0" x="200" y="0" hdg="0" length="100"><line/>'
+             f'</geometry></planView><lanes><laneSection s="0"><left>{lane(1)}</left><right>{lane(-1, width=0.0)}'
+             f'{lane(-2, width=0.0)}{lane(-3)}</right></laneSection></lanes></road>')
+    return xodr(tmp_path, first + second + third)
+
+
+@pytest.mark.parametrize("option", ["", "#road=1", "#roads=1,2,3", "#roads=1, 2 ,3&lane=-1"])
+def test_a_chain_through_a_road_driven_backwards_keeps_to_its_lane_by_the_lane_links(tmp_path, option):
+    track = load_track_xodr(three_roads(tmp_path) + option)
+    assert track.roads == ("1", "2", "3") and track.lane == -1 and track.lane_width == 3.5
+    x, y = track.path.points.T
+    np.testing.assert_allclose(y, -1.75, atol=1e-9)
+    assert (x[0], x[-1]) == pytest.approx((0.0, 300.0)) and np.all(np.diff(x) > 0.0)
+    assert track.path.length == pytest.approx(300.0) and not track.path.closed
+    assert track.path.name == "road.xodr" + option
+
+
+def test_a_chain_that_starts_on_the_road_driven_backwards_above_goes_forwards_along_it(tmp_path):
+    # road 2 from its start, lane 2, 3 (by the link written on the second section) and 1, on to road 1's end
+    # and along road 1 backwards, where no lane link says which lane: the one on the same side of the truck
+    track = load_track_xodr(three_roads(tmp_path) + "#road=2&lane=2")
+    assert track.roads == ("2", "1")
+    x, y = track.path.points.T
+    np.testing.assert_allclose(y, -1.75, atol=1e-9)
+    assert (x[0], x[-1]) == pytest.approx((200.0, 0.0)) and np.all(np.diff(x) < 0.0)
+    only = load_track_xodr(three_roads(tmp_path) + "#road=3&lane=-3")
+    assert only.roads == ("3",) and only.path.points[0] == pytest.approx((200.0, -1.75))
+
+
+def test_a_road_linked_by_the_wrong_end_is_named_with_the_lane_and_the_gap(tmp_path):
+    wrong = Path(three_roads(tmp_path)).read_text().replace('elementId="2" contactPoint="end"',
+                                                            'elementId="2" contactPoint="start"')
+    with pytest.raises(InputError, match=r"road '2': its lane 1 starts 100 m away from where the road before it "
+                                         r"ends \(the link's contact point, or the lane, does not match\)$"):
+        load_track_xodr(xodr(tmp_path, wrong[wrong.index("<road "):wrong.rindex("</OpenDRIVE>")], "wrong.xodr"))
+
+
+def test_without_lane_links_two_roads_driven_forwards_keep_the_lane_of_the_same_number(tmp_path):
+    both = f'<left>{lane(1)}</left><right>{lane(-1)}</right>'
+    first = road('<geometry s="0" x="0" y="0" hdg="0" length="50"><line/></geometry>', lanes=both, length=50,
+                 link='<link><successor elementType="road" elementId="2" contactPoint="start"/></link>')
+    second = road('<geometry s="0" x="50" y="0" hdg="0" length="50"><line/></geometry>', road_id="2", lanes=both,
+                  length=50)
+    track = load_track_xodr(xodr(tmp_path, first + second) + "#lane=1")
+    assert track.roads == ("1", "2")
+    np.testing.assert_allclose(track.path.points[:, 1], 1.75, atol=1e-9)
+
+
+@pytest.mark.parametrize("option, message", [
+    ("#roads=1,3", r"road '3' does not follow road '1' along its links"),
+    ("#roads=2,1,3", r"road '3' does not follow road '1' along its links"),
+    ("#roads=1,2,4", r"no road with id '4' \(roads: 1, 2, 3\)"),
+])
+def test_a_chain_of_roads_that_do_not_follow_each_other_is_refused(tmp_path, option, message):
+    with pytest.raises(InputError, match=message):
+        load_track_xodr(three_roads(tmp_path) + option)
+
+
+def straight_road(lanes, road_id="1", link="", length=100.0, x=0.0, extra=""):
+    return (f'<road id="{road_id}" length="{length}" junction="-1">{link}<planView><geometry s="0" x="{x}" y="0" '
+            f'hdg="0" length="{length}"><line/></geometry></planView><lanes>{extra}{lanes}</lanes></road>')
+
+
+def test_optional_attributes_take_their_defaults_and_required_ones_are_named(tmp_path):
+    # no sOffset (0), only a (b, c and d 0); a width record starting late still covers the section's start
+    lanes = ('<laneSection s="0"><right><lane id="-1" type="driving"><width a="3.5"/></lane>'
+             '<lane id="-2" type="driving"><width sOffset="10" a="3.0"/></lane>'
+             '<lane id="-3" type="driving"><width a="2.0" b="0.01"/></lane></right></laneSection>')
+    path = xodr(tmp_path, straight_road(lanes))
+    assert load_track_xodr(path).path.points[:, 1] == pytest.approx(-1.75)
+    assert load_track_xodr(path + "#lane=-2").path.points[:, 1] == pytest.approx(-3.5 - 1.5)
+    x, y = load_track_xodr(path + "#lane=-3").path.points.T
+    np.testing.assert_allclose(y, -(3.5 + 3.0 + 0.5 * (2.0 + 0.01 * x)), atol=1e-9)   # widths from s = 0
+    no_s = xodr(tmp_path, straight_road(lanes, extra='<laneOffset a="1"/>'), "offset.xodr")
+    with pytest.raises(InputError, match=r"road '1': <laneOffset> has no attribute 's'$"):
+        load_track_xodr(no_s)
+    no_length = xodr(tmp_path, straight_road(lanes).replace(' length="100.0"><line/>', '><line/>'), "length.xodr")
+    with pytest.raises(InputError, match=r"road '1': <geometry> has no attribute 'length'$"):
+        load_track_xodr(no_length)
+
+
+def test_lane_offsets_and_widths_of_later_sections_start_at_their_own_s(tmp_path):
+    # the lane offset 0 up to s = 40 and then 0.5 + 0.01 (s - 40); lane -1 3.5 m wide, from s = 60 3.0 + 0.02 (s - 60)
+    sections = ('<laneSection s="0"><right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane></right>'
+                '</laneSection><laneSection s="60"><right><lane id="-1" type="driving"><link><predecessor id="-1"/>'
+                '</link><width sOffset="0" a="3.0" b="0.02"/></lane></right></laneSection>')
+    offsets = '<laneOffset s="0" a="0"/><laneOffset s="40" a="0.5" b="0.01"/>'
+    x, y = load_track_xodr(xodr(tmp_path, straight_road(sections, extra=offsets))).path.points.T
+    offset = np.where(x < 40.0, 0.0, 0.5 + 0.01 * (x - 40.0))
+    width = np.where(x < 60.0, 3.5, 3.0 + 0.02 * (x - 60.0))
+    away = (np.abs(x - 40.0) > 1.0) & (np.abs(x - 60.0) > 1.0)    # the track's points run across the steps
+    np.testing.assert_allclose(y[away], (offset - 0.5 * width)[away], atol=1e-9)
+
+
+def test_a_lane_section_too_short_to_hold_a_sample_does_not_end_the_lanes(tmp_path):
+    right = '<right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane></right>'
+    sections = "".join(f'<laneSection s="{s}">{right}</laneSection>' for s in (0, 50.1, 50.2))   # samples 0.5 m apart
+    track = load_track_xodr(xodr(tmp_path, straight_road(sections)))
+    np.testing.assert_allclose(track.path.points[:, 1], -1.75, atol=1e-9)
+
+
+@pytest.mark.parametrize("lane_id, centre", [(-1, -1.75), (-2, -3.5 - 1.5), (-3, -3.5 - 3.0 - 1.25)])
+def test_a_lane_lies_beyond_every_lane_between_it_and_the_reference_line(tmp_path, lane_id, centre):
+    right = "".join(f'<lane id="-{k}" type="driving"><width sOffset="0" a="{w}"/></lane>'
+                    for k, w in ((1, 3.5), (2, 3.0), (3, 2.5)))
+    path = xodr(tmp_path, straight_road(f'<laneSection s="0"><right>{right}</right></laneSection>'))
+    assert load_track_xodr(f"{path}#lane={lane_id}").path.points[:, 1] == pytest.approx(centre)
+
+
+@pytest.mark.parametrize("width, loads", [(0.9, True), (0.0, False)])
+def test_a_narrow_lane_loads_and_a_lane_of_no_width_is_refused(tmp_path, width, loads):
+    lanes = f'<laneSection s="0"><right><lane id="-1" type="driving"><width sOffset="0" a="{width}"/></lane></right></laneSection>'
+    path = xodr(tmp_path, straight_road(lanes))
+    if loads:
+        assert load_track_xodr(path).lane_width == pytest.approx(0.9)
+    else:
+        with pytest.raises(InputError, match=r"lane -1 has no width somewhere along roads 1$"):
+            load_track_xodr(path)
+
+
+def test_links_to_a_junction_end_the_chain_and_a_link_without_a_type_is_to_a_road(tmp_path):
+    lanes = '<laneSection s="0"><right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane></right></laneSection>'
+    second = straight_road(lanes, road_id="2", x=100.0)
+    to_junction = straight_road(lanes, link='<link><successor elementType="junction" elementId="2"/></link>')
+    assert load_track_xodr(xodr(tmp_path, to_junction + second, "junction.xodr")).roads == ("1",)
+    untyped = straight_road(lanes, link='<link><successor elementId="2" contactPoint="start"/></link>')
+    assert load_track_xodr(xodr(tmp_path, untyped + second, "untyped.xodr")).roads == ("1", "2")
+
+
+def test_two_roads_linked_in_a_loop_are_one_closed_track_followed_once(tmp_path):
+    lanes = '<laneSection s="0"><right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane></right></laneSection>'
+    half = math.pi * 100.0
+
+    def arc(road_id, x, y, hdg, other):
+        return (f'<road id="{road_id}" length="{half}" junction="-1"><link><successor elementType="road" '
+                f'elementId="{other}" contactPoint="start"/></link><planView><geometry s="0" x="{x}" y="{y}" '
+                f'hdg="{hdg}" length="{half}"><arc curvature="0.01"/></geometry></planView><lanes>{lanes}</lanes></road>')
+    track = load_track_xodr(xodr(tmp_path, arc("1", 0, 0, 0, "2") + arc("2", 0, 200, math.pi, "1")))
+    assert track.roads == ("1", "2") and track.path.closed
+    # a straight into that loop: the loop followed once, and the track open
+    lead_in = straight_road(lanes, road_id="0", x=-100.0,
+                            link='<link><successor elementType="road" elementId="1" contactPoint="start"/></link>')
+    lollipop = load_track_xodr(xodr(tmp_path, lead_in + arc("1", 0, 0, 0, "2") + arc("2", 0, 200, math.pi, "1"),
+                                    "lollipop.xodr") + "#road=0")
+    assert lollipop.roads == ("0", "1", "2") and not lollipop.path.closed
+    assert track.path.length == pytest.approx(2 * math.pi * 101.75, rel=1e-4)
+    steps = np.hypot(*np.diff(np.vstack([track.path.points, track.path.points[:1]]), axis=0).T)
+    assert np.ptp(steps) < 1e-3 * steps.mean()   # evenly spaced, the closing segment too
+
+
+def test_a_paramPoly3_without_pRange_is_normalized_and_options_are_split_at_their_first_equals_sign(tmp_path):
+    curve = ('<geometry s="0" x="0" y="0" hdg="0" length="{length}"><paramPoly3 aU="0" bU="100" cU="0" dU="0" '
+             'aV="0" bV="0" cV="20" dV="0"{p_range}/></geometry>')
+    length = 107.0   # about the curve's arc length
+    default = xodr(tmp_path, road(curve.format(length=length, p_range="")), "default.xodr")
+    normalized = xodr(tmp_path, road(curve.format(length=length, p_range=' pRange="normalized"')), "normalized.xodr")
+    assert np.allclose(load_track_xodr(default).path.points, load_track_xodr(normalized).path.points)
+    assert split_spec("a.xodr#road=x=y") == ("a.xodr", {"road": "x=y"})
