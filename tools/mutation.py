@@ -73,6 +73,15 @@ def change_of(diff: str) -> str:
     return " / ".join(removed) + " => " + " / ".join(added)
 
 
+_PLACE = re.compile(r"\bself\._where\b|\bwhere\b|\bsystem\.where\(\)|f?\"[^\"]*\"")
+
+
+def _names_a_place(removed: str, added: str) -> bool:
+    """Whether ``added`` is ``removed`` with the place for messages (``where``, or a string naming what is looked
+    up) replaced by None."""
+    return any(removed[:m.start()] + "None" + removed[m.end():] == added for m in _PLACE.finditer(removed))
+
+
 def load_explanations(path: Path = EXPLANATIONS) -> list[dict]:
     """The survivors explained by hand: ``function`` (``*``: any), ``change`` (a regular expression searched
     in :func:`change_of`), ``why``, and ``kind`` when not ``equivalent``."""
@@ -96,6 +105,8 @@ def kind(mutant: str, diff: str, explanations: list[dict] = ()) -> tuple[str, st
     # a message replaced by None: raise InputError(None), problems.append(None)
     if len(removed) == len(added) == 1 and re.search(r"\((None)\)", added[0]) and _STRING.search(removed[0]):
         return "text", text
+    if len(removed) == len(added) == 1 and _names_a_place(removed[0], added[0]):
+        return "text", "only the place a message names (an argument for messages replaced by None)"
     change = change_of(diff)
     for e in explanations:
         if e["function"] in (function, "*") and re.search(e["change"], change):

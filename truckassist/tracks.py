@@ -150,23 +150,24 @@ def load_track_csv(filename: str) -> Path:
     """
     try:
         with open(filename, encoding="utf-8") as f:
-            lines = [line.strip() for line in f if line.strip()]
+            lines = [(number, line.strip()) for number, line in enumerate(f, start=1) if line.strip()]
     except OSError as e:
         raise InputError(f"track file '{filename}': {e.strerror}") from None
     except UnicodeDecodeError:
         raise InputError(f"track file '{filename}': not a text file of x,y points") from None
-    rows = []
-    for number, line in enumerate(lines, start=1):
+    rows, numbers = [], []     # the points, and the lines of the file they are on
+    for k, (number, line) in enumerate(lines):
         fields = line.replace(";", ",").split(",")
         try:
             x, y = float(fields[0]), float(fields[1])
         except (ValueError, IndexError):
-            if number == 1 and not rows:
+            if k == 0:
                 continue  # header
             raise InputError(f"track file '{filename}', line {number}: expected two numbers x,y, got '{line}'") from None
         if not (math.isfinite(x) and math.isfinite(y)):
             raise InputError(f"track file '{filename}', line {number}: x,y must be finite numbers, got '{line}'")
         rows.append([x, y])
+        numbers.append(number)
     points = np.array(rows)
     if len(points) < 3:
         raise InputError(f"track file '{filename}': needs at least 3 points, has {len(points)}")
@@ -176,7 +177,7 @@ def load_track_csv(filename: str) -> Path:
     steps = np.hypot(*np.diff(points, axis=0).T)
     if np.any(steps <= 0.0):
         i = int(np.argmax(steps <= 0.0))
-        raise InputError(f"track file '{filename}': points on lines {i + 1} and {i + 2} coincide")
+        raise InputError(f"track file '{filename}': points on lines {numbers[i]} and {numbers[i + 1]} coincide")
     spacing = float(np.median(steps))
     total = float(np.sum(steps)) + (float(np.hypot(*(points[0] - points[-1]))) if closed else 0.0)
     if not math.isfinite(total) or total / spacing > MAX_POINTS:

@@ -150,6 +150,13 @@ def test_live_mode_holds_the_persons_inputs_over_a_step_and_integrates_the_pedal
     assert driver.outputs(state).u_h == 0.0
     state = driver.step(driver.initial_state(), DriverInputs(live_pedal=-0.25), 0.0, 0.02)
     assert driver.outputs(state).u_h == pytest.approx(10.0 - 3.0 * 0.25 * 0.02)
+    # pedals beyond their travel count as full throttle and full brake; the wheel turns to its lock either way
+    for pedal, speed in ((-3.0, 10.0 - 3.0 * 0.02), (2.5, 10.0 + 1.0 * 0.02), (0.0, 10.0)):
+        person = DriverInputs(live_pedal=pedal, live_steering_wheel_angle=-5.0 * lock, live_head_yaw=-0.3)
+        state = driver.step(driver.initial_state(), person, 1.0, 0.02)
+        out = driver.outputs(state)
+        assert out.u_h == pytest.approx(speed, rel=1e-12) and out.steering_wheel_angle == -lock
+        assert (out.head_yaw, out.eyes_on_road, state.time) == (-0.3, True, 1.02)
     from truckassist.model import InputError
 
     with pytest.raises(InputError, match="parameters 'live' and 'replay_file' exclude each other"):
@@ -233,9 +240,9 @@ def test_the_head_follows_the_far_point_with_its_time_constant():
     far = driver.percept(inputs, None)[1]
     state = driver.initial_state()
     assert driver.outputs(state).head_yaw == 0.0 and driver.outputs(state).eyes_on_road is True
-    for k in range(10):
+    for k in range(9):   # an odd number of steps: a lag of the wrong sign would agree after an even one
         state = driver.step(state, inputs, k * 0.02, 0.02)
-    assert state.head_yaw == pytest.approx(far * (1.0 - math.exp(-0.2 / 0.12)), rel=1e-12)
+    assert state.head_yaw == pytest.approx(far * (1.0 - math.exp(-0.18 / 0.12)), rel=1e-12)
 
 
 def test_the_eyes_leave_and_return_on_the_glance_schedule():

@@ -61,3 +61,10 @@ def test_the_fingerprint_of_the_core_tells_copies_apart_by_their_sources(tmp_pat
     assert fingerprint_of(same) == truckassist.fingerprint() != fingerprint_of(changed)
     (same / "renamed.py").write_bytes(b"")   # a file more, of no content, is another core too
     assert fingerprint_of(same) != truckassist.fingerprint()
+
+
+@pytest.mark.parametrize("value, kind", [(1.5, "Real"), (3, "Integer"), (True, "Boolean"), ("day", "String")])
+def test_the_kind_of_a_value_is_its_fmi_type(value, kind):
+    from truckassist.model import value_kind
+
+    assert value_kind(value) == kind

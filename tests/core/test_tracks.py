@@ -103,3 +103,46 @@ def test_the_circuit_is_a_closed_stadium_of_300_m_straights_and_120_m_half_circl
 
 def test_every_built_in_road_is_drawn_here():
     assert set(BUILTIN_TRACKS) == set(DRAWINGS) | {"lane_change", "circuit"}
+
+
+def test_coincident_points_of_a_csv_track_are_named_by_their_lines_in_the_file(tmp_path):
+    from truckassist.model import InputError
+
+    track = tmp_path / "t.csv"
+    track.write_text("x,y\n0,0\n\n1,0\n1,0\n2,0\n")
+    with pytest.raises(InputError, match=r"^track file '.*t\.csv': points on lines 4 and 5 coincide$"):
+        resolve_track(str(track))
+
+
+def test_a_csv_track_of_very_unevenly_spaced_points_is_refused_before_resampling(tmp_path):
+    from truckassist.model import InputError
+
+    track = tmp_path / "uneven.csv"
+    x = np.concatenate([np.arange(0.0, 1.0, 1e-3), [1e5]])   # a median spacing of 1 mm, then 100 km
+    np.savetxt(track, np.column_stack([x, 0.0 * x]), delimiter=",")
+    with pytest.raises(InputError, match=r"median spacing of 0\.001 m the track would be 1e\+08 points \(at most 2000000\)"):
+        resolve_track(str(track))
+
+
+def test_a_closed_csv_track_is_resampled_evenly_across_its_closing_point(tmp_path):
+    track = tmp_path / "square.csv"
+    side = np.arange(0.0, 40.0, 2.0)
+    square = np.vstack([np.column_stack([side, 0 * side]), np.column_stack([0 * side + 40, side]),
+                        np.column_stack([40 - side, 0 * side + 40]), np.column_stack([0 * side, 40 - side])[:-1],
+                        [[0, 0]]])   # the last side's last point left out: 4 m from the first point
+    np.savetxt(track, square, delimiter=",")
+    path = resolve_track(str(track))
+    assert path.closed and path.length == pytest.approx(160.0)
+    steps = np.hypot(*np.diff(np.vstack([path.points, path.points[:1]]), axis=0).T)
+    assert len(path.points) == 80 and np.allclose(steps, 2.0, atol=1e-9)
+
+
+def test_a_csv_track_is_read_again_when_the_file_changes(tmp_path):
+    import os
+
+    track = tmp_path / "changing.csv"
+    np.savetxt(track, [[0, 0], [1, 0], [2, 0], [3, 0]], delimiter=",")
+    assert resolve_track(str(track)).length == pytest.approx(3.0)
+    np.savetxt(track, [[0, 0], [1, 0], [2, 0], [3, 0], [4, 0], [5, 0]], delimiter=",")
+    os.utime(track, ns=(os.stat(track).st_atime_ns, os.stat(track).st_mtime_ns + 10**9))   # a later time for sure
+    assert resolve_track(str(track)).length == pytest.approx(5.0)

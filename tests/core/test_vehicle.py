@@ -122,3 +122,10 @@ def test_a_speed_lag_below_a_second_lags_and_every_output_is_the_state(delta_deg
     assert out.omega == pytest.approx(state.u * math.tan(math.radians(delta_deg)) / L, rel=1e-12)
     assert out.wheel_angle == pytest.approx(math.radians(delta_deg), rel=1e-12)
     assert out.steering_wheel_angle == pytest.approx(truck.params.steering_ratio * math.radians(delta_deg), rel=1e-12)
+
+
+def test_the_point_ahead_of_the_rear_axle_lies_along_the_heading():
+    from truckassist.vehicle import point_ahead
+
+    assert point_ahead(1.0, 2.0, math.pi / 3, 4.0) == pytest.approx((1.0 + 2.0, 2.0 + 4.0 * math.sqrt(3.0) / 2))
+    assert point_ahead(-3.0, 0.5, -2.5, 1.5) == pytest.approx((-3.0 + 1.5 * math.cos(-2.5), 0.5 + 1.5 * math.sin(-2.5)))
