@@ -426,15 +426,16 @@ def test_optional_attributes_take_their_defaults_and_required_ones_are_named(tmp
 
 
 def test_lane_offsets_and_widths_of_later_sections_start_at_their_own_s(tmp_path):
-    # the lane offset 0 up to s = 40 and then 0.5 + 0.01 (s - 40); lane -1 3.5 m wide, from s = 60 3.0 + 0.02 (s - 60)
+    # the lane offset 0 up to s = 40, then 0.5 + 0.01 (s - 40), from s = 80 0.9; lane -1 3.5 m wide, from s = 60
+    # 3.0 + 0.02 (s - 60)
     sections = ('<laneSection s="0"><right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane></right>'
                 '</laneSection><laneSection s="60"><right><lane id="-1" type="driving"><link><predecessor id="-1"/>'
                 '</link><width sOffset="0" a="3.0" b="0.02"/></lane></right></laneSection>')
-    offsets = '<laneOffset s="0" a="0"/><laneOffset s="40" a="0.5" b="0.01"/>'
+    offsets = '<laneOffset s="0" a="0"/><laneOffset s="40" a="0.5" b="0.01"/><laneOffset s="80" a="0.9"/>'
     x, y = load_track_xodr(xodr(tmp_path, straight_road(sections, extra=offsets))).path.points.T
-    offset = np.where(x < 40.0, 0.0, 0.5 + 0.01 * (x - 40.0))
+    offset = np.where(x < 40.0, 0.0, np.where(x < 80.0, 0.5 + 0.01 * (x - 40.0), 0.9))
     width = np.where(x < 60.0, 3.5, 3.0 + 0.02 * (x - 60.0))
-    away = (np.abs(x - 40.0) > 1.0) & (np.abs(x - 60.0) > 1.0)    # the track's points run across the steps
+    away = (np.abs(x - 40.0) > 1.0) & (np.abs(x - 60.0) > 1.0) & (np.abs(x - 80.0) > 1.0)   # across the steps
     np.testing.assert_allclose(y[away], (offset - 0.5 * width)[away], atol=1e-9)
 
 
