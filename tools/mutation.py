@@ -1,6 +1,6 @@
 """Mutation testing with mutmut: plant one-line bugs in the core and the engine, see which no test catches.
 
-    python tools/mutation.py [core|engine ...] [--workers N] [--keep DIR] [--report]
+    python tools/mutation.py [core|engine|sweep ...] [--workers N] [--keep DIR] [--report] [--markdown FILE]
 
 Groups (each module mutated against the tests of its own layer):
 
@@ -11,16 +11,19 @@ Groups (each module mutated against the tests of its own layer):
 
 The tracked files are copied into a scratch folder with a ``[tool.mutmut]`` section for the
 group (mutmut reads its configuration from the folder it runs in), mutmut runs there, and
-the script prints, per module, the mutants killed, surviving and not covered by any test,
-the share surviving, and the diff of every survivor. The README's table comes from it.
+the script prints, per module, the mutants killed and alive, and every survivor on one line
+with what it changed and why it stays. ``--markdown docs/mutation.md`` writes the same as
+the page the README links to.
 
 Each survivor is sorted by what it changed (:func:`kind`): ``text`` (only the wording of a
-message or a description), ``import time`` (code that runs while the modules are imported:
-the ``*_field`` and ``quantity`` declarations and the ``record`` decorator; mutmut's runner
-imports the code before it switches a mutant on, so these mutants are never active, and what
-they declare is held by the application's tests of the FMUs' model descriptions, READMEs and
-references), ``road data`` (the shape of a built-in road, held by the main job's reference
-KPIs), or ``logic``: the survivors to look at, equivalent or not.
+message or a description, or the place a message names), ``import time`` (code that runs
+while the modules are imported: the ``*_field`` and ``quantity`` declarations and the
+``record`` decorator; mutmut's runner imports the code before it switches a mutant on, so
+these mutants are never active, and what they declare is held by the application's tests of
+the FMUs' model descriptions, READMEs and references), ``road data`` (the shape of a
+built-in road), ``equivalent`` (explained by hand in ``tools/mutation-survivors.toml``: no
+input tells it apart), or ``logic``: a test is missing, unless the same file gives a reason
+it is left.
 
 ``--report`` (with ``--keep DIR``) prints the table again from a kept run, without running.
 """
@@ -73,7 +76,28 @@ def change_of(diff: str) -> str:
     return " / ".join(removed) + " => " + " / ".join(added)
 
 
-_PLACE = re.compile(r"\bself\._where\b|\bwhere\b|\bsystem\.where\(\)|f?\"[^\"]*\"")
+_PLACE = re.compile(r"\bself\._where\b|\bwhere\b|\bsystem\.where\(\)|(?<=\.variable\(qualified, )\"[^\"]*\"|"
+                    r"f\"\{(where|at)\}[^\"]*\"")
+_MESSAGE = re.compile(r"\braise\b|Error\(|\.append\(|\bwarn|\bprint\(|\"\"\"")
+
+
+def _in_a_message(diff: str) -> bool:
+    """Whether the first changed line is part of a message: a raise, an error, a warning or a problem appended,
+    on that line or the three before it (messages run over several lines), or a docstring."""
+    lines = [line for line in diff.splitlines() if not line.startswith(("---", "+++", "@@"))]
+    first = next((k for k, line in enumerate(lines) if line.startswith("-")), 0)
+    return any(_MESSAGE.search(line) for line in lines[max(0, first - 3):first + 1])
+
+
+def _in_a_replacement_field(removed: list[str], added: list[str]) -> bool:
+    """Whether a change inside a string is in an f-string's replacement field ``{...}``: code, not wording."""
+    for before, after in zip(removed, added):
+        start = next((k for k, (a, b) in enumerate(zip(before, after)) if a != b), min(len(before), len(after)))
+        end = len(before) - next((k for k, (a, b) in enumerate(zip(before[::-1], after[::-1])) if a != b),
+                                 min(len(before), len(after)))
+        if any(m.start() < max(end, start + 1) and start < m.end() for m in re.finditer(r"\{[^{}]*\}", before)):
+            return True
+    return False
 
 
 def _names_a_place(removed: str, added: str) -> bool:
@@ -98,13 +122,14 @@ def kind(mutant: str, diff: str, explanations: list[dict] = ()) -> tuple[str, st
         return "import time", "runs while the modules are imported: mutmut never switches it on"
     removed = [line[1:] for line in diff.splitlines() if line.startswith("-") and not line.startswith("---")]
     added = [line[1:] for line in diff.splitlines() if line.startswith("+") and not line.startswith("+++")]
-    blank = [_STRING.sub('""', line) for line in removed], [_STRING.sub('""', line) for line in added]
     text = "only the wording of a message or a description"
-    if blank[0] == blank[1]:
-        return "text", text
-    # a message replaced by None: raise InputError(None), problems.append(None)
-    if len(removed) == len(added) == 1 and re.search(r"\((None)\)", added[0]) and _STRING.search(removed[0]):
-        return "text", text
+    if _in_a_message(diff):
+        blank = [_STRING.sub('""', line) for line in removed], [_STRING.sub('""', line) for line in added]
+        if blank[0] == blank[1] and not _in_a_replacement_field(removed, added):
+            return "text", text
+        # a message replaced by None: raise InputError(None), problems.append(None)
+        if len(removed) == len(added) == 1 and re.search(r"\((None)\)", added[0]) and _STRING.search(removed[0]):
+            return "text", text
     if len(removed) == len(added) == 1 and _names_a_place(removed[0], added[0]):
         return "text", "only the place a message names (an argument for messages replaced by None)"
     change = change_of(diff)

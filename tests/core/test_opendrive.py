@@ -412,7 +412,7 @@ def test_optional_attributes_take_their_defaults_and_required_ones_are_named(tmp
     lanes = ('<laneSection s="0"><right><lane id="-1" type="driving"><width a="3.5"/></lane>'
              '<lane id="-2" type="driving"><width sOffset="10" a="3.0"/></lane>'
              '<lane id="-3" type="driving"><width a="2.0" b="0.01"/></lane></right></laneSection>')
-    path = xodr(tmp_path, straight_road(lanes))
+    path = xodr(tmp_path, straight_road(lanes).replace("<line/>", '<userData code="tool"/><line/>'))   # beside it
     assert load_track_xodr(path).path.points[:, 1] == pytest.approx(-1.75)
     assert load_track_xodr(path + "#lane=-2").path.points[:, 1] == pytest.approx(-3.5 - 1.5)
     x, y = load_track_xodr(path + "#lane=-3").path.points.T
