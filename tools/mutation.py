@@ -25,7 +25,10 @@ built-in road), ``equivalent`` (explained by hand in ``tools/mutation-survivors.
 input tells it apart), or ``logic``: a test is missing, unless the same file gives a reason
 it is left.
 
-``--report`` (with ``--keep DIR``) prints the table again from a kept run, without running.
+``--report`` (with ``--keep DIR``) prints the table again from a kept run, without running;
+``--again`` runs the survivors of a kept run again against the tests as they are now (the
+code under test must be the kept run's: it refuses otherwise), in minutes instead of the
+half hour of a whole group.
 """
 from __future__ import annotations
 
@@ -139,13 +142,42 @@ def kind(mutant: str, diff: str, explanations: list[dict] = ()) -> tuple[str, st
     return "logic", ""
 
 
-def run_group(name: str, workers: int, keep: Path | None, report_only: bool = False) -> dict:
+def run_group(name: str, workers: int, keep: Path | None, how: str = "run") -> dict:
+    """Mutate and test a group (``how``: "run"), only report a kept run ("report"), or run the survivors of a
+    kept run again against the tests as they are now ("again")."""
     only, tests = GROUPS[name]
     work = Path(keep) / name if keep else Path(tempfile.mkdtemp(prefix=f"mutation_{name}_"))
     mutmut = [sys.executable, "-m", "mutmut"]
-    if not report_only:
+    if how == "run":
         _run(work, only, tests, workers, mutmut)
+    elif how == "again":
+        _again(work, only, tests, workers, mutmut)
     return _collect(work, mutmut, keep)
+
+
+_CODE = ("truckassist/", "orchestrator/")   # what is mutated; everything else is the tests' and may change
+
+
+def _again(work: Path, only, tests, workers: int, mutmut: list[str]) -> None:
+    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    changed = [f for f in files if f.startswith(_CODE) and (not (work / f).is_file() or
+                                                          (work / f).read_bytes() != (ROOT / f).read_bytes())]
+    if changed:
+        raise SystemExit(f"{', '.join(changed)} changed since the run kept in {work}: run the group again in full")
+    for f in files:
+        if not f.startswith(_CODE):
+            for target in (work / f, work / "mutants" / f):
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(ROOT / f, target)
+    with open(work / "pyproject.toml", "a") as f:
+        f.write(config(only, tests))
+    (work / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)   # which tests run which code: anew
+    listing = subprocess.run([*mutmut, "results"], cwd=work, capture_output=True, text=True).stdout
+    alive = [line.strip().split(": ")[0] for line in listing.splitlines()
+             if line.strip().endswith((": survived", ": no tests"))]
+    if alive:
+        subprocess.run([*mutmut, "run", "--max-children", str(workers), *alive], cwd=work,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def _run(work: Path, only, tests, workers: int, mutmut: list[str]) -> None:
@@ -233,11 +265,14 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--keep", type=Path, help="keep the scratch folders here (to look at mutants again)")
     parser.add_argument("--report", action="store_true", help="with --keep: the table of the kept run, not a new run")
+    parser.add_argument("--again", action="store_true",
+                        help="with --keep: run the survivors of the kept run again against the tests as they are now")
     parser.add_argument("--markdown", type=Path, help="also write the report to this file (docs/mutation.md)")
     args = parser.parse_args(argv)
-    if args.report and not args.keep:
-        parser.error("--report needs --keep DIR")
-    results = [run_group(group, args.workers, args.keep, args.report) for group in args.groups]
+    if (args.report or args.again) and not args.keep:
+        parser.error("--report and --again need --keep DIR")
+    how = "report" if args.report else "again" if args.again else "run"
+    results = [run_group(group, args.workers, args.keep, how) for group in args.groups]
     text = report(results, load_explanations())
     print(text, end="")
     if args.markdown:
