@@ -81,15 +81,18 @@ def change_of(diff: str) -> str:
 
 _PLACE = re.compile(r"\bself\._where\b|\bwhere\b|\bsystem\.where\(\)|(?<=\.variable\(qualified, )\"[^\"]*\"|"
                     r"f\"\{(where|at)\}[^\"]*\"")
-_MESSAGE = re.compile(r"\braise\b|Error\(|\.append\(|\bwarn|\bprint\(|\"\"\"")
+_MESSAGE = re.compile(r"\braise\b|Error\(|problems\.append\(|notes\.append\(|\bwarn\w*\(|\bprint\(|\"\"\"")
 
 
 def _in_a_message(diff: str) -> bool:
     """Whether the first changed line is part of a message: a raise, an error, a warning or a problem appended,
-    on that line or the three before it (messages run over several lines), or a docstring."""
+    or a string that continues one begun on one of the three lines before it, or a docstring."""
     lines = [line for line in diff.splitlines() if not line.startswith(("---", "+++", "@@"))]
     first = next((k for k, line in enumerate(lines) if line.startswith("-")), 0)
-    return any(_MESSAGE.search(line) for line in lines[max(0, first - 3):first + 1])
+    if _MESSAGE.search(lines[first]):
+        return True
+    continued = re.match(r"\s*f?[\"']", lines[first][1:])
+    return bool(continued) and any(_MESSAGE.search(line) for line in lines[max(0, first - 3):first])
 
 
 def _in_a_replacement_field(removed: list[str], added: list[str]) -> bool:
@@ -105,8 +108,21 @@ def _in_a_replacement_field(removed: list[str], added: list[str]) -> bool:
 
 def _names_a_place(removed: str, added: str) -> bool:
     """Whether ``added`` is ``removed`` with the place for messages (``where``, or a string naming what is looked
-    up) replaced by None."""
-    return any(removed[:m.start()] + "None" + removed[m.end():] == added for m in _PLACE.finditer(removed))
+    up) replaced by None, or with only the wording of such a string changed."""
+    for m in _PLACE.finditer(removed):
+        before, after = removed[:m.start()], removed[m.end():]
+        if before + "None" + after == added:
+            return True
+        if m.group().endswith('"') and added.startswith(before) and added.endswith(after) and \
+                len(added) > len(before) + len(after) and added[len(before)] in "f\"":
+            return True
+    return False
+
+
+def _only_a_separator(removed: list[str], added: list[str]) -> bool:
+    """Whether the change is only in the separator string of a ``.join`` (the wording of a list in a message)."""
+    join = re.compile(r"""(['"])[^'"]*\1\.join\(""")
+    return len(removed) == len(added) == 1 and join.sub("J(", removed[0]) == join.sub("J(", added[0])
 
 
 def load_explanations(path: Path = EXPLANATIONS) -> list[dict]:
@@ -128,7 +144,7 @@ def kind(mutant: str, diff: str, explanations: list[dict] = ()) -> tuple[str, st
     text = "only the wording of a message or a description"
     if _in_a_message(diff):
         blank = [_STRING.sub('""', line) for line in removed], [_STRING.sub('""', line) for line in added]
-        if blank[0] == blank[1] and not _in_a_replacement_field(removed, added):
+        if blank[0] == blank[1] and (not _in_a_replacement_field(removed, added) or _only_a_separator(removed, added)):
             return "text", text
         # a message replaced by None: raise InputError(None), problems.append(None)
         if len(removed) == len(added) == 1 and re.search(r"\((None)\)", added[0]) and _STRING.search(removed[0]):

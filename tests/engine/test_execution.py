@@ -38,7 +38,15 @@ INT_COPY = CModel("IntCopy", [Var("i", "Integer", "input", start=0), Var("y", ca
                   outputs="V(y) = V(i);", dependencies={"y": ["i"]})
 TIMELESS = CModel("Timeless", [Var("y", causality="output")], outputs="V(y) = 1.0;", dependencies={},
                   stop_time=None)
-MODELS = (CLOCK, AFFINE, INTEGRATOR, NAN_LATER, NAN_AT_ONCE, HUGE, ENDING, COUNTER, INT_COPY, TIMELESS)
+# logs a warning at its first step
+CAREFUL = CModel("Careful", [Var("y", causality="output")], outputs="V(y) = 1.0;",
+                 step='if (t == 0.0) say(m, fmi2Warning, "a first step");', dependencies={"y": []})
+# a String output that depends on a Real input, and a String input that no output depends on
+SPEAKER = CModel("Speaker", [Var("u", causality="input", start=0.0), Var("word", "String", "output")],
+                 outputs='snprintf(V(word), 256, "%g", V(u));', dependencies={"word": ["u"]})
+LISTENER = CModel("Listener", [Var("heard", "String", "input", start=""), Var("count", causality="output")],
+                  outputs="V(count) = 2.0;", dependencies={"count": []})
+MODELS = (CAREFUL, SPEAKER, LISTENER, CLOCK, AFFINE, INTEGRATOR, NAN_LATER, NAN_AT_ONCE, HUGE, ENDING, COUNTER, INT_COPY, TIMELESS)
 
 
 @pytest.fixture(scope="module")
@@ -268,7 +276,9 @@ def test_the_times_of_the_configuration_go_over_the_defaults(folder, prepared):
 
 def test_a_binding_that_matches_nothing_is_a_warning_or_with_strict_an_error(folder, prepared):
     path = system(folder, component("A", "Affine", bindings=values(("nothing", "Real", 1, ""))))
-    assert any("nothing" in text for _, text in prepared(path).warnings())
+    warnings_of_the_engine = prepared(path).warnings()
+    assert len(warnings_of_the_engine) == 1 and warnings_of_the_engine[0][0] == ""   # who: the engine
+    assert "'nothing'" in warnings_of_the_engine[0][1]
     with pytest.raises(OrchestratorError, match="nothing"):
         prepared(path, strict=True)
 
@@ -295,3 +305,23 @@ def test_a_converging_loop_reaches_its_fixed_point_within_the_tolerance_asked_fo
     prepared(loop(folder, 0.5, 0.5), step=0.5, loop_tolerance=1e-12).run([tight])
     assert tight.result["A.y"][0] == pytest.approx(4.0 / 3.0, abs=1e-11)
     assert 1e-5 < abs(loose.result["A.y"][0] - 4.0 / 3.0) < 1e-1
+
+
+def test_the_warnings_an_fmu_logs_are_told_with_its_name_after_the_engines(folder, prepared):
+    path = system(folder, component("C", "Careful") + component("A", "Affine", bindings=values(("nothing", "Real", 1, ""))))
+    execution = prepared(path, step=0.5)
+    execution.run([Recorder()])
+    who = [w for w, _ in execution.warnings()]
+    assert who == ["", "C"] and execution.warnings()[1][1] == "a first step"
+
+
+def test_a_string_connection_feeds_at_once_whatever_the_fmu_declares(folder, prepared):
+    # Speaker.word depends on Speaker.u at once; Listener declares that nothing depends on its String input,
+    # and a String input is taken to feed at once all the same: a loop of the two
+    path = system(folder, component("Speaker", "Speaker") + component("Listener", "Listener"),
+                  connection("Speaker.word", "Listener.heard") + connection("Listener.count", "Speaker.u"))
+    execution = prepared(path, step=0.5)
+    assert execution.cycles == [["Speaker", "Listener"]]
+    recorder = Recorder(["Speaker.word", "Listener.count"])
+    execution.run([recorder])
+    assert list(recorder.result["Speaker.word"]) == ["2", "2", "2"]
