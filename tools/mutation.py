@@ -33,6 +33,7 @@ half hour of a whole group.
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import json
 import re
 import shutil
@@ -171,17 +172,14 @@ def run_group(name: str, workers: int, keep: Path | None, how: str = "run") -> d
     return _collect(work, mutmut, keep)
 
 
-_CODE = ("truckassist/", "orchestrator/")   # what is mutated; everything else is the tests' and may change
-
-
 def _again(work: Path, only, tests, workers: int, mutmut: list[str]) -> None:
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
-    changed = [f for f in files if f.startswith(_CODE) and (not (work / f).is_file() or
-                                                          (work / f).read_bytes() != (ROOT / f).read_bytes())]
+    mutated = [f for f in files if any(fnmatch.fnmatch(f, pattern) for pattern in only)]
+    changed = [f for f in mutated if not (work / f).is_file() or (work / f).read_bytes() != (ROOT / f).read_bytes()]
     if changed:
         raise SystemExit(f"{', '.join(changed)} changed since the run kept in {work}: run the group again in full")
     for f in files:
-        if not f.startswith(_CODE):
+        if f not in mutated:
             for target in (work / f, work / "mutants" / f):
                 target.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy2(ROOT / f, target)
