@@ -7,6 +7,8 @@ from truckassist.controller import (AssistController, ControllerInputs, Controll
                                     shared_control)
 from truckassist.vehicle import jacobian
 
+from roads import hairpin_csv
+
 
 def test_desired_speed_eq3():
     assert desired_speed(22.0, 0.5, 60.0, 0.0, 0.0) == 22.0
@@ -157,12 +159,7 @@ def test_every_output_against_hand_values_on_a_circle(tmp_path):
 def test_the_closest_point_follows_the_road_where_another_part_of_it_is_nearer(tmp_path):
     # out along y = 0 for 300 m, a half turn of 4 m radius, back along y = 8: a truck on the way back that has
     # drifted 4.5 m toward the first leg is nearer to it (3.5 m), but still on the leg it drives
-    out_leg = np.column_stack([np.arange(0.0, 300.0, 0.5), np.zeros(600)])
-    turn = np.linspace(-np.pi / 2, np.pi / 2, 30)[1:-1]
-    bend = np.column_stack([300.0 + 4.0 * np.cos(turn), 4.0 + 4.0 * np.sin(turn)])
-    back = np.column_stack([np.arange(300.0, 0.0, -0.5), np.full(600, 8.0)])
-    track = tmp_path / "hairpin.csv"
-    np.savetxt(track, np.vstack([out_leg, bend, back]), delimiter=",")
+    track = hairpin_csv(tmp_path, radius=4.0, spacing=0.5, bend_points=30)
     ctrl = AssistController(ControllerParameters(track=str(track)))
     state = ctrl.initial_state()
     length_to_back = 300.0 + np.pi * 4.0

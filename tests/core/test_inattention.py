@@ -10,6 +10,7 @@ from truckassist.tracks import BUILTIN_TRACKS
 from truckassist.vehicle import point_ahead
 
 from fine_eq5 import road_areas
+from roads import hairpin_csv
 
 
 def raster_area(polygon, eye, direction, half_angle, radius, n=1200):
@@ -269,12 +270,7 @@ def test_the_speeds_of_the_limits_are_checked_and_a_monitor_starts_attentive():
 def test_the_eye_keeps_to_its_branch_where_the_road_passes_near_itself(tmp_path):
     # a hairpin: out along y = 0, a half circle of radius 3 m, back along y = 6; the eye drifts from the
     # outward lane towards the return one: the visible road stays the outward one
-    out = np.column_stack([np.arange(0.0, 300.0, 1.0), np.zeros(300)])
-    phi = np.linspace(-math.pi / 2, math.pi / 2, 12)[1:-1]
-    bend = np.column_stack([300.0 + 3.0 * np.cos(phi), 3.0 + 3.0 * np.sin(phi)])
-    back = np.column_stack([np.arange(300.0, 0.0, -1.0), np.full(300, 6.0)])
-    track = tmp_path / "hairpin.csv"
-    np.savetxt(track, np.vstack([out, bend, back]), delimiter=",", header="x,y", comments="")
+    track = hairpin_csv(tmp_path, radius=3.0)
     monitor = InattentionMonitor(InattentionParameters(track=str(track), lane_width=3.0, visibility=60.0))
     state, offset = monitor.initial_state(), monitor.params.eye_offset
     for k, lateral in enumerate(np.linspace(0.0, 3.4, 30)):   # 3.4 m: nearer the return lane than its own
