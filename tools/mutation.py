@@ -179,19 +179,19 @@ def _again(work: Path, only, tests, workers: int, mutmut: list[str]) -> None:
     if changed:
         raise SystemExit(f"{', '.join(changed)} changed since the run kept in {work}: run the group again in full")
     for f in files:
-        if f not in mutated:
+        if f not in mutated and f != "pyproject.toml":   # the kept one holds the group's [tool.mutmut]
             for target in (work / f, work / "mutants" / f):
                 target.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy2(ROOT / f, target)
-    with open(work / "pyproject.toml", "a") as f:
-        f.write(config(only, tests))
     (work / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)   # which tests run which code: anew
     listing = subprocess.run([*mutmut, "results"], cwd=work, capture_output=True, text=True).stdout
     alive = [line.strip().split(": ")[0] for line in listing.splitlines()
              if line.strip().endswith((": survived", ": no tests"))]
     if alive:
-        subprocess.run([*mutmut, "run", "--max-children", str(workers), *alive], cwd=work,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        done = subprocess.run([*mutmut, "run", "--max-children", str(workers), *alive], cwd=work,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        if done.returncode != 0:
+            raise SystemExit(f"mutmut run failed in {work}:\n{done.stderr[-2000:]}")
 
 
 def _run(work: Path, only, tests, workers: int, mutmut: list[str]) -> None:
@@ -250,8 +250,8 @@ KINDS = ("text", "import time", "road data", "equivalent", "logic")
 
 def report(results: list[dict], explanations: list[dict]) -> str:
     """The table per module and every survivor with its kind and why it stays, as Markdown."""
-    lines = ["| module | mutants | killed | alive | of which " + " / ".join(KINDS) + " | logic share |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| module | mutants | killed | alive | of which " + " / ".join(KINDS) + " | logic share | not run |",
+             "|---|---|---|---|---|---|---|"]
     survivors = []
     for result in results:
         kinds: dict[str, Counter] = {}
@@ -263,8 +263,10 @@ def report(results: list[dict], explanations: list[dict]) -> str:
             total = sum(c.values())
             k = kinds.get(module, Counter())
             lines.append(f"| {module} | {total} | {c['killed'] + c['timeout']} | {c['survived'] + c['no tests']} | "
-                         f"{' / '.join(str(k[name]) for name in KINDS)} | {100.0 * k['logic'] / max(total, 1):.1f} % |")
-    lines += ["", f"{len(survivors)} mutants alive (\"no tests\": no test of the group runs the code).", ""]
+                         f"{' / '.join(str(k[name]) for name in KINDS)} | {100.0 * k['logic'] / max(total, 1):.1f} % | "
+                         f"{c['not checked']} |")
+    lines += ["", f"{len(survivors)} mutants alive (\"no tests\": no test of the group runs the code; *not run*: "
+              f"the run was stopped before it came to them).", ""]
     for module, mutant, outcome, diff, what, why in survivors:
         number = mutant.rsplit("_", 1)[-1]
         change = change_of(diff).replace("|", "\\|")
