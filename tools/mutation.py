@@ -128,7 +128,8 @@ def _only_a_separator(removed: list[str], added: list[str]) -> bool:
 
 def load_explanations(path: Path = EXPLANATIONS) -> list[dict]:
     """The survivors explained by hand: ``function`` (``*``: any), ``change`` (a regular expression searched
-    in :func:`change_of`), ``why``, and ``kind`` when not ``equivalent``."""
+    in :func:`change_of`; ``A => B`` where the lines removed hold A and those added hold B), ``why``, and
+    ``kind`` when not ``equivalent``."""
     with open(path, "rb") as f:
         return tomllib.load(f)["survivor"]
 
@@ -153,8 +154,8 @@ def kind(mutant: str, diff: str, explanations: list[dict] = ()) -> tuple[str, st
     if len(removed) == len(added) == 1 and _names_a_place(removed[0], added[0]):
         return "text", "only the place a message names (an argument for messages replaced by None)"
     change = change_of(diff)
-    for e in explanations:
-        if e["function"] in (function, "*") and re.search(e["change"], change):
+    for e in explanations:   # "A => B": the lines removed hold A, those added hold B
+        if e["function"] in (function, "*") and re.search(e["change"].replace(" => ", ".* => .*"), change):
             return e.get("kind", "equivalent"), e["why"]
     return "logic", ""
 
