@@ -129,3 +129,6 @@ def test_the_point_ahead_of_the_rear_axle_lies_along_the_heading():
 
     assert point_ahead(1.0, 2.0, math.pi / 3, 4.0) == pytest.approx((1.0 + 2.0, 2.0 + 4.0 * math.sqrt(3.0) / 2))
     assert point_ahead(-3.0, 0.5, -2.5, 1.5) == pytest.approx((-3.0 + 1.5 * math.cos(-2.5), 0.5 + 1.5 * math.sin(-2.5)))
+    x, y = point_ahead(np.array([1.0, -3.0]), np.array([2.0, 0.5]), np.array([math.pi / 3, -2.5]), 4.0)   # arrays
+    assert list(x) == pytest.approx([3.0, -3.0 + 4.0 * math.cos(-2.5)]) and \
+        list(y) == pytest.approx([2.0 + 2.0 * math.sqrt(3.0), 0.5 + 4.0 * math.sin(-2.5)])
