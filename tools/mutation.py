@@ -303,8 +303,8 @@ Written by `python tools/mutation.py core engine sweep --markdown docs/mutation.
 tool's docstring for the groups and kinds). Kinds: **text** changes only the wording of a message;
 **import time** is code that runs while the modules are imported, which mutmut never switches on;
 **road data** is the shape of a built-in road; **equivalent** is explained by hand in
-`tools/mutation-survivors.toml` (no input tells it apart, or why it is left); **logic** is what is
-left: a test is missing.
+`tools/mutation-survivors.toml` (no input tells it apart); **logic** is what is left: a test is
+missing, unless the same file gives the reason it is left (shown after the kind).
 
 """
 
