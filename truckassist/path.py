@@ -276,16 +276,14 @@ class Corridor:
         fine_centre[0::2], fine_centre[1::2] = centre, half_way
         fine_heading = np.interp(np.arange(len(fine_centre)) / 2.0, np.arange(len(heading)), heading)
         fine_normal = 1j * half_width * np.exp(1j * fine_heading)
-        knots = _knots([fine_centre + fine_normal, fine_centre - fine_normal], deviation)[1:-1]
-        arcs = path.s
-        s, xy, h = arcs[knots], points[knots], heading[knots]
-        if path.closed:  # two turns, for corridors across the closing point
-            s, xy, h = (np.concatenate([s, [path.length], s + path.length]), np.vstack([xy, points[:1], xy]),
-                        np.concatenate([h, [heading[0]], h]))
-        centre, normal = xy[:, 0] + 1j * xy[:, 1], 1j * half_width * np.exp(1j * h)
+        left, right = fine_centre + fine_normal, fine_centre - fine_normal
+        knots = _knots([left, right], deviation)[1:-1]
+        s, at = path.s[knots], 2 * knots          # the knots' arc lengths, and where they are in the edges
+        if path.closed:  # two turns, for corridors across the closing point (the first point again)
+            s, at = np.concatenate([s, [path.length], s + path.length]), np.concatenate([at, [0], at])
         self._knots = s.tolist()
-        self._left = centre + normal
-        self._right = (centre - normal)[::-1]
+        self._left = left[at]
+        self._right = right[at][::-1]
 
     def ring(self, s_start: float, length: float, apex: complex | None = None) -> np.ndarray:
         """The corridor from ``s_start`` over ``length`` metres of path (at most to the end of an open
