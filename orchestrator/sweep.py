@@ -117,6 +117,8 @@ class SweepStore:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._lock = open(self.path.with_name(self.path.name + ".lock"), "a+")
+        except FileExistsError as e:   # a file where a folder of the path should be
+            raise OrchestratorError(f"{self.path}: cannot be opened ({e.filename} is not a folder)") from None
         except OSError as e:
             raise OrchestratorError(f"{self.path}: cannot be opened ({e.strerror})") from None
         try:
@@ -262,7 +264,8 @@ def run_one(spec: SweepSpec, run_id: str, values: dict[str, str]) -> tuple[str, 
             module, _, function = spec.metrics.partition(":")
             metrics_function = getattr(importlib.import_module(module), function)
         execution = _execution(spec)
-        recorder = Recorder(None)
+        outputs = execution.output_variables()   # what a metrics function is given, and the statistics' variables
+        recorder = Recorder(outputs + [name for name in spec.stats if name not in outputs])
         execution.run([recorder], values=values, keep=True)
         metrics = statistics(recorder.result, spec.stats)
         if metrics_function is not None:

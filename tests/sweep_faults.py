@@ -1,9 +1,13 @@
-"""Metrics functions for sweep tests that make the worker running them die, as a killed or out-of-memory
-worker would (imported by the workers, so they live in a module on the tests' path)."""
+"""Metrics functions for sweep tests: one that counts, and two that make the worker running them die, as a
+killed or out-of-memory worker would (imported by the workers, so they live in a module on the tests' path)."""
 import os
 from pathlib import Path
 
 MARKER = "SWEEP_FAULT_MARKER"
+
+
+def samples(result):
+    return {"samples": float(len(result))}
 
 
 def die_once(result):
@@ -12,7 +16,7 @@ def die_once(result):
     if not marker.exists():
         marker.write_text("died once")
         os._exit(9)
-    return {"samples": float(len(result))}
+    return samples(result)
 
 
 def always_die(result):

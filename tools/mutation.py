@@ -6,8 +6,9 @@ Groups (each module mutated against the tests of its own layer):
 
 - ``core``:   ``truckassist/*`` against ``tests/core``;
 - ``engine``: ``orchestrator/algorithm.py``, ``execution.py`` against ``tests/engine``;
-- ``sweep``: ``orchestrator/sweep.py`` against the sweeps of ``tests/app/test_sweep.py`` (its
-  tests run the project's systems; the engine's tests do not sweep).
+- ``sweep``: ``orchestrator/sweep.py`` against ``tests/engine/test_sweep_store_and_workers.py`` (a
+  native FMU whose statistics are worked out by hand; the worker's side also runs in the
+  test's own process, since mutmut sees which tests reach a function in that process only).
 
 The tracked files are copied into a scratch folder with a ``[tool.mutmut]`` section for the
 group (mutmut reads its configuration from the folder it runs in), mutmut runs there, and
@@ -49,7 +50,7 @@ EXPLANATIONS = ROOT / "tools" / "mutation-survivors.toml"
 GROUPS = {
     "core": (["truckassist/*"], ["tests/core"]),
     "engine": (["orchestrator/algorithm.py", "orchestrator/execution.py"], ["tests/engine"]),
-    "sweep": (["orchestrator/sweep.py"], ["tests/app/test_sweep.py"]),
+    "sweep": (["orchestrator/sweep.py"], ["tests/engine/test_sweep_store_and_workers.py"]),
 }
 
 
@@ -58,7 +59,10 @@ def config(only: list[str], tests: list[str]) -> str:
         return "[" + ", ".join(f'"{i}"' for i in items) + "]"
     return ("\n[tool.mutmut]\nsource_paths = [\"truckassist\", \"orchestrator\"]\n"
             f"only_mutate = {listed(only)}\npytest_add_cli_args_test_selection = {listed(tests)}\n"
-            "pytest_add_cli_args = [\"-p\", \"no:cacheprovider\", \"-q\", \"-x\"]\nalso_copy = [\"tools\", \"fmus\"]\n")
+            "pytest_add_cli_args = [\"-p\", \"no:cacheprovider\", \"-q\", \"-x\"]\nalso_copy = [\"tools\", \"fmus\"]\n"
+            # a mutant that loops for ever (a walk without its step) is ended after 5 x the tests' time,
+            # not mutmut's default 30 x (hours, over a group)
+            "timeout_multiplier = 5.0\n")
 
 
 _STRING = re.compile(r"""[rbuf]*("[^"\\]*(?:\\.[^"\\]*)*"|'[^'\\]*(?:\\.[^'\\]*)*')""")

@@ -1,4 +1,6 @@
-"""Sweeps: the runs of a spec, the resumable store, local processes and a Dask cluster, reuse by reset."""
+"""Sweeps of the project's systems: identities that follow the parameter files, the KPIs as metrics, a killed
+sweep command resumed, a Dask cluster, reuse by reset. How a sweep works on any FMU is tested in
+tests/engine/test_sweep_store_and_workers.py."""
 import math
 import os
 import shutil
@@ -13,14 +15,12 @@ import numpy as np
 import pytest
 
 from truckapp.systems import SSP_MODELS
-from orchestrator import OrchestratorError
 from orchestrator.execution import Execution, RunConfig
 from orchestrator.observer import Recorder
 from orchestrator.ssp import read_system
 from orchestrator.cli import parse_grid
 from orchestrator.execution import simulate
-from orchestrator.sweep import MAX_ATTEMPTS, SweepSpec, SweepStore, run_sweep, runs_of
-from sweep_faults import MARKER
+from orchestrator.sweep import SweepSpec, SweepStore, run_sweep, runs_of
 
 ROOT = Path(__file__).resolve().parents[2]
 DAY = str(SSP_MODELS / "day_assisted.ssd")
@@ -32,24 +32,6 @@ def spec(**kw):
                 metrics="truckapp.kpi:kpi_metrics", stats=("TruckKinematics.u",))
     base.update(kw)
     return SweepSpec(**base)
-
-
-def test_runs_are_the_grid_times_the_seeds_with_stable_ids():
-    runs = runs_of(spec(grid=parse_grid(["A.x=1,2,3", "B.y=a,b"]), seeds=4), "digest")
-    assert len(runs) == 24 and len({r.id for r in runs}) == 24
-    assert runs == runs_of(spec(grid=parse_grid(["A.x=1,2,3", "B.y=a,b"]), seeds=4), "digest")
-    assert {r.values["Driver.seed"] for r in runs} == {"1", "2", "3", "4"}
-    assert runs_of(spec(seeds=0, grid=()), "digest")[0].values == {}
-
-
-@pytest.mark.parametrize("change", [
-    dict(stop_time=2.0), dict(step=0.01), dict(algorithm="gauss-seidel"), dict(stats=("TruckKinematics.x",)),
-    dict(metrics=None), dict(strict=True), dict(fixed=(("Driver.preferred_speed", "20"),)),
-])
-def test_a_run_is_identified_by_everything_that_determines_it(change):
-    ids = {r.id for r in runs_of(spec(), "digest")}
-    assert not ids & {r.id for r in runs_of(spec(**change), "digest")}
-    assert not ids & {r.id for r in runs_of(spec(), "another system digest")}
 
 
 @pytest.mark.fmu
@@ -70,12 +52,6 @@ def test_an_edited_parameter_file_or_another_system_of_the_same_name_is_a_new_ru
     assert '<ssv:Real value="24.0" unit="m/s"/>' in text
     ssv.write_text(text.replace('<ssv:Real value="24.0" unit="m/s"/>', '<ssv:Real value="23.0" unit="m/s"/>'))
     assert ids(copy / "day_assisted.ssd").isdisjoint(copied)   # an edited parameter file
-
-
-@pytest.mark.parametrize("item", ["A.b", "A.b=", "=1,2", "A.b=1,,2"])
-def test_bad_grid(item):
-    with pytest.raises(OrchestratorError, match="expected NAME=v1,v2"):
-        parse_grid([item])
 
 
 @pytest.mark.fmu
@@ -187,36 +163,6 @@ def test_reset_run_equals_a_fresh_run_bit_for_bit(built_fmus):
         np.testing.assert_array_equal(results[2][name], recorder.result[name], err_msg=name)
     assert not np.array_equal(results[1]["Driver.head_yaw"], results[0]["Driver.head_yaw"])
 
-
-
-@pytest.mark.fmu
-def test_a_lost_worker_costs_only_its_run_which_is_tried_again(built_fmus, tmp_path, monkeypatch):
-    monkeypatch.setenv(MARKER, str(tmp_path / "died"))
-    store = SweepStore(tmp_path / "s.sqlite")
-    summary = run_sweep(spec(grid=(), seeds=4, metrics="sweep_faults:die_once"), store, workers=2, progress=False)
-    assert (summary.ok, summary.lost, summary.failed) == (4, 0, 0)
-    assert sorted(r["attempts"] for r in store.rows(summary.order)) == [1, 1, 1, 2]   # one run, once more
-    store.close()
-
-
-@pytest.mark.fmu
-def test_a_run_whose_worker_always_dies_is_lost_and_tried_again_on_resume(built_fmus, tmp_path):
-    store = SweepStore(tmp_path / "s.sqlite")
-    dying = spec(grid=(), seeds=1, metrics="sweep_faults:always_die")
-    summary = run_sweep(dying, store, workers=1, progress=False)
-    assert (summary.ok, summary.lost, summary.complete) == (0, 1, False)
-    row = store.rows(summary.order)[0]
-    assert row["status"] == "lost" and row["attempts"] == MAX_ATTEMPTS and "worker lost 3 times" in row["error"]
-    assert store.finished() == set()   # a resume runs it again
-    store.close()
-
-
-def test_a_second_sweep_on_the_same_store_is_refused(tmp_path):
-    first = SweepStore(tmp_path / "s.sqlite")
-    with pytest.raises(OrchestratorError, match=r"s.sqlite is in use by another sweep \(pid \d+"):
-        SweepStore(tmp_path / "s.sqlite")
-    first.close()
-    SweepStore(tmp_path / "s.sqlite").close()   # free again
 
 
 @pytest.mark.fmu

@@ -1,0 +1,351 @@
+"""Sweeps on a small native FMU: the runs of a spec, the store, one worker's runs in this process, local
+worker processes (lost ones too) and a Dask cluster.
+
+The FMU is a ramp, ``y = seed + gain * t``, recorded at t = 0, 0.25, ..., 1 s, so that every
+statistic of a run is worked out here by hand; ``gain < 0`` makes its first step fail.
+The worker's side (:func:`~orchestrator.sweep.run_one`, its executions, its loop) is also
+run in this process: what runs only in child processes is invisible to coverage tools.
+"""
+import math
+import multiprocessing
+import os
+import signal
+import sqlite3
+
+import numpy as np
+import pytest
+
+from cfmu import CModel, Var, build
+from orchestrator import OrchestratorError, sweep
+from orchestrator.cli import parse_grid
+from orchestrator.sweep import MAX_ATTEMPTS, SweepSpec, SweepStore, run_one, run_sweep, runs_of, statistics
+from ssd_text import component, ssd
+from sweep_faults import MARKER
+
+RAMP = CModel("Ramp", [Var("gain", causality="parameter", start=1.0), Var("seed", "Integer", "parameter", start=0),
+                       Var("y", causality="output"), Var("twice", causality="local")],
+              outputs="V(y) = V(seed) + V(gain) * t; V(twice) = 2.0 * V(y);",
+              step="if (V(gain) < 0.0) return fmi2Error;", dependencies={"y": []})
+TIMES = (0.0, 0.25, 0.5, 0.75, 1.0)
+
+
+def ramp(seed, gain):
+    return [seed + gain * t for t in TIMES]
+
+
+def rms(values):
+    return math.sqrt(sum(v * v for v in values) / len(values))
+
+
+@pytest.fixture(scope="module")
+def system_file(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("ramp")
+    build(RAMP, folder)
+    return str(ssd(folder, f'<ssd:System name="Root"><ssd:Elements>{component("C", "Ramp")}</ssd:Elements>'
+                           f'</ssd:System>', name="ramp"))
+
+
+@pytest.fixture
+def spec(system_file):
+    def make(**kw):
+        base = dict(ssp=system_file, grid=parse_grid(["C.gain=2,3"]), seeds=2, seed_variable="C.seed", stop_time=1.0,
+                    step=0.25, stats=("C.y",))
+        return SweepSpec(**{**base, **kw})
+    return make
+
+
+@pytest.fixture
+def worker():
+    """This process as a sweep's worker: its executions closed after the test."""
+    yield sweep
+    sweep._close_all()
+    assert sweep._executions == {}
+
+
+def test_runs_are_the_grid_times_the_seeds_with_stable_ids(spec):
+    runs = runs_of(spec(grid=parse_grid(["A.x=1,2,3", "B.y=a,b"]), seeds=4), "digest")
+    assert len(runs) == 24 and len({r.id for r in runs}) == 24
+    assert runs == runs_of(spec(grid=parse_grid(["A.x=1,2,3", "B.y=a,b"]), seeds=4), "digest")
+    assert [r.values for r in runs[:5]] == [{"A.x": "1", "B.y": "a", "C.seed": s} for s in "1234"] + \
+        [{"A.x": "1", "B.y": "b", "C.seed": "1"}]
+    assert runs_of(spec(seeds=0, grid=()), "digest")[0].values == {}
+    fixed = runs_of(spec(seeds=0, grid=parse_grid(["C.gain=5"]), fixed=(("C.gain", "1"), ("C.seed", "7"))), "d")
+    assert [r.values for r in fixed] == [{"C.gain": "5", "C.seed": "7"}]   # a grid's value wins over a fixed one
+
+
+@pytest.mark.parametrize("change", [
+    dict(stop_time=2.0), dict(step=0.01), dict(algorithm="gauss-seidel"), dict(stats=("C.twice",)),
+    dict(metrics="sweep_faults:samples"), dict(strict=True), dict(fixed=(("C.other", "20"),)),
+])
+def test_a_run_is_identified_by_everything_that_determines_it(spec, change):
+    ids = {r.id for r in runs_of(spec(), "digest")}
+    assert not ids & {r.id for r in runs_of(spec(**change), "digest")}
+    assert not ids & {r.id for r in runs_of(spec(), "another system digest")}
+
+
+@pytest.mark.parametrize("item", ["A.b", "A.b=", "=1,2", "A.b=1,,2"])
+def test_bad_grid(item):
+    with pytest.raises(OrchestratorError, match="expected NAME=v1,v2"):
+        parse_grid([item])
+
+
+def test_statistics_are_min_max_mean_and_rms_of_each_column():
+    result = np.array([(3, 1.0), (-4, 2.0)], dtype=[("a", np.int32), ("b", float)])
+    stats = statistics(result, ["a", "b"])
+    assert stats == {"a.min": -4.0, "a.max": 3.0, "a.mean": -0.5, "a.rms": math.sqrt(12.5),
+                     "b.min": 1.0, "b.max": 2.0, "b.mean": 1.5, "b.rms": math.sqrt(2.5)}
+    assert all(type(v) is float for v in stats.values())
+    assert statistics(result, []) == {}
+
+
+def test_a_run_in_this_process_reports_its_statistics_and_metrics(spec, worker):
+    run_id, status, error, metrics, wall = run_one(spec(metrics="sweep_faults:samples"), "r1",
+                                                   {"C.gain": "2", "C.seed": "1"})
+    assert (run_id, status, error) == ("r1", "ok", None) and wall > 0
+    y = ramp(1, 2)
+    assert metrics == {"C.y.min": 1.0, "C.y.max": 3.0, "C.y.mean": 2.0, "C.y.rms": pytest.approx(rms(y), rel=1e-15),
+                       "samples": 5.0}
+    assert metrics["C.y.rms"] == pytest.approx(math.sqrt(4.5), rel=1e-15)
+
+
+def test_statistics_of_a_variable_that_is_not_an_output(spec, worker):
+    _, status, error, metrics, _ = run_one(spec(stats=("C.twice", "C.y")), "r", {"C.gain": "2", "C.seed": "1"})
+    assert (status, error) == ("ok", None)
+    assert (metrics["C.twice.min"], metrics["C.twice.max"], metrics["C.y.max"]) == (2.0, 6.0, 3.0)
+
+
+def test_a_worker_keeps_one_execution_per_system_and_run_configuration(spec, worker):
+    first = spec()
+    run_one(first, "a", {"C.gain": "2", "C.seed": "1"})
+    kept = dict(worker._executions)
+    assert list(kept) == [(first.ssp, 1.0, 0.25, "jacobi", False)]
+    # the kept execution serves the next run, with its own values, from the start again
+    _, status, _, metrics, _ = run_one(spec(grid=()), "b", {"C.gain": "3", "C.seed": "2"})
+    assert status == "ok" and worker._executions == kept
+    assert (metrics["C.y.min"], metrics["C.y.max"]) == (2.0, 5.0)
+    run_one(spec(stop_time=0.5), "c", {"C.gain": "2", "C.seed": "1"})
+    assert len(worker._executions) == 2
+    executions = [execution for _, execution in worker._executions.values()]
+    worker._close_all()
+    assert worker._executions == {} and all(not e.instances for e in executions)
+
+
+@pytest.mark.parametrize("values, metrics, error", [
+    ({"C.gain": "-1", "C.seed": "1"}, None, r"^C: fmi2DoStep returned error at t = 0 s \(no message\)$"),
+    ({"C.seed": "x"}, None, r"^value C.seed = x: 'x' is not a valid Integer$"),
+    ({"C.gain": "2"}, "no_such_module:f", r"^ModuleNotFoundError: No module named 'no_such_module'$"),
+    ({"C.gain": "2"}, "sweep_faults:no_such_function", r"^AttributeError: .*no_such_function"),
+])
+def test_a_failed_run_is_a_result_and_the_worker_starts_the_next_afresh(spec, worker, values, metrics, error):
+    import re
+
+    run_one(spec(), "before", {"C.gain": "1"})
+    run_id, status, message, reported, _ = run_one(spec(metrics=metrics), "bad", values)
+    assert (run_id, status, reported) == ("bad", "failed", {})
+    assert re.search(error, message), message
+    if metrics is None:
+        assert worker._executions == {}     # dropped: the next run instantiates again
+    _, status, _, reported, _ = run_one(spec(), "after", {"C.gain": "2", "C.seed": "1"})
+    assert status == "ok" and reported["C.y.max"] == 3.0
+
+
+def test_the_worker_loop_runs_what_it_is_sent_in_order_until_none(spec, worker):
+    parent, child = multiprocessing.Pipe()
+    for task in [("a", {"C.gain": "2", "C.seed": "1"}), ("b", {"C.gain": "-1"}), ("c", {"C.gain": "3", "C.seed": "0"})]:
+        parent.send(task)
+    parent.send(None)
+    parent.send(("never", {}))
+    interrupt = signal.getsignal(signal.SIGINT)
+    try:
+        sweep._worker_main(child, spec())
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN   # the sweep decides when its workers stop
+    finally:
+        signal.signal(signal.SIGINT, interrupt)
+    outcomes = [parent.recv() for _ in range(3)]
+    assert [(o[0], o[1]) for o in outcomes] == [("a", "ok"), ("b", "failed"), ("c", "ok")]
+    assert outcomes[2][3]["C.y.max"] == 3.0
+    assert not parent.poll(0.2)         # nothing after the third
+    assert worker._executions == {}     # closed when told to stop
+
+
+def test_the_store_keeps_runs_their_attempts_and_order(tmp_path):
+    store = SweepStore(tmp_path / "sub" / "s.sqlite")
+    for run_id, status, attempts in [("b", "ok", 1), ("a", "lost", 3), ("c", "failed", 2)]:
+        store.add(run_id, "sys.ssd", "0123456789abcdef0123", {"stop_time": 1.0, "step": 0.5, "algorithm": "jacobi",
+                                                               "stats": []},
+                  {"C.gain": "2"}, status, None if status == "ok" else "why", {"m": 1.5} if status == "ok" else {},
+                  0.25, attempts)
+    assert store.finished() == {"b", "c"}          # a lost run is tried again
+    assert [store.attempts(i) for i in ("a", "b", "c", "unknown")] == [3, 1, 2, 0]
+    assert [r["id"] for r in store.rows()] == ["b", "a", "c"]   # as they finished
+    assert [r["id"] for r in store.rows(["c", "x", "b"])] == ["c", "b"]
+    assert store.rows(["b"]) == [{"id": "b", "system": "sys.ssd", "system_digest": "0123456789abcdef",
+                                  "stop_time": 1.0, "step": 0.5, "algorithm": "jacobi", "C.gain": "2", "status": "ok",
+                                  "error": "", "attempts": 1, "m": 1.5, "wall_s": 0.25}]
+    store.add("a", "sys.ssd", "d", {}, {}, "ok", None, {}, 0.1, 4)   # a run again replaces its row
+    assert store.attempts("a") == 4 and store.finished() == {"a", "b", "c"}
+    csv = store.export_csv(tmp_path / "s.csv", ["c", "b"]).read_text().splitlines()
+    assert csv == ["id,system,system_digest,stop_time,step,algorithm,C.gain,status,error,attempts,wall_s,m",
+                   "c,sys.ssd,0123456789abcdef,1.0,0.5,jacobi,2,failed,why,2,0.25,",
+                   "b,sys.ssd,0123456789abcdef,1.0,0.5,jacobi,2,ok,,1,0.25,1.5"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.csv", "sub"]   # nothing written aside is left
+    store.close()
+    store.close()   # twice is harmless
+    reopened = SweepStore(tmp_path / "sub" / "s.sqlite")
+    assert reopened.finished() == {"a", "b", "c"}
+    reopened.close()
+
+
+def test_a_store_of_before_runs_had_identities_is_kept_aside(tmp_path):
+    path = tmp_path / "old.sqlite"
+    db = sqlite3.connect(str(path))
+    db.execute("CREATE TABLE runs (id TEXT PRIMARY KEY, status TEXT)")
+    db.execute("INSERT INTO runs VALUES ('x', 'ok')")
+    db.commit()
+    db.close()
+    store = SweepStore(path)
+    assert store.finished() == set()
+    assert store.db.execute("SELECT * FROM runs_without_identity").fetchall() == [("x", "ok")]
+    store.close()
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda tmp: tmp / "text.sqlite", r"text.sqlite: not a sweep store"),
+    (lambda tmp: "/dev/null/s.sqlite", r"^/dev/null/s.sqlite: cannot be opened \(/dev/null is not a folder\)$"),
+])
+def test_what_is_not_a_store_is_one_line(tmp_path, make, message):
+    (tmp_path / "text.sqlite").write_text("not a database, long enough to be read as one " * 40)
+    with pytest.raises(OrchestratorError, match=message):
+        SweepStore(make(tmp_path))
+    if "text" in message:   # the lock is let go: the file can be tried again
+        with pytest.raises(OrchestratorError, match="not a sweep store"):
+            SweepStore(make(tmp_path))
+
+
+def test_a_second_sweep_on_the_same_store_is_refused(tmp_path):
+    first = SweepStore(tmp_path / "s.sqlite")
+    with pytest.raises(OrchestratorError, match=rf"s.sqlite is in use by another sweep \(pid {os.getpid()}, since "):
+        SweepStore(tmp_path / "s.sqlite")
+    first.close()
+    SweepStore(tmp_path / "s.sqlite").close()   # free again
+
+
+def check_rows(rows, stop=1.0):
+    """Each stored run's statistics against the ramp worked out by hand from its values."""
+    for row in rows:
+        y = [v for v, t in zip(ramp(int(row["C.seed"]), float(row["C.gain"])), TIMES) if t <= stop]
+        assert row["status"] == "ok" and row["attempts"] == 1
+        assert (row["C.y.min"], row["C.y.max"]) == (min(y), max(y))
+        assert row["C.y.mean"] == pytest.approx(sum(y) / len(y), rel=1e-15)
+        assert row["C.y.rms"] == pytest.approx(rms(y), rel=1e-15)
+
+
+def test_a_local_sweep_stores_every_run_and_resumes(spec, tmp_path, capsys):
+    store = SweepStore(tmp_path / "s.sqlite")
+    summary = run_sweep(spec(), store, workers=2, progress=True)
+    assert (summary.total, summary.ok, summary.failed, summary.lost, summary.reused) == (4, 4, 0, 0, 0)
+    assert summary.complete and summary.errors == [] and summary.wall > 0
+    assert "4/4" in capsys.readouterr().err     # the progress bar
+    rows = store.rows(summary.order)
+    assert [(r["C.gain"], r["C.seed"]) for r in rows] == [("2", "1"), ("2", "2"), ("3", "1"), ("3", "2")]
+    check_rows(rows)
+    again = run_sweep(spec(), store, workers=2, progress=True)
+    assert (again.total, again.reused, again.ok, again.order) == (4, 4, 0, summary.order)
+    assert capsys.readouterr().err == ""        # nothing ran, no bar
+    # another sweep on the same store (another stop time): its own runs, its CSV holds them only
+    other = run_sweep(spec(stop_time=0.5, grid=parse_grid(["C.gain=2"]), seeds=1), store, workers=1, progress=False)
+    assert (other.total, other.reused, other.ok) == (1, 0, 1)
+    check_rows(store.rows(other.order), stop=0.5)
+    csv = store.export_csv(tmp_path / "o.csv", other.order).read_text().splitlines()
+    assert len(csv) == 2 and csv[1].startswith(f"{other.order[0]},{spec().ssp},")
+    store.close()
+
+
+def test_a_failing_run_is_stored_and_the_sweep_goes_on(spec, tmp_path):
+    store = SweepStore(tmp_path / "s.sqlite")
+    summary = run_sweep(spec(grid=parse_grid(["C.gain=-1,2"]), seeds=1), store, workers=1, progress=False)
+    assert (summary.ok, summary.failed, summary.lost, summary.complete) == (1, 1, 0, False)
+    assert summary.errors == ["{'C.gain': '-1', 'C.seed': '1'}: C: fmi2DoStep returned error at t = 0 s (no message)"]
+    failed, ok = store.rows(summary.order)
+    assert (failed["status"], failed["attempts"]) == ("failed", 1)
+    check_rows([ok])
+    assert store.finished() == set(summary.order)    # a run that failed by itself is not run again
+    store.close()
+
+
+def test_a_lost_worker_costs_only_its_run_which_is_tried_again(spec, tmp_path, monkeypatch):
+    monkeypatch.setenv(MARKER, str(tmp_path / "died"))
+    store = SweepStore(tmp_path / "s.sqlite")
+    summary = run_sweep(spec(grid=(), seeds=4, metrics="sweep_faults:die_once"), store, workers=2, progress=False)
+    assert (summary.ok, summary.lost, summary.failed) == (4, 0, 0)
+    assert sorted(r["attempts"] for r in store.rows(summary.order)) == [1, 1, 1, 2]   # one run, once more
+    assert {r["samples"] for r in store.rows()} == {5.0}
+    store.close()
+
+
+def test_a_run_whose_worker_always_dies_is_lost_and_tried_again_on_resume(spec, tmp_path):
+    store = SweepStore(tmp_path / "s.sqlite")
+    dying = spec(grid=parse_grid(["C.gain=1,2"]), seeds=0, seed_variable=None, metrics="sweep_faults:always_die")
+    summary = run_sweep(dying, store, workers=1, progress=False)
+    assert (summary.ok, summary.lost, summary.complete) == (0, 2, False)
+    assert summary.errors == [f"{{'C.gain': '{g}'}}: worker lost {MAX_ATTEMPTS} times (last exit status 9)"
+                              for g in "12"]
+    rows = store.rows(summary.order)
+    assert [(r["status"], r["attempts"]) for r in rows] == [("lost", MAX_ATTEMPTS)] * 2
+    assert store.finished() == set()   # a resume runs them again
+    store.close()
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(ssp="/no/such.ssd"), r"^/no/such.ssd: no such file$"),
+    (dict(seed_variable=None), r"^a sweep over seeds needs the variable the seeds go to \(seed_variable\)$"),
+    (dict(stats=("C.nothing",)), r"C.nothing"),
+    (dict(grid=parse_grid(["C.seed=1,x"]), seeds=0), r"^value C.seed = x: 'x' is not a valid Integer$"),
+    (dict(grid=parse_grid(["C.nothing=1"])), r"C.nothing"),
+    (dict(seeds=3, seed_variable="C.gain"), None),   # seeds to a Real: fine
+    (dict(seeds=3000000000), r"3000000000 is outside the range of an FMI Integer"),
+    (dict(stop_time=float("inf")), r"stop time inf s: must be finite"),
+])
+def test_a_sweep_with_wrong_names_or_values_is_refused_before_any_run(spec, tmp_path, change, message):
+    store = SweepStore(tmp_path / "s.sqlite")
+    try:
+        if message is None:
+            assert run_sweep(spec(**change, grid=()), store, workers=1, progress=False).ok == 3
+        else:
+            with pytest.raises(OrchestratorError, match=message):
+                run_sweep(spec(**change), store, workers=1, progress=False)
+            assert store.rows() == []
+    finally:
+        store.close()
+
+
+def test_an_unreachable_scheduler_is_refused_before_any_run(spec, tmp_path):
+    store = SweepStore(tmp_path / "s.sqlite")
+    with pytest.raises(OrchestratorError, match=r"^scheduler tcp://127.0.0.1:9: cannot connect \(Connection refused\)$"):
+        run_sweep(spec(), store, scheduler="tcp://127.0.0.1:9", progress=False)
+    with pytest.raises(OrchestratorError, match=r"^scheduler 127.0.0.1:9: cannot connect"):
+        sweep._reachable("127.0.0.1:9")
+    with pytest.raises(OrchestratorError, match=r"^scheduler tcp://nohost: cannot connect"):
+        sweep._reachable("tcp://nohost")
+    assert store.rows() == []
+    store.close()
+
+
+def test_a_dask_cluster_runs_the_same_sweep(spec, tmp_path):
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        store = SweepStore(tmp_path / "dask.sqlite")
+        summary = run_sweep(spec(grid=parse_grid(["C.gain=-1,2,3"])), store, scheduler=cluster.scheduler_address,
+                            progress=False)
+    assert (summary.ok, summary.failed, summary.lost) == (4, 2, 0)
+    rows = store.rows(summary.order)
+    assert [r["status"] for r in rows] == ["failed"] * 2 + ["ok"] * 4
+    check_rows(rows[2:])
+    store.close()
+
+
+def test_the_worker_count_defaults_to_the_cores_this_process_may_use():
+    assert sweep._worker_count(3) == 3
+    assert sweep._worker_count(None) == len(os.sched_getaffinity(0))
