@@ -198,7 +198,18 @@ class Execution:
             out_at, in_at = out_at + n_o, in_at + n_i
 
     # -- the run ---------------------------------------------------------------------
-    def _instantiate(self, recorded: list[str]) -> Wiring:
+    def _instantiate(self) -> None:
+        self._instance = {}
+        self._all_instances = []
+        for name in self.flat.components:
+            instance = self.component_models[name].instantiate(name)
+            self.instances.append(instance)
+            self._all_instances.append(instance)
+            self._instance[name] = instance
+
+    def _wire(self, recorded: list[str]) -> Wiring:
+        """Tell the instances what they exchange every step (connected inputs, outputs connected or
+        ``recorded``) and link them: also again, on kept instances, when another run records otherwise."""
         names = list(self.flat.components)
         index = {n: i for i, n in enumerate(names)}
         read: dict[str, list[str]] = {n: [] for n in names}
@@ -215,14 +226,8 @@ class Execution:
                 name = v.name
             if name not in read[component] and name not in inputs[component]:
                 read[component].append(name)
-        self._instance = {}
-        self._all_instances = []
         for name in names:
-            instance = self.component_models[name].instantiate(name)
-            self.instances.append(instance)
-            self._all_instances.append(instance)
-            self._instance[name] = instance
-            instance.prepare(inputs[name], read[name])
+            self._instance[name].prepare(inputs[name], read[name])
         self._share_values()
         links = []
         for r in self.flat.routes:
@@ -275,14 +280,16 @@ class Execution:
         errors = np.seterr(all="ignore")  # non-finite values are reported by name below, not as warnings
         try:
             try:  # a failure before the first step is a problem of the input, not of the run
-                if self.instances and self._recorded == recorded:
+                if self.instances:   # kept from the last run
                     for instance in self.instances:
                         instance.reset()
-                    wiring = self._wiring
                 else:
-                    self._free_instances()
-                    wiring = self._wiring = self._instantiate(recorded)
+                    self._instantiate()
+                    self._wiring = None
+                if self._wiring is None or self._recorded != recorded:
+                    self._wiring = self._wire(recorded)
                     self._recorded = recorded
+                wiring = self._wiring
                 for instance in self.instances:
                     instance.setup(self.start_time, self.stop_time)
                     instance.set_start_values(self.start_values[instance.name])

@@ -60,7 +60,6 @@ class Recorder(Observer):
         self.result: np.ndarray | None = None
         self._raw: np.ndarray | None = None   # the numbers recorded, one row per communication point
         self._rows = 0
-        self._written = 0           # rows handed to the file so far
         self.file: ResultFile | None = None
         self.written: Path | None = None   # the file the run's rows are in, once it finished
 
@@ -114,9 +113,9 @@ class Recorder(Observer):
         return [self._times[first:last], *columns]
 
     def _write_rows(self) -> None:
-        if self._written < self._rows:
-            self.file.write_columns(self._columns(self._written, self._rows))
-            self._written = self._rows
+        handed = self.file.handed   # the file's count, not ours: right also after an interruption midway
+        if handed < self._rows:
+            self.file.write_columns(self._columns(handed, self._rows))
 
     def finished(self, k_last: int, error) -> None:
         if self._raw is None:   # never started

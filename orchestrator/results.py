@@ -101,6 +101,12 @@ class ResultFile:
         self._whole = self._file.tell()   # the file up to here holds whole rows
         self._last_flush = time.monotonic()
 
+    @property
+    def handed(self) -> int:
+        """Rows handed to the file so far: written, or kept to be written. A writer that hands the rows
+        from here on hands each row once, also when an interruption (Ctrl-C, SIGTERM) came midway."""
+        return self.rows + len(self._pending)
+
     def write(self, row) -> None:
         """Append one row (values in the order of the names)."""
         self._pending.append(",".join(_format(v) for v in row) + "\n")
@@ -110,7 +116,7 @@ class ResultFile:
     def write_columns(self, columns: list) -> None:
         """Append rows given as columns (numpy arrays of one dtype, or lists of strings) and flush."""
         cells = [_formatted_column(c) for c in columns]
-        self._pending.extend(",".join(row) + "\n" for row in zip(*cells))
+        self._pending.extend([",".join(row) + "\n" for row in zip(*cells)])   # one step: all the rows or none
         self.flush()
 
     def due(self) -> bool:
@@ -118,26 +124,41 @@ class ResultFile:
         return time.monotonic() - self._last_flush >= self._flush_seconds
 
     def flush(self) -> None:
-        """Write the rows kept so far, in chunks, so that a full disk costs at most the last chunk."""
+        """Write the rows kept so far, in chunks, so that a full disk costs at most the last chunk.
+
+        The rows written and the rows kept change together once a chunk is on disk; an
+        interruption midway through a chunk takes the file back to its whole rows and keeps
+        the chunk, so that :meth:`abandon` writes it, once."""
         from . import RunFailed
 
         if self._file.closed:
             return
-        pending, self._pending = self._pending, []
-        for first in range(0, len(pending), 256):
-            chunk = pending[first:first + 256]
+        while self._pending:
+            chunk = self._pending[:256]
             try:
+                rest, rows = self._pending[len(chunk):], self.rows + len(chunk)
                 self._write_all("".join(chunk).encode())
+                whole = self._file.tell()
+                self._pending, self.rows, self._whole = rest, rows, whole   # together, no call in between
             except OSError as e:
-                try:  # no half row at the end: back to the rows written whole (shrinking needs no space)
-                    os.ftruncate(self._file.fileno(), self._whole)
+                self._back_to_whole()   # no half row at the end (shrinking needs no space)
+                self._pending = []
+                try:
                     self._file.close()
                 except OSError:
                     pass
                 raise RunFailed(f"{self.partial}: {e.strerror} after {self.rows} rows; those are kept") from None
-            self.rows += len(chunk)
-            self._whole = self._file.tell()
+            except BaseException:
+                self._back_to_whole()
+                raise
         self._last_flush = time.monotonic()
+
+    def _back_to_whole(self) -> None:
+        try:
+            os.ftruncate(self._file.fileno(), self._whole)
+            self._file.seek(self._whole)
+        except OSError:
+            pass
 
     def _write_all(self, data: bytes) -> None:
         view = memoryview(data)

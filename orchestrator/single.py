@@ -130,15 +130,14 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
     start, stop, step = times.start, times.stop, times.step
     start_values = convert_start_values(md, run.start_values, str(fmu))
     log = MessageLog()
-    seen = {"recorder": None, "written": 0}
+    seen = {"recorder": None}
     result_file = None
 
     def stream(time, recorder):
         seen["recorder"] = recorder
         if result_file is not None:
-            for row in recorder.rows[seen["written"]:]:
+            for row in recorder.rows[result_file.handed:]:   # each row once, also after an interruption
                 result_file.write(row)
-            seen["written"] = len(recorder.rows)
         return True
 
     try:

@@ -176,6 +176,22 @@ def test_kept_instances_are_reset_for_the_next_run_not_made_again(folder, prepar
     assert execution.instances == []   # not kept unless asked
 
 
+def test_kept_instances_serve_runs_that_record_otherwise_without_being_made_again(folder, prepared):
+    execution = prepared(chain(folder), step=0.5)
+    execution.run([], keep=True)
+    kept = list(execution.instances)
+    everything, one, none = Recorder(), Recorder(["B.y"]), Recorder([])
+    for recorder in (everything, one, none, Recorder(["A.u", "C.y"])):
+        execution.run([recorder], keep=True)
+        assert execution.instances == kept
+    t = np.array([0.0, 0.5, 1.0])
+    assert list(everything.result["C.y"]) == list(30 * t) and list(everything.result["A.y"]) == list(2 * t)
+    assert one.result.dtype.names == ("time", "B.y") and list(one.result["B.y"]) == list(6 * t)
+    assert none.result.dtype.names == ("time",) and list(none.result["time"]) == list(t)
+    execution.run([one, Recorder(["Clock.y"])], keep=True)   # two observers: what both want is read
+    assert list(one.result["B.y"]) == list(6 * t) and execution.instances == kept
+
+
 def test_instances_are_not_kept_after_a_failure_or_a_termination(folder, prepared):
     failing = prepared(system(folder, component("N", "NanLater")), step=0.1)
     with pytest.raises(OrchestratorError):

@@ -13,6 +13,7 @@ import time
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cfmu import CModel, Var, build
@@ -127,6 +128,56 @@ def test_interrupting_simulate_keeps_the_rows(fmus, tmp_path, private_tmp):
     assert child.returncode == 130
     assert len(read_csv(tmp_path / "clock.partial.csv")) > 100 and not out.exists()
     assert list(private_tmp.iterdir()) == []
+
+
+def _interrupted_at_line(k: int, action) -> bool:
+    """Run ``action`` with a KeyboardInterrupt raised at the k-th line it runs in orchestrator/results.py (as
+    a signal would arrive there); whether it was interrupted."""
+    seen = [0]
+
+    def trace(frame, event, arg):
+        if not frame.f_code.co_filename.endswith("orchestrator/results.py"):
+            return None
+
+        def line(frame, event, arg):
+            if event == "line":
+                seen[0] += 1
+                if seen[0] == k:
+                    raise KeyboardInterrupt
+            return line
+        return line
+
+    sys.settrace(trace)
+    try:
+        action()
+    except KeyboardInterrupt:
+        return True
+    finally:
+        sys.settrace(None)
+    return False
+
+
+def test_an_interruption_at_any_line_of_writing_loses_no_row_and_writes_none_twice(tmp_path):
+    from orchestrator.results import ResultFile
+
+    times = np.arange(700) * 1e-3
+
+    def hand(file):   # as the writers do: the rows from those the file has taken
+        first = file.handed
+        file.write_columns([times[first:], times[first:] * 2.0])
+
+    k, interruptions = 1, 0
+    while True:
+        file = ResultFile(tmp_path / "r.csv", ["time", "y"])
+        if not _interrupted_at_line(k, lambda: hand(file)):
+            file.complete()
+            break
+        interruptions += 1
+        hand(file)          # what the run's end writes (Recorder.finished, simulate's finally)
+        rows = read_csv(file.abandon())
+        np.testing.assert_array_equal(rows["time"], times, err_msg=f"interrupted at line {k}")
+        k += 1
+    assert interruptions > 20 and len(read_csv(tmp_path / "r.csv")) == 700   # three chunks, each line tried
 
 
 @pytest.fixture(scope="module")
