@@ -149,10 +149,6 @@ class SweepStore:
         """Ids of runs that need not run again: those that finished, or failed by themselves."""
         return {row[0] for row in self.db.execute("SELECT id FROM runs WHERE status IN ('ok', 'failed')")}
 
-    def attempts(self, run_id: str) -> int:
-        row = self.db.execute("SELECT attempts FROM runs WHERE id = ?", (run_id,)).fetchone()
-        return row[0] if row else 0
-
     def add(self, run_id: str, system: str, system_digest: str, configuration: dict, params: dict, status: str,
             error: str | None, metrics: dict, wall: float, attempts: int) -> None:
         with self.db:  # one transaction: the run is stored whole or not at all
@@ -214,8 +210,6 @@ def _execution(spec: SweepSpec):
     from .ssp import read_system
 
     key = _key(spec)
-    if not _executions:
-        atexit.register(_close_all)  # remove the FMUs this worker unpacked
     if key not in _executions:
         system = read_system(spec.ssp)
         config = RunConfig(stop_time=spec.stop_time, step=spec.step, algorithm=spec.algorithm, strict=spec.strict)
@@ -243,6 +237,25 @@ def _close_all() -> None:
         _drop(next(iter(_executions)))
 
 
+atexit.register(_close_all)   # a worker removes the FMUs its executions unpacked
+
+
+def _metrics_function(spec: SweepSpec):
+    """The function ``spec.metrics`` names (``module:function``), or None."""
+    if not spec.metrics:
+        return None
+    module, colon, name = spec.metrics.partition(":")
+    if not (module and colon and name):
+        raise OrchestratorError(f"metrics '{spec.metrics}': expected module:function")
+    try:
+        function = getattr(importlib.import_module(module), name, None)
+    except Exception as e:   # not found, or failing as it is imported
+        raise OrchestratorError(f"metrics '{spec.metrics}': cannot be imported ({type(e).__name__}: {e})") from None
+    if not callable(function):
+        raise OrchestratorError(f"metrics '{spec.metrics}': module '{module}' has no function '{name}'")
+    return function
+
+
 def statistics(result: np.ndarray, names) -> dict:
     """min, max, mean and RMS of each named column of a result."""
     out = {}
@@ -259,10 +272,7 @@ def run_one(spec: SweepSpec, run_id: str, values: dict[str, str]) -> tuple[str, 
 
     started = time.perf_counter()
     try:
-        metrics_function = None
-        if spec.metrics:
-            module, _, function = spec.metrics.partition(":")
-            metrics_function = getattr(importlib.import_module(module), function)
+        metrics_function = _metrics_function(spec)
         execution = _execution(spec)
         outputs = execution.output_variables()   # what a metrics function is given, and the statistics' variables
         recorder = Recorder(outputs + [name for name in spec.stats if name not in outputs])
@@ -481,8 +491,10 @@ def _reachable(scheduler: str) -> None:
 
 
 def _check_spec(spec: SweepSpec, system) -> None:
-    """Refuse a sweep whose names or values are wrong before any worker starts."""
+    """Refuse a sweep whose names, values or metrics function are wrong before any worker starts."""
     from .execution import Execution, RunConfig
+
+    _metrics_function(spec)
 
     values = dict(spec.fixed)
     values.update({name: vals[0] for name, vals in spec.grid})

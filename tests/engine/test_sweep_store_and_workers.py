@@ -1,8 +1,9 @@
 """Sweeps on a small native FMU: the runs of a spec, the store, one worker's runs in this process, local
 worker processes (lost ones too) and a Dask cluster.
 
-The FMU is a ramp, ``y = seed + gain * t``, recorded at t = 0, 0.25, ..., 1 s, so that every
-statistic of a run is worked out here by hand; ``gain < 0`` makes its first step fail.
+The FMU is a ramp, ``y = seed + gain * t``, recorded at t = 0, 0.25, ..., 1 s (its own default
+experiment says 2 s in steps of 0.5 s), so that every statistic of a run is worked out here by
+hand; ``gain < 0`` makes its first step fail.
 The worker's side (:func:`~orchestrator.sweep.run_one`, its executions, its loop) is also
 run in this process: what runs only in child processes is invisible to coverage tools.
 """
@@ -18,6 +19,7 @@ import pytest
 from cfmu import CModel, Var, build
 from orchestrator import OrchestratorError, sweep
 from orchestrator.cli import parse_grid
+from orchestrator.execution import RunConfig
 from orchestrator.sweep import MAX_ATTEMPTS, SweepSpec, SweepStore, run_one, run_sweep, runs_of, statistics
 from ssd_text import component, ssd
 from sweep_faults import MARKER
@@ -25,7 +27,7 @@ from sweep_faults import MARKER
 RAMP = CModel("Ramp", [Var("gain", causality="parameter", start=1.0), Var("seed", "Integer", "parameter", start=0),
                        Var("y", causality="output"), Var("twice", causality="local")],
               outputs="V(y) = V(seed) + V(gain) * t; V(twice) = 2.0 * V(y);",
-              step="if (V(gain) < 0.0) return fmi2Error;", dependencies={"y": []})
+              step="if (V(gain) < 0.0) return fmi2Error;", dependencies={"y": []}, stop_time=2.0, step_size=0.5)
 TIMES = (0.0, 0.25, 0.5, 0.75, 1.0)
 
 
@@ -101,7 +103,7 @@ def test_statistics_are_min_max_mean_and_rms_of_each_column():
 def test_a_run_in_this_process_reports_its_statistics_and_metrics(spec, worker):
     run_id, status, error, metrics, wall = run_one(spec(metrics="sweep_faults:samples"), "r1",
                                                    {"C.gain": "2", "C.seed": "1"})
-    assert (run_id, status, error) == ("r1", "ok", None) and wall > 0
+    assert (run_id, status, error) == ("r1", "ok", None) and 0 < wall < 60
     y = ramp(1, 2)
     assert metrics == {"C.y.min": 1.0, "C.y.max": 3.0, "C.y.mean": 2.0, "C.y.rms": pytest.approx(rms(y), rel=1e-15),
                        "samples": 5.0}
@@ -119,12 +121,17 @@ def test_a_worker_keeps_one_execution_per_system_and_run_configuration(spec, wor
     run_one(first, "a", {"C.gain": "2", "C.seed": "1"})
     kept = dict(worker._executions)
     assert list(kept) == [(first.ssp, 1.0, 0.25, "jacobi", False)]
+    _, execution = kept[(first.ssp, 1.0, 0.25, "jacobi", False)]
+    assert execution.config == RunConfig(stop_time=1.0, step=0.25, algorithm="jacobi", strict=False)
+    assert len(execution.instances) == 1     # kept: the next run resets it rather than instantiating again
     # the kept execution serves the next run, with its own values, from the start again
     _, status, _, metrics, _ = run_one(spec(grid=()), "b", {"C.gain": "3", "C.seed": "2"})
     assert status == "ok" and worker._executions == kept
     assert (metrics["C.y.min"], metrics["C.y.max"]) == (2.0, 5.0)
-    run_one(spec(stop_time=0.5), "c", {"C.gain": "2", "C.seed": "1"})
+    run_one(spec(stop_time=0.5, algorithm="gauss-seidel", strict=True), "c", {"C.gain": "2", "C.seed": "1"})
     assert len(worker._executions) == 2
+    other = worker._executions[(first.ssp, 0.5, 0.25, "gauss-seidel", True)][1]
+    assert other.config == RunConfig(stop_time=0.5, step=0.25, algorithm="gauss-seidel", strict=True)
     executions = [execution for _, execution in worker._executions.values()]
     worker._close_all()
     assert worker._executions == {} and all(not e.instances for e in executions)
@@ -133,20 +140,28 @@ def test_a_worker_keeps_one_execution_per_system_and_run_configuration(spec, wor
 @pytest.mark.parametrize("values, metrics, error", [
     ({"C.gain": "-1", "C.seed": "1"}, None, r"^C: fmi2DoStep returned error at t = 0 s \(no message\)$"),
     ({"C.seed": "x"}, None, r"^value C.seed = x: 'x' is not a valid Integer$"),
-    ({"C.gain": "2"}, "no_such_module:f", r"^ModuleNotFoundError: No module named 'no_such_module'$"),
-    ({"C.gain": "2"}, "sweep_faults:no_such_function", r"^AttributeError: .*no_such_function"),
+    ({"C.gain": "2"}, "no_such_module:f",
+     r"^metrics 'no_such_module:f': cannot be imported \(ModuleNotFoundError: No module named 'no_such_module'\)$"),
+    ({"C.gain": "2"}, "sweep_faults:samples:x", r"^metrics 'sweep_faults:samples:x': module 'sweep_faults' has no "
+                                                r"function 'samples:x'$"),
 ])
 def test_a_failed_run_is_a_result_and_the_worker_starts_the_next_afresh(spec, worker, values, metrics, error):
     import re
 
     run_one(spec(), "before", {"C.gain": "1"})
-    run_id, status, message, reported, _ = run_one(spec(metrics=metrics), "bad", values)
-    assert (run_id, status, reported) == ("bad", "failed", {})
+    run_id, status, message, reported, wall = run_one(spec(metrics=metrics), "bad", values)
+    assert (run_id, status, reported) == ("bad", "failed", {}) and 0 < wall < 60
     assert re.search(error, message), message
     if metrics is None:
         assert worker._executions == {}     # dropped: the next run instantiates again
     _, status, _, reported, _ = run_one(spec(), "after", {"C.gain": "2", "C.seed": "1"})
     assert status == "ok" and reported["C.y.max"] == 3.0
+
+
+def test_a_run_whose_system_cannot_be_read_fails_without_raising(spec, worker, tmp_path):
+    (tmp_path / "broken.ssd").write_text("<not/>")
+    _, status, message, _, _ = run_one(spec(ssp=str(tmp_path / "broken.ssd")), "r", {})
+    assert status == "failed" and "broken.ssd" in message and worker._executions == {}
 
 
 def test_the_worker_loop_runs_what_it_is_sent_in_order_until_none(spec, worker):
@@ -176,14 +191,13 @@ def test_the_store_keeps_runs_their_attempts_and_order(tmp_path):
                   {"C.gain": "2"}, status, None if status == "ok" else "why", {"m": 1.5} if status == "ok" else {},
                   0.25, attempts)
     assert store.finished() == {"b", "c"}          # a lost run is tried again
-    assert [store.attempts(i) for i in ("a", "b", "c", "unknown")] == [3, 1, 2, 0]
-    assert [r["id"] for r in store.rows()] == ["b", "a", "c"]   # as they finished
+    assert [(r["id"], r["attempts"]) for r in store.rows()] == [("b", 1), ("a", 3), ("c", 2)]   # as they finished
     assert [r["id"] for r in store.rows(["c", "x", "b"])] == ["c", "b"]
     assert store.rows(["b"]) == [{"id": "b", "system": "sys.ssd", "system_digest": "0123456789abcdef",
                                   "stop_time": 1.0, "step": 0.5, "algorithm": "jacobi", "C.gain": "2", "status": "ok",
                                   "error": "", "attempts": 1, "m": 1.5, "wall_s": 0.25}]
     store.add("a", "sys.ssd", "d", {}, {}, "ok", None, {}, 0.1, 4)   # a run again replaces its row
-    assert store.attempts("a") == 4 and store.finished() == {"a", "b", "c"}
+    assert store.rows(["a"])[0]["attempts"] == 4 and store.finished() == {"a", "b", "c"}
     csv = store.export_csv(tmp_path / "s.csv", ["c", "b"]).read_text().splitlines()
     assert csv == ["id,system,system_digest,stop_time,step,algorithm,C.gain,status,error,attempts,wall_s,m",
                    "c,sys.ssd,0123456789abcdef,1.0,0.5,jacobi,2,failed,why,2,0.25,",
@@ -240,9 +254,13 @@ def check_rows(rows, stop=1.0):
         assert row["C.y.rms"] == pytest.approx(rms(y), rel=1e-15)
 
 
-def test_a_local_sweep_stores_every_run_and_resumes(spec, tmp_path, capsys):
+def test_a_local_sweep_stores_every_run_and_resumes(spec, tmp_path, capsys, monkeypatch):
+    private = tmp_path / "tmp"
+    private.mkdir()
+    monkeypatch.setenv("TMPDIR", str(private))   # where the workers unpack the FMU
     store = SweepStore(tmp_path / "s.sqlite")
     summary = run_sweep(spec(), store, workers=2, progress=True)
+    assert list(private.iterdir()) == []         # the workers ended cleanly and removed what they unpacked
     assert (summary.total, summary.ok, summary.failed, summary.lost, summary.reused) == (4, 4, 0, 0, 0)
     assert summary.complete and summary.errors == [] and summary.wall > 0
     assert "4/4" in capsys.readouterr().err     # the progress bar
@@ -305,6 +323,12 @@ def test_a_run_whose_worker_always_dies_is_lost_and_tried_again_on_resume(spec, 
     (dict(seeds=3, seed_variable="C.gain"), None),   # seeds to a Real: fine
     (dict(seeds=3000000000), r"3000000000 is outside the range of an FMI Integer"),
     (dict(stop_time=float("inf")), r"stop time inf s: must be finite"),
+    (dict(metrics="sweep_faults"), r"^metrics 'sweep_faults': expected module:function$"),
+    (dict(metrics=":samples"), r"^metrics ':samples': expected module:function$"),
+    (dict(metrics="sweep_faults:"), r"^metrics 'sweep_faults:': expected module:function$"),
+    (dict(metrics="sweep_faults:MARKER"), r"^metrics 'sweep_faults:MARKER': module 'sweep_faults' has no function "
+                                          r"'MARKER'$"),
+    (dict(metrics="no_such_module:f"), r"^metrics 'no_such_module:f': cannot be imported \(ModuleNotFoundError"),
 ])
 def test_a_sweep_with_wrong_names_or_values_is_refused_before_any_run(spec, tmp_path, change, message):
     store = SweepStore(tmp_path / "s.sqlite")
@@ -346,6 +370,22 @@ def test_a_dask_cluster_runs_the_same_sweep(spec, tmp_path):
     store.close()
 
 
-def test_the_worker_count_defaults_to_the_cores_this_process_may_use():
+def test_the_worker_count_defaults_to_the_cores_this_process_may_use(monkeypatch):
     assert sweep._worker_count(3) == 3
-    assert sweep._worker_count(None) == len(os.sched_getaffinity(0))
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: 8)
+    assert sweep._worker_count(None) == 1          # the cores this process may use, not all of them
+    monkeypatch.delattr(os, "sched_getaffinity")   # where the platform cannot say: all cores
+    assert sweep._worker_count(None) == 8
+    monkeypatch.setattr(os, "cpu_count", lambda: None)
+    assert sweep._worker_count(None) == 1
+
+
+def test_local_workers_are_fresh_processes_that_end_with_the_sweep(spec):
+    pool = sweep._LocalPool(spec(), 1)
+    # spawned, not forked: a fork would copy FMU instances and their threads' locks mid-use
+    assert pool._context.get_start_method() == "spawn"
+    process, connection, task = pool._start()
+    assert process.daemon and task is None   # a sweep that dies takes its workers with it
+    pool.close()
+    assert process.exitcode == 0 and pool._workers == []
