@@ -1,5 +1,6 @@
-"""Metrics functions for sweep tests: one that counts, and two that make the worker running them die, as a
-killed or out-of-memory worker would (imported by the workers, so they live in a module on the tests' path)."""
+"""Metrics functions for sweep tests: one that counts, one with a bug, and two that make the worker running them
+die, as a killed or out-of-memory worker would (imported by the workers, so they live in a module on the tests'
+path)."""
 import os
 from pathlib import Path
 
@@ -8,6 +9,10 @@ MARKER = "SWEEP_FAULT_MARKER"
 
 def samples(result):
     return {"samples": float(len(result))}
+
+
+def broken(result):
+    return {"per_sample": 1 / 0}
 
 
 def die_once(result):

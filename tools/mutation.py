@@ -27,9 +27,10 @@ input tells it apart), or ``logic``: a test is missing, unless the same file giv
 it is left.
 
 ``--report`` (with ``--keep DIR``) prints the table again from a kept run, without running;
-``--again`` runs the survivors of a kept run again against the tests as they are now (the
-code under test must be the kept run's: it refuses otherwise), in minutes instead of the
-half hour of a whole group.
+``--again`` brings a kept run up to date with the code and the tests as they are now: the
+mutants of functions whose code changed are made and tested anew (mutmut keeps the outcome
+of the others by each function's hash), and the mutants still alive run again against the
+current tests, in minutes instead of the half hour of a whole group.
 """
 from __future__ import annotations
 
@@ -178,22 +179,29 @@ def run_group(name: str, workers: int, keep: Path | None, how: str = "run") -> d
 
 
 def _again(work: Path, only, tests, workers: int, mutmut: list[str]) -> None:
+    """Bring a kept run up to date: the tracked files copied in as they are now; mutmut mutates the
+    functions whose code changed again and tests their mutants (the others keep their outcome, mutmut
+    compares each function's hash); then the mutants still alive, and those that ran into the timeout
+    (perhaps only because the machine was busy), run again against the current tests."""
+    if not (work / "mutants").is_dir():
+        raise SystemExit(f"{work}: no kept run of this group to bring up to date")
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
     mutated = [f for f in files if any(fnmatch.fnmatch(f, pattern) for pattern in only)]
-    changed = [f for f in mutated if not (work / f).is_file() or (work / f).read_bytes() != (ROOT / f).read_bytes()]
-    if changed:
-        raise SystemExit(f"{', '.join(changed)} changed since the run kept in {work}: run the group again in full")
     for f in files:
-        if f not in mutated and f != "pyproject.toml":   # the kept one holds the group's [tool.mutmut]
-            for target in (work / f, work / "mutants" / f):
-                target.parent.mkdir(parents=True, exist_ok=True)
-                shutil.copy2(ROOT / f, target)
+        if f == "pyproject.toml":   # the kept one holds the group's [tool.mutmut]
+            continue
+        for target in [work / f] + ([] if f in mutated else [work / "mutants" / f]):
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / f, target)
     (work / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)   # which tests run which code: anew
-    listing = subprocess.run([*mutmut, "results"], cwd=work, capture_output=True, text=True).stdout
-    alive = [line.strip().split(": ")[0] for line in listing.splitlines()
-             if line.strip().endswith((": survived", ": no tests"))]
-    if alive:
-        done = subprocess.run([*mutmut, "run", "--max-children", str(workers), *alive], cwd=work,
+    for names in ([], None):   # the changed functions' mutants; then those still alive, by name
+        if names is None:
+            listing = subprocess.run([*mutmut, "results"], cwd=work, capture_output=True, text=True).stdout
+            names = [line.strip().split(": ")[0] for line in listing.splitlines()
+                     if line.strip().endswith((": survived", ": no tests", ": timeout"))]
+            if not names:
+                break
+        done = subprocess.run([*mutmut, "run", "--max-children", str(workers), *names], cwd=work,
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         if done.returncode != 0:
             raise SystemExit(f"mutmut run failed in {work}:\n{done.stderr[-2000:]}")
@@ -287,7 +295,8 @@ def main(argv=None) -> int:
     parser.add_argument("--keep", type=Path, help="keep the scratch folders here (to look at mutants again)")
     parser.add_argument("--report", action="store_true", help="with --keep: the table of the kept run, not a new run")
     parser.add_argument("--again", action="store_true",
-                        help="with --keep: run the survivors of the kept run again against the tests as they are now")
+                        help="with --keep: bring the kept run up to date (changed functions mutated anew, survivors "
+                             "run again against the tests as they are now)")
     parser.add_argument("--markdown", type=Path, help="also write the report to this file (docs/mutation.md)")
     args = parser.parse_args(argv)
     if (args.report or args.again) and not args.keep:

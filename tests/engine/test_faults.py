@@ -215,6 +215,8 @@ def broken(tmp_path_factory, fmus):
     (["run", "{broken}/seeded.ssd", "--stop-time", "1e5", "--step", "1e-4"], "would keep 2e+09 values in memory"),
     (["sweep", "{broken}/seeded.ssd", "--grid", "C.seed=1,2", "--scheduler", "tcp://127.0.0.1:9",
       "--out", "{broken}/sweeps"], "scheduler tcp://127.0.0.1:9: cannot connect"),
+    (["sweep", "{broken}/seeded.ssd", "--grid", "C.seed=1,2", "--metrics", "no_such_module:f", "--out",
+      "{broken}/sweeps"], "metrics 'no_such_module:f': cannot be imported (ModuleNotFoundError"),
 ])
 def test_bad_input_is_one_line_and_exit_2(fmus, broken, args, message):
     if not (broken / "windows.ssd").exists():

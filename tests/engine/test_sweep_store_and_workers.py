@@ -39,6 +39,19 @@ def rms(values):
     return math.sqrt(sum(v * v for v in values) / len(values))
 
 
+@pytest.fixture(autouse=True)
+def deadline():
+    """Each test here takes seconds: one that hangs (a sweep waiting for ever on a worker or a cluster)
+    fails after 30 s instead of holding the test run."""
+    def expire(number, frame):
+        raise TimeoutError("this sweep test ran for more than 30 s")
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.alarm(30)
+    yield
+    signal.alarm(0)
+    signal.signal(signal.SIGALRM, previous)
+
+
 @pytest.fixture(scope="module")
 def system_file(tmp_path_factory):
     folder = tmp_path_factory.mktemp("ramp")
@@ -142,6 +155,7 @@ def test_a_worker_keeps_one_execution_per_system_and_run_configuration(spec, wor
     ({"C.seed": "x"}, None, r"^value C.seed = x: 'x' is not a valid Integer$"),
     ({"C.gain": "2"}, "no_such_module:f",
      r"^metrics 'no_such_module:f': cannot be imported \(ModuleNotFoundError: No module named 'no_such_module'\)$"),
+    ({"C.gain": "2"}, "sweep_faults:broken", r"^ZeroDivisionError: division by zero$"),   # named by its type
     ({"C.gain": "2"}, "sweep_faults:samples:x", r"^metrics 'sweep_faults:samples:x': module 'sweep_faults' has no "
                                                 r"function 'samples:x'$"),
 ])
