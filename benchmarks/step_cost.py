@@ -14,7 +14,12 @@ noisy: the ratios measured together are what counts, not the absolute numbers):
 
 then, once each, the main job's real-time factor and peak memory (one 120 s run of
 day_assisted with results, in a fresh process, as ``python -m orchestrator run`` does
-it) and the runs per minute of a sweep with 1 and 2 workers. Medians of the repeats.
+it) and the runs per minute of sweeps with 1 and 2 workers, whole and without their start-up (a sweep
+of 2N runs less one of N). Medians of the repeats.
+
+The co-simulation's runs with and without recording reuse one execution's instances (reset
+between runs; another set of recorded variables only rewires them), so that no run's time
+holds an instantiation.
 """
 from __future__ import annotations
 
@@ -40,7 +45,7 @@ from truckapp.components import COMPONENTS  # noqa: E402
 from truckapp.system import SCENARIOS, simulate_system  # noqa: E402
 from truckapp.systems import SSP_MODELS  # noqa: E402
 
-from sweep_throughput import sweep_rate  # noqa: E402
+from sweep_throughput import sweep_rates  # noqa: E402
 
 SYSTEM = SSP_MODELS / "day_assisted.ssd"
 TIMED_CALLS = {"do_step": "doStep", "get_outputs": "get outputs", "set_inputs": "set inputs"}
@@ -150,7 +155,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3, help="repeats of each measurement (default 3)")
     parser.add_argument("--stop-time", type=float, default=20.0, help="simulated seconds per timed run (default 20)")
-    parser.add_argument("--sweep-runs", type=int, default=16, help="runs of each sweep (default 16; 0: no sweep)")
+    parser.add_argument("--sweep-runs", type=int, default=8,
+                        help="runs of the shorter sweep (default 8, the longer twice as many; 0: no sweep)")
     args = parser.parse_args()
     build_fmus()
     cosim = CoSimulation(args.stop_time)
@@ -194,9 +200,12 @@ def main() -> int:
         rates = {1: [], 2: []}
         for _ in range(args.repeats):
             for workers in (1, 2):
-                rates[workers].append(sweep_rate(args.sweep_runs, workers, args.stop_time))
-        print(f"sweep of {args.sweep_runs} runs x {args.stop_time:g} s: {median(rates[1]):.1f} runs per minute with "
-              f"1 worker, {median(rates[2]):.1f} with 2 ({median(rates[2]) / median(rates[1]):.2f} times)")
+                rates[workers].append(sweep_rates(args.sweep_runs, workers, args.stop_time))
+        (whole_1, marginal_1), (whole_2, marginal_2) = (
+            tuple(median(r[i] for r in rates[w]) for i in (0, 1)) for w in (1, 2))
+        print(f"sweep of {2 * args.sweep_runs} runs x {args.stop_time:g} s: {whole_1:.1f} runs per minute with 1 worker, "
+              f"{whole_2:.1f} with 2 ({whole_2 / whole_1:.2f} times); without the start-up (the second "
+              f"{args.sweep_runs} runs): {marginal_1:.1f} and {marginal_2:.1f} ({marginal_2 / marginal_1:.2f} times)")
     return 0
 
 

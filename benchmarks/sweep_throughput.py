@@ -1,6 +1,6 @@
 """Benchmark: sweep throughput with 1 and 2 local workers, and reset against instantiate.
 
-Run with ``./dev python benchmarks/sweep_throughput.py [--runs 16] [--repeats 3]``.
+Run with ``./dev python benchmarks/sweep_throughput.py [--runs 8] [--repeats 3]``.
 The 1- and 2-worker sweeps of the same runs alternate, and the medians of the repeats
 are compared, because the machine is shared and noisy: what matters is the ratio
 measured side by side in one run of this script, not the absolute numbers.
@@ -26,7 +26,8 @@ from orchestrator.cli import parse_grid  # noqa: E402
 from orchestrator.sweep import SweepSpec, SweepStore, run_sweep  # noqa: E402
 
 
-def sweep_rate(runs: int, workers: int, stop: float) -> float:
+def sweep_seconds(runs: int, workers: int, stop: float) -> float:
+    """Wall seconds of a sweep of ``runs`` seeds of day_assisted, start-up of the workers included."""
     spec = SweepSpec(ssp=str(SSP_MODELS / "day_assisted.ssd"), grid=parse_grid(["AssistController.w_y=0.05"]),
                      seeds=runs, seed_variable="Driver.seed", stop_time=stop, metrics="truckapp.kpi:kpi_metrics")
     with tempfile.TemporaryDirectory() as tmp:
@@ -36,7 +37,15 @@ def sweep_rate(runs: int, workers: int, stop: float) -> float:
         wall = time.perf_counter() - started
         store.close()
     assert summary.ok == runs, summary.errors
-    return 60.0 * runs / wall
+    return wall
+
+
+def sweep_rates(runs: int, workers: int, stop: float) -> tuple[float, float]:
+    """Runs per minute of a sweep of ``2 * runs`` runs, and of its second half alone: that sweep's time less
+    the time of a sweep of ``runs`` runs, so without what starting a sweep costs (spawning the workers,
+    instantiating the FMUs), which a study of thousands of runs pays once."""
+    short, long = sweep_seconds(runs, workers, stop), sweep_seconds(2 * runs, workers, stop)
+    return 60.0 * 2 * runs / long, 60.0 * runs / max(long - short, 1e-9)
 
 
 def reuse_cost(repeats: int) -> tuple[float, float]:
@@ -58,7 +67,7 @@ def reuse_cost(repeats: int) -> tuple[float, float]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=16, help="runs per sweep (default 16)")
+    parser.add_argument("--runs", type=int, default=8, help="runs of the shorter sweep (default 8; the longer has twice as many)")
     parser.add_argument("--repeats", type=int, default=3, help="sweeps per worker count (default 3)")
     parser.add_argument("--stop-time", type=float, default=20.0, help="simulated seconds per run (default 20)")
     args = parser.parse_args()
@@ -66,15 +75,18 @@ def main() -> int:
     rates = {1: [], 2: []}
     for _ in range(args.repeats):
         for workers in (1, 2):
-            rates[workers].append(sweep_rate(args.runs, workers, args.stop_time))
-    one, two = statistics.median(rates[1]), statistics.median(rates[2])
-    print(f"sweep of {args.runs} runs x {args.stop_time:g} s simulated (day_assisted), {args.repeats} repeats each")
-    print("| workers | runs per minute (median) | all repeats |")
+            rates[workers].append(sweep_rates(args.runs, workers, args.stop_time))
+    print(f"sweeps of {args.runs} and {2 * args.runs} runs x {args.stop_time:g} s simulated (day_assisted), "
+          f"{args.repeats} repeats each")
+    print(f"| workers | runs per minute, sweep of {2 * args.runs} | runs per minute, its second {args.runs} "
+          f"(no start-up) |")
     print("|---|---|---|")
     for workers in (1, 2):
-        print(f"| {workers} | {statistics.median(rates[workers]):.1f} | "
-              f"{', '.join(f'{r:.1f}' for r in rates[workers])} |")
-    print(f"speed-up with 2 workers: {two / one:.2f} (target >= 1.7)")
+        whole, marginal = (statistics.median(r[i] for r in rates[workers]) for i in (0, 1))
+        print(f"| {workers} | {whole:.1f} | {marginal:.1f} |")
+    for i, label in ((0, f"whole sweeps of {2 * args.runs}"), (1, "without the start-up")):
+        one, two = (statistics.median(r[i] for r in rates[w]) for w in (1, 2))
+        print(f"speed-up with 2 workers, {label}: {two / one:.2f} (goal >= 1.8)")
     reset, fresh = reuse_cost(7)
     print(f"a run of 0.1 s simulated: {1e3 * reset:.1f} ms with instances reset, {1e3 * fresh:.1f} ms instantiated "
           f"anew (median of 6): reset saves {1e3 * (fresh - reset):.1f} ms per run")
