@@ -30,7 +30,8 @@ it is left.
 ``--again`` brings a kept run up to date with the code and the tests as they are now: the
 mutants of functions whose code changed are made and tested anew (mutmut keeps the outcome
 of the others by each function's hash), and the mutants still alive run again against the
-current tests, in minutes instead of the half hour of a whole group.
+current tests (with ``--timeouts`` also those that ran into mutmut's timeout), in minutes
+instead of the half hour of a whole group.
 """
 from __future__ import annotations
 
@@ -165,24 +166,25 @@ def kind(mutant: str, diff: str, explanations: list[dict] = ()) -> tuple[str, st
     return "logic", ""
 
 
-def run_group(name: str, workers: int, keep: Path | None, how: str = "run") -> dict:
-    """Mutate and test a group (``how``: "run"), only report a kept run ("report"), or run the survivors of a
-    kept run again against the tests as they are now ("again")."""
+def run_group(name: str, workers: int, keep: Path | None, how: str = "run", timeouts: bool = False) -> dict:
+    """Mutate and test a group (``how``: "run"), only report a kept run ("report"), or bring a kept run up to
+    date with the code and tests as they are now ("again"; ``timeouts``: its timeouts run again too)."""
     only, tests = GROUPS[name]
     work = Path(keep) / name if keep else Path(tempfile.mkdtemp(prefix=f"mutation_{name}_"))
     mutmut = [sys.executable, "-m", "mutmut"]
     if how == "run":
         _run(work, only, tests, workers, mutmut)
     elif how == "again":
-        _again(work, only, tests, workers, mutmut)
+        _again(work, only, tests, workers, mutmut, timeouts)
     return _collect(work, mutmut, keep)
 
 
-def _again(work: Path, only, tests, workers: int, mutmut: list[str]) -> None:
+def _again(work: Path, only, tests, workers: int, mutmut: list[str], timeouts: bool = False) -> None:
     """Bring a kept run up to date: the tracked files copied in as they are now; mutmut mutates the
     functions whose code changed again and tests their mutants (the others keep their outcome, mutmut
-    compares each function's hash); then the mutants still alive, and those that ran into the timeout
-    (perhaps only because the machine was busy), run again against the current tests."""
+    compares each function's hash); then the mutants still alive run again against the current tests, and
+    with ``timeouts`` those that ran into mutmut's timeout too (perhaps only because the machine was busy;
+    a mutant that loops for ever costs the whole timeout again)."""
     if not (work / "mutants").is_dir():
         raise SystemExit(f"{work}: no kept run of this group to bring up to date")
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
@@ -198,7 +200,7 @@ def _again(work: Path, only, tests, workers: int, mutmut: list[str]) -> None:
         if names is None:
             listing = subprocess.run([*mutmut, "results"], cwd=work, capture_output=True, text=True).stdout
             names = [line.strip().split(": ")[0] for line in listing.splitlines()
-                     if line.strip().endswith((": survived", ": no tests", ": timeout"))]
+                     if line.strip().endswith((": survived", ": no tests") + ((": timeout",) if timeouts else ()))]
             if not names:
                 break
         done = subprocess.run([*mutmut, "run", "--max-children", str(workers), *names], cwd=work,
@@ -297,12 +299,14 @@ def main(argv=None) -> int:
     parser.add_argument("--again", action="store_true",
                         help="with --keep: bring the kept run up to date (changed functions mutated anew, survivors "
                              "run again against the tests as they are now)")
+    parser.add_argument("--timeouts", action="store_true",
+                        help="with --again: also the mutants that ran into mutmut's timeout")
     parser.add_argument("--markdown", type=Path, help="also write the report to this file (docs/mutation.md)")
     args = parser.parse_args(argv)
     if (args.report or args.again) and not args.keep:
         parser.error("--report and --again need --keep DIR")
     how = "report" if args.report else "again" if args.again else "run"
-    results = [run_group(group, args.workers, args.keep, how) for group in args.groups]
+    results = [run_group(group, args.workers, args.keep, how, args.timeouts) for group in args.groups]
     text = report(results, load_explanations())
     print(text, end="")
     if args.markdown:
