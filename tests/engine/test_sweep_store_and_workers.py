@@ -369,6 +369,74 @@ def test_an_unreachable_scheduler_is_refused_before_any_run(spec, tmp_path):
     store.close()
 
 
+class FakeClient:
+    """distributed.Client as _on_cluster uses it, running the runs in this process, one at a time: a run whose
+    gain is 99 is lost by the cluster (KilledWorker). Tells what it was asked."""
+
+    made = []
+
+    def __init__(self, address, timeout=None):
+        if address.endswith(":1"):
+            raise TimeoutError("Timed out trying to connect")
+        self.address, self.timeout, self.pure, self.closed = address, timeout, None, False
+        FakeClient.made.append(self)
+
+    def get_executor(self, pure=True):
+        import concurrent.futures
+
+        from distributed.scheduler import KilledWorker
+
+        self.pure = pure
+        client = self
+
+        class Executor:
+            def submit(self, function, spec, run_id, values):
+                assert not client.closed
+                future = concurrent.futures.Future()
+                if values.get("C.gain") == "99":
+                    last = type("WorkerState", (), {"address": "tcp://127.0.0.1:4711"})()
+                    future.set_exception(KilledWorker(run_id, last, 3))
+                else:
+                    future.set_result(function(spec, run_id, values))
+                return future
+        return Executor()
+
+    def close(self):
+        self.closed = True
+
+
+@pytest.fixture
+def listening():
+    """An address where something listens (what _reachable asks of a scheduler)."""
+    import socket
+
+    with socket.create_server(("127.0.0.1", 0)) as server:
+        yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+
+
+def test_a_sweep_on_a_cluster_stores_what_its_executor_returns(spec, worker, tmp_path, monkeypatch, listening):
+    import distributed
+
+    FakeClient.made.clear()
+    monkeypatch.setattr(distributed, "Client", FakeClient)
+    store = SweepStore(tmp_path / "s.sqlite")
+    summary = run_sweep(spec(grid=parse_grid(["C.gain=-1,2,99"]), seeds=1), store, scheduler=listening,
+                        progress=False)
+    assert (summary.ok, summary.failed, summary.lost) == (1, 1, 1)
+    failed, ok, lost = store.rows(summary.order)
+    assert (failed["status"], failed["attempts"], lost["status"], lost["attempts"]) == ("failed", 1, "lost", MAX_ATTEMPTS)
+    assert lost["error"].startswith("worker lost 3 times (last exit status ") and "4711" in lost["error"]
+    check_rows([ok])
+    client, = FakeClient.made
+    assert (client.address, client.timeout, client.pure, client.closed) == (listening, "20s", False, True)
+    with pytest.raises(OrchestratorError, match=r"^scheduler tcp://127.0.0.1:1: cannot connect \(Timed out trying "
+                                                r"to connect\)$"):
+        sweep._on_cluster(spec(), [], "tcp://127.0.0.1:1", None)
+    store.close()
+
+
+@pytest.mark.skipif("MUTANT_UNDER_TEST" in os.environ,
+                    reason="a Dask cluster cannot start in mutmut's forked test processes (they hang)")
 def test_a_dask_cluster_runs_the_same_sweep(spec, tmp_path):
     from distributed import LocalCluster
 
