@@ -402,8 +402,13 @@ def test_a_corridor_of_a_closed_path_goes_across_the_closing_point_once_at_most(
     corridor = Corridor(path, 1.75)
     whole = corridor.ring(100.0, 10.0 * path.length)            # one turn at most
     assert ring_area(whole) == pytest.approx(ring_area(corridor.ring(100.0, path.length - 1e-6)), rel=1e-6)
-    strip = ring_area(corridor.ring(path.length - 20.0, 50.0))   # across the seam, as a 50 m strip
-    assert strip == pytest.approx(2.0 * 1.75 * 50.0, rel=1e-3)
+    seam = corridor.ring(path.length - 20.0, 50.0)
+    assert ring_area(seam) == pytest.approx(2.0 * 1.75 * 50.0, rel=1e-3)   # across the seam, as a 50 m strip
+    # the closing point is a knot: the lane edges there, across its heading, are vertices
+    start = path.point_at(0.0)
+    across = 1j * 1.75 * complex(math.cos(start.heading), math.sin(start.heading))
+    for edge in (complex(start.x, start.y) + across, complex(start.x, start.y) - across):
+        assert np.abs(seam - edge).min() < 1e-9
 
 
 def test_a_corridor_of_an_open_path_starts_and_ends_where_asked_within_the_path():

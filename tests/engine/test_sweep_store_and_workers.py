@@ -361,12 +361,34 @@ def test_an_unreachable_scheduler_is_refused_before_any_run(spec, tmp_path):
     store = SweepStore(tmp_path / "s.sqlite")
     with pytest.raises(OrchestratorError, match=r"^scheduler tcp://127.0.0.1:9: cannot connect \(Connection refused\)$"):
         run_sweep(spec(), store, scheduler="tcp://127.0.0.1:9", progress=False)
-    with pytest.raises(OrchestratorError, match=r"^scheduler 127.0.0.1:9: cannot connect"):
-        sweep._reachable("127.0.0.1:9")
+    with pytest.raises(OrchestratorError, match=r"^scheduler 127.0.0.1:9: cannot connect \(Connection refused\)$"):
+        sweep._reachable("127.0.0.1:9")   # no scheme: TCP
+    with pytest.raises(OrchestratorError, match=r"^scheduler tcp://127.0.0.1:99999: cannot connect \(Port out of "
+                                                r"range 0-65535\)$"):
+        sweep._reachable("tcp://127.0.0.1:99999")
     with pytest.raises(OrchestratorError, match=r"^scheduler tcp://nohost: cannot connect"):
         sweep._reachable("tcp://nohost")
     assert store.rows() == []
     store.close()
+
+
+@pytest.mark.parametrize("raised, reason", [
+    (TimeoutError("timed out"), "timed out"),        # a scheduler whose host does not answer: 10 s at most
+    (ConnectionRefusedError(111, "Connection refused"), "Connection refused"),
+    (OSError(), "OSError"),                          # no message: its type
+])
+def test_what_an_unreachable_scheduler_says(monkeypatch, raised, reason):
+    import socket
+
+    asked = []
+
+    def connect(address, timeout=None):
+        asked.append((address, timeout))
+        raise raised
+    monkeypatch.setattr(socket, "create_connection", connect)
+    with pytest.raises(OrchestratorError, match=rf"^scheduler tcp://h:1234: cannot connect \({reason}\)$"):
+        sweep._reachable("tcp://h:1234")
+    assert asked == [(("h", 1234), 10.0)]
 
 
 class FakeClient:
