@@ -164,7 +164,6 @@ def test_reset_run_equals_a_fresh_run_bit_for_bit(built_fmus):
     assert not np.array_equal(results[1]["Driver.head_yaw"], results[0]["Driver.head_yaw"])
 
 
-
 @pytest.mark.fmu
 def test_the_sweep_command_exits_1_when_runs_failed(built_fmus, tmp_path):
     command = [sys.executable, "-m", "truckapp.cli", "sweep", DAY, "--grid", "AssistController.w_y=0.05,2",
