@@ -89,6 +89,7 @@ class ResultFile:
         self.names = list(names)
         self.rows = 0
         self._pending: list[str] = []
+        self._pending_written = 0   # of the rows kept, those already written (while a flush goes)
         self._flush_seconds = flush_seconds
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -105,7 +106,7 @@ class ResultFile:
     def handed(self) -> int:
         """Rows handed to the file so far: written, or kept to be written. A writer that hands the rows
         from here on hands each row once, also when an interruption (Ctrl-C, SIGTERM) came midway."""
-        return self.rows + len(self._pending)
+        return self.rows + len(self._pending) - self._pending_written
 
     def write(self, row) -> None:
         """Append one row (values in the order of the names)."""
@@ -133,16 +134,17 @@ class ResultFile:
 
         if self._file.closed:
             return
-        while self._pending:
-            chunk = self._pending[:256]
+        while self._pending_written < len(self._pending):
+            first = self._pending_written
+            chunk = self._pending[first:first + 256]
             try:
-                rest, rows = self._pending[len(chunk):], self.rows + len(chunk)
+                done, rows = first + len(chunk), self.rows + len(chunk)
                 self._write_all("".join(chunk).encode())
                 whole = self._file.tell()
-                self._pending, self.rows, self._whole = rest, rows, whole   # together, no call in between
+                self._pending_written, self.rows, self._whole = done, rows, whole   # together, no call in between
             except OSError as e:
                 self._back_to_whole()   # no half row at the end (shrinking needs no space)
-                self._pending = []
+                self._pending, self._pending_written = [], 0
                 try:
                     self._file.close()
                 except OSError:
@@ -151,6 +153,7 @@ class ResultFile:
             except BaseException:
                 self._back_to_whole()
                 raise
+        self._pending, self._pending_written = [], 0
         self._last_flush = time.monotonic()
 
     def _back_to_whole(self) -> None:
