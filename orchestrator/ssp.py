@@ -675,6 +675,11 @@ def read_system(path: str | os.PathLike) -> SystemStructure:
     if not path.is_file():
         raise OrchestratorError(f"{path}: no such file")
     if path.suffix.lower() != ".ssp":
+        if zipfile.is_zipfile(path):   # not XML: say what it is rather than how it fails to parse
+            with zipfile.ZipFile(path) as archive:
+                fmu = "modelDescription.xml" in archive.namelist()
+            raise OrchestratorError(f"{path}: an FMU, not an SSP system (.ssd or .ssp); simulate and check take FMUs"
+                                    if fmu else f"{path}: a zip archive; an SSP archive is named .ssp")
         return read_ssd(path)
     try:
         archive = zipfile.ZipFile(path)

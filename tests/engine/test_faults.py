@@ -196,6 +196,8 @@ def broken(tmp_path_factory, fmus):
         for info, data in entries:
             z.writestr(info, data)
     (folder / "modelDescription.xml").write_bytes(description)
+    with zipfile.ZipFile(folder / "system.zip", "w") as z:   # an SSP archive under another name
+        z.writestr("SystemStructure.ssd", "<not/>")
     return folder
 
 
@@ -204,6 +206,9 @@ def broken(tmp_path_factory, fmus):
     (["simulate", "{broken}/WindowsOnly.fmu"], "no binary for linux64"),
     (["simulate", "{broken}/NoResources.fmu"], "a pythonfmu FMU without its Python script in resources/"),
     (["simulate", "{broken}/modelDescription.xml"], "not a readable FMU"),
+    (["run", "{fmus}/Seeded.fmu"], "Seeded.fmu: an FMU, not an SSP system (.ssd or .ssp); simulate and check take FMUs"),
+    (["info", "{broken}/WindowsOnly.fmu"], "WindowsOnly.fmu: an FMU, not an SSP system"),
+    (["run", "{broken}/system.zip"], "system.zip: a zip archive; an SSP archive is named .ssp"),
     (["simulate", "{broken}"], "a folder, not an FMU file"),
     (["simulate", "{fmus}/Seeded.fmu", "--out", "{broken}"], "is a folder; give the result file's name"),
     (["simulate", "{fmus}/Seeded.fmu", "--set", "seed=4294967321"],
