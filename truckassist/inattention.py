@@ -42,10 +42,11 @@ from .path import Corridor, Path, wrap_angle
 from .tracks import lane_width_field, resolve_track, track_field
 from .vehicle import eye_offset_field, point_ahead
 
-__all__ = ["sector_area", "AreaProfile", "polygon_ring", "GazeSearch", "InattentionParameters", "InattentionMonitor",
+__all__ = ["sector_area", "AreaProfile", "ProfileValues", "polygon_ring", "GazeSearch", "InattentionParameters", "InattentionMonitor",
            "distraction_time_limit"]
 
 GRID_STEP = math.radians(5.0)       # at most, between the gaze directions searched for A_max
+GRID_STEPS_PER_HALF_ANGLE = 6       # at least: a narrower sector is searched on a finer grid
 _TIME_TOLERANCE = 1e-9               # s: a time this close to a limit counts as at the limit
 CORRIDOR_DEVIATION = 0.01           # m: largest gap between the visible-road polygon and the lane's edges
 _HALF_TURNS = np.array([-math.pi, math.pi])
@@ -127,14 +128,15 @@ class AreaProfile:
     def cumulative(self, bearings: np.ndarray) -> np.ndarray:
         """G at ``bearings`` (an array in [-pi, pi], from the reference), in m2, up to a constant
         common to all bearings: its differences are areas."""
-        _, beyond, tan = self._spans(bearings)
-        area = tan @ self._signed_half_d2
-        return area if beyond is None else area + beyond @ self._signed_half_r2
+        return self.at(bearings).area
 
     def density(self, bearings: np.ndarray) -> np.ndarray:
         """g = dG/dphi at ``bearings`` (an array in [-pi, pi], from the reference), m2/rad."""
-        within, _, tan = self._spans(bearings)
-        return ((1.0 + tan * tan) * (within == bearings[:, None])) @ self._signed_half_d2
+        return self.at(bearings).density()
+
+    def at(self, bearings: np.ndarray) -> "ProfileValues":
+        """G at ``bearings`` (an array in [-pi, pi], from the reference), and g at any of them on demand."""
+        return ProfileValues(self, bearings, *self._spans(bearings))
 
     def sectors(self, directions, half_angle: float, slopes: bool = True):
         """Areas within sectors of ``half_angle`` (at most pi/2) about ``directions`` (from the
@@ -149,6 +151,27 @@ class AreaProfile:
             return inside
         density = self.density(np.concatenate([lo, hi]))
         return inside, density[n:] - density[:n]
+
+
+class ProfileValues:
+    """One evaluation of an :class:`AreaProfile` at an array of bearings: ``area`` holds G there, and
+    :meth:`density` gives g at some of them from the same per-edge spans, without evaluating them again.
+    """
+
+    __slots__ = ("area", "_profile", "_bearings", "_within", "_tan")
+
+    def __init__(self, profile: AreaProfile, bearings: np.ndarray, within, beyond, tan):
+        self._profile, self._bearings, self._within, self._tan = profile, bearings, within, tan
+        area = tan @ profile._signed_half_d2
+        self.area = area if beyond is None else area + beyond @ profile._signed_half_r2
+
+    def density(self, rows=slice(None)) -> np.ndarray:
+        """g at the bearings ``rows`` (an index array of any shape, or a slice, into the bearings evaluated),
+        m2/rad."""
+        tan = self._tan[rows]
+        # an edge adds to the density only where the bearing is inside its span (not limited to it)
+        inside = self._within[rows] == self._bearings[rows][..., None]
+        return ((1.0 + tan * tan) * inside) @ self._profile._signed_half_d2
 
 
 def polygon_ring(polygon) -> np.ndarray:
@@ -187,36 +210,56 @@ class GazeSearch:
     """The gaze of one sector half-angle that sees most of a polygon: A_max of eq. 5.
 
     The sectors about a grid of directions in [-pi/2, pi/2] at most ``grid_step``
-    apart, and the sector of the driver's gaze, are evaluated in one call of
-    :meth:`AreaProfile.cumulative`, with the slopes of their areas (g at the far edge
-    less g at the near edge). The cubic through the values and slopes on both sides of
-    the best grid point peaks at the best direction, where the area is evaluated
-    exactly.
+    apart (by default 5 deg, and at most a sixth of the half-angle: a sector narrower than
+    the paper's 30 deg would otherwise slip between grid points), and the sector of the
+    driver's gaze, are evaluated in one call of
+    :meth:`AreaProfile.at`, with the slopes of their areas (g at the far edge less g
+    at the near edge) at the best grid point and its neighbours. The cubic through the
+    values and slopes on both sides of the best grid point peaks at the best direction,
+    where the area is evaluated exactly.
+
+    When the half-angle is a whole number k of grid steps (30 deg on the 5 deg grid),
+    the sectors' edges fall on one lattice of bearings, k steps beyond the grid on
+    either side: sector j spans lattice points j to j + 2k, and the grid's 2(n + 1)
+    edges take n + 2k + 1 bearings (49 instead of 74 for the default).
     """
 
-    def __init__(self, half_angle: float, grid_step: float = GRID_STEP):
-        n = int(math.ceil(math.pi / grid_step))
+    def __init__(self, half_angle: float, grid_step: float | None = None):
+        if grid_step is None:
+            grid_step = min(GRID_STEP, half_angle / GRID_STEPS_PER_HALF_ANGLE)
+        n = int(math.ceil(math.pi / grid_step * (1.0 - 1e-12)))   # a step of pi / n exactly is not split again
         self.half_angle = half_angle
         self.grid = np.linspace(-0.5 * math.pi, 0.5 * math.pi, n + 1)
         self._grid = self.grid.tolist()
-        self._step = self._grid[1] - self._grid[0]
-        self._lower, self._upper = self.grid - half_angle, self.grid + half_angle   # within [-pi, pi]
-        self._bearings = np.concatenate([self._lower, self._upper])
+        self._step = step = self._grid[1] - self._grid[0]
+        m = n + 1
+        k = round(half_angle / step)
+        if k >= 1 and abs(k * step - half_angle) <= 1e-12 * half_angle:
+            beyond = step * np.arange(1, k + 1)
+            self._bearings = np.concatenate([self.grid[0] - beyond[::-1], self.grid, self.grid[-1] + beyond])
+            self._near, self._far = slice(0, m), slice(2 * k, 2 * k + m)
+        else:
+            self._bearings = np.concatenate([self.grid - half_angle, self.grid + half_angle])   # within [-pi, pi]
+            self._near, self._far = slice(0, m), slice(m, 2 * m)
+        # the bearings of the near and far edges of grid points -1, 0 and 1
+        self._edges_about = np.array([-1, 0, 1]) + np.array([[self._near.start], [self._far.start]])
+        self._tail = len(self._bearings)   # where the gaze's sector edges and -pi, pi follow
 
     def __call__(self, profile: AreaProfile, gaze: float) -> tuple[float, float, float]:
         """(direction of A_max, A_max, area of the sector about ``gaze``), directions from the reference."""
-        m, h = len(self.grid), self.half_angle
+        m, h, tail = len(self._grid), self.half_angle, self._tail
         gaze = (gaze + math.pi) % _TWO_PI - math.pi
         lo, hi = (gaze - h + math.pi) % _TWO_PI - math.pi, (gaze + h + math.pi) % _TWO_PI - math.pi
-        area = profile.cumulative(np.concatenate([self._bearings, (lo, hi, -math.pi, math.pi)]))
-        seen = float(area[2 * m + 1] - area[2 * m]) + (float(area[-1] - area[-2]) if lo > hi else 0.0)
-        values = area[m:2 * m] - area[:m]
+        evaluated = profile.at(np.concatenate([self._bearings, (lo, hi, -math.pi, math.pi)]))
+        area = evaluated.area
+        seen = float(area[tail + 1] - area[tail]) + (float(area[tail + 3] - area[tail + 2]) if lo > hi else 0.0)
+        values = area[self._far] - area[self._near]
         best = int(values.argmax())
         found = self._grid[best], float(values[best]), seen
         # the slopes at the best grid point and its neighbours: g at the far edge less g at the near edge
         j = min(max(best, 1), m - 2)
-        density = profile.density(np.concatenate([self._lower[j - 1:j + 2], self._upper[j - 1:j + 2]]))
-        slopes = (density[3:] - density[:3]).tolist()   # at grid points j - 1, j, j + 1
+        density = evaluated.density(self._edges_about + j)
+        slopes = (density[1] - density[0]).tolist()   # at grid points j - 1, j, j + 1
         left = best if slopes[best - j + 1] > 0.0 else best - 1   # the interval on the rising side of the peak
         if not 0 <= left < m - 1:
             return found
@@ -339,7 +382,7 @@ class InattentionMonitor(Model):
         closest = self.path.closest_point(eye[0], eye[1], s_hint)
         along = (eye[0] - closest.x) * math.cos(closest.heading) + (eye[1] - closest.y) * math.sin(closest.heading)
         apex = complex(eye[0], eye[1]) if abs(along) < _ON_CROSS_SECTION else None
-        return self.corridor.ring(closest.s, self.params.visibility, apex), closest.s
+        return self.corridor.ring(closest, self.params.visibility, apex), closest.s
 
     def areas(self, eye, theta: float, head_yaw: float, s_hint: float | None = None):
         """(A_i, A_max, yaw of A_max, arc length of the eye) for one gaze."""

@@ -285,12 +285,15 @@ class Corridor:
         self._left = left[at]
         self._right = right[at][::-1]
 
-    def ring(self, s_start: float, length: float, apex: complex | None = None) -> np.ndarray:
-        """The corridor from ``s_start`` over ``length`` metres of path (at most to the end of an open
+    def ring(self, start: "float | PathPoint", length: float, apex: complex | None = None) -> np.ndarray:
+        """The corridor from ``start`` over ``length`` metres of path (at most to the end of an open
         path, at most one turn of a closed one) as complex vertices x + iy: the left edge forward,
         the right edge backward, ``apex`` if given (a point on the start's cross-section, such as
-        the eye whose closest point is ``s_start``), and the first vertex again."""
+        the eye whose closest point is ``start``), and the first vertex again. ``start`` is an arc
+        length, or the path's point there (as :meth:`Path.closest_point` gives it: not evaluated again)."""
         path = self.path
+        start_point = start if isinstance(start, PathPoint) else None
+        s_start = start_point.s if start_point is not None else float(start)
         if path.closed:
             s_start = s_start % path.length
             s_end = s_start + min(length, path.length * (1.0 - 1e-9))
@@ -299,8 +302,8 @@ class Corridor:
             s_end = min(s_start + max(length, 0.0), path.length)
         first = bisect.bisect_right(self._knots, s_start)
         last = bisect.bisect_left(self._knots, s_end)
-        left_start, right_start = self._edge_points(s_start)
-        left_end, right_end = self._edge_points(s_end)
+        left_start, right_start = self._edge_points(start_point or path.point_at(s_start))
+        left_end, right_end = self._edge_points(path.point_at(s_end))
         n = len(self._knots)
         closing = (right_start, left_start) if apex is None else (right_start, apex, left_start)
         return np.concatenate([(left_start,), self._left[first:last], (left_end, right_end),
@@ -311,8 +314,7 @@ class Corridor:
         ring = self.ring(s_start, length)[:-1]
         return np.column_stack([ring.real, ring.imag])
 
-    def _edge_points(self, s: float) -> tuple[complex, complex]:
-        p = self.path.point_at(s)
+    def _edge_points(self, p: PathPoint) -> tuple[complex, complex]:
         centre = complex(p.x, p.y)
         normal = 1j * self.half_width * complex(math.cos(p.heading), math.sin(p.heading))
         return centre + normal, centre - normal

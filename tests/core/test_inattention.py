@@ -163,9 +163,10 @@ def test_areas_against_an_independent_fine_evaluation_of_the_road(track, where, 
     assert road_areas(monitor, eye, theta, s_eye, np.array([best_yaw]))[0] == pytest.approx(a_max, abs=2.5e-3 * a_max)
 
 
-def gaze_search_shortfall(track, where, heading_off, visibility):
+def gaze_search_shortfall(track, where, heading_off, visibility, half_angle=math.radians(30.0)):
     """(1 - the peak found / the best of a 0.01 deg grid of the same closed form, the direction found)."""
-    monitor = InattentionMonitor(InattentionParameters(track=track, visibility=visibility))
+    monitor = InattentionMonitor(InattentionParameters(track=track, visibility=visibility,
+                                                       sector_half_angle=half_angle))
     x, y, theta = pose_on(monitor, where * monitor.path.length)
     theta += heading_off
     eye = point_ahead(x, y, theta, monitor.params.eye_offset)
@@ -200,6 +201,29 @@ def test_with_the_road_at_the_side_the_gaze_search_still_finds_the_best_within_0
     # the sectors there less smooth than the cubic between two grid points assumes
     shortfall, direction = gaze_search_shortfall(track, 0.5, heading_off, 150.0)
     assert -1e-6 <= shortfall <= 3e-3 and abs(direction) > math.radians(60.0)
+
+
+@pytest.mark.parametrize("half_angle_deg", [5.0, 22.5, 30.0, 47.0, 90.0])
+@pytest.mark.parametrize("track, where, heading_off", [("curve_r100", 0.5, 0.3), ("day", 0.7, -0.2),
+                                                       ("circuit", 0.2, 0.0)])
+def test_the_gaze_search_finds_the_best_for_half_angles_on_and_off_the_grid(half_angle_deg, track, where,
+                                                                             heading_off):
+    # the grid is at most a sixth of the half-angle: a 5 deg sector on the 5 deg grid fell 4.5 % short here
+    shortfall, _ = gaze_search_shortfall(track, where, heading_off, 150.0, math.radians(half_angle_deg))
+    assert -1e-5 <= shortfall <= 1e-3   # between the 0.01 deg grid's points a narrow sector may see 1e-6 more
+
+
+@pytest.mark.parametrize("half_angle_deg, grid, bearings", [(30.0, 37, 37 + 12), (5.0, 217, 217 + 12),
+                                                            (22.5, 49, 49 + 12), (90.0, 37, 37 + 36),
+                                                            (30.5, 37, 2 * 37), (47.0, 37, 2 * 37)])
+def test_sectors_whose_edges_fall_on_the_grid_share_their_bearings(half_angle_deg, grid, bearings):
+    from truckassist.inattention import GazeSearch
+
+    search = GazeSearch(math.radians(half_angle_deg))
+    assert (len(search.grid), len(search._bearings)) == (grid, bearings)
+    near, far = search._bearings[search._near], search._bearings[search._far]
+    assert np.allclose(near, search.grid - search.half_angle, rtol=0, atol=1e-14)
+    assert np.allclose(far, search.grid + search.half_angle, rtol=0, atol=1e-14)
 
 
 def test_the_gaze_search_grid_is_5_degrees_from_minus_to_plus_90():
