@@ -113,6 +113,8 @@ class _Glue:
         self._outputs_now = None  # the outputs at the current state and inputs, as a tuple in field order
         self._initialized = False
         self._stepped = False
+        self._get_plans: dict[str, tuple[list, Any]] = {}   # FMI type -> (references, how to get them)
+        self._set_plans: dict[str, tuple[list, Any]] = {}
         for kind, cls in (("parameter", m.Parameters), ("input", m.Inputs), ("output", m.Outputs)):
             for f in dataclasses.fields(cls):
                 if f.name in self._fields:
@@ -167,7 +169,7 @@ class _Glue:
         self._outputs_now = None
 
     def _set_input(self, name: str, value: Any) -> None:
-        if self._values[name] != value:   # an importer that sets the same value again changes nothing
+        if self._values[name] != value:
             self._values[name] = value
             self._inputs_now = self._outputs_now = None
 
@@ -195,32 +197,71 @@ class _Glue:
         return self._outputs()[self._output_position[name]]
 
     # -- values: one pass over the references, outputs evaluated once ---------------
+    # An importer asks for the same references step after step: what a list of references
+    # reads or writes is worked out (and checked) once and kept, per FMI type, for the last list.
     def _get(self, vrs, fmi_type: str) -> list:
-        values, outputs = [], None
+        kept = self._get_plans.get(fmi_type)
+        if kept is None or kept[0] != vrs:
+            kept = self._get_plans[fmi_type] = (list(vrs), self._get_plan(vrs, fmi_type))
+        return kept[1]()
+
+    def _get_plan(self, vrs, fmi_type: str):
+        """A function of no arguments that returns the values of ``vrs`` as a list."""
+        where = []
         for vr in vrs:
             kind_of_value, kind, key = self._by_reference[vr]
             if kind_of_value != fmi_type:
                 raise TypeError(f"variable with valueReference={vr} is not of type {fmi_type}")
-            if kind == "output":
-                outputs = outputs or self._outputs()
-                values.append(outputs[key])
-            elif kind == "independent":
-                values.append(self._time)
-            else:
-                values.append(self._values[key])
+            where.append((kind, key))
+        if where and all(kind == "output" for kind, _ in where):
+            pick = operator.itemgetter(*[key for _, key in where])
+            if len(where) == 1:
+                return lambda: [pick(self._outputs())]
+            return lambda: list(pick(self._outputs()))
+
+        def values() -> list:
+            found, outputs = [], None
+            for kind, key in where:
+                if kind == "output":
+                    outputs = outputs or self._outputs()
+                    found.append(outputs[key])
+                elif kind == "independent":
+                    found.append(self._time)
+                else:
+                    found.append(self._values[key])
+            return found
         return values
 
     def _set(self, vrs, values, fmi_type: str) -> None:
-        for vr, value in zip(vrs, values):
+        kept = self._set_plans.get(fmi_type)
+        if kept is None or kept[0] != vrs:
+            kept = self._set_plans[fmi_type] = (list(vrs), self._set_plan(vrs, fmi_type))
+        inputs, parameters = kept[1]
+        if parameters is not None:
+            for (name, kind), value in zip(parameters, values):
+                (self._set_input if kind == "input" else self._set_parameter)(name, value)
+            return
+        current, changed = self._values, False
+        for name, value in zip(inputs, values):
+            if current[name] != value:   # an importer that sets the same value again changes nothing
+                current[name] = value
+                changed = True
+        if changed:
+            self._inputs_now = self._outputs_now = None
+
+    def _set_plan(self, vrs, fmi_type: str):
+        """(the input names of ``vrs``, None) when all are inputs, else (None, their (name, kind))."""
+        where = []
+        for vr in vrs:
             kind_of_value, kind, name = self._by_reference[vr]
             if kind_of_value != fmi_type:
                 raise TypeError(f"variable with valueReference={vr} is not of type {fmi_type}")
-            if kind == "input":
-                self._set_input(name, value)
-            elif kind == "parameter":
-                self._set_parameter(name, value)
-            else:
+            if kind not in ("input", "parameter"):
                 raise TypeError(f"variable with valueReference={vr} is an {kind} and cannot be set")
+            where.append((name, kind))
+        if all(kind == "input" for _, kind in where):
+            return [name for name, _ in where], None
+        return None, where
 
     def _get_reals(self, vrs):
         return [float(v) for v in self._get(vrs, "Real")]
