@@ -15,6 +15,7 @@ from fmpy.validation import validate_fmu
 from truckapp.build import ROOT, build_fmus, digested_files, is_current
 from truckapp.components import component
 from truckapp.reference import STEP, core_reference, input_signals, reference_files
+from orchestrator.instance import FmuModel, SlaveError
 from orchestrator.results import read_csv
 from truckassist.model import DEFAULT_STEP
 
@@ -215,3 +216,63 @@ def test_initial_unknowns_declare_their_dependencies(built_fmus, model, output, 
     md = fmpy.read_model_description(str(built_fmus[model]))
     parameters = sorted(v.name for v in md.modelVariables if v.causality == "parameter")
     assert initial_dependencies(md, output) == sorted(inputs + parameters)
+
+
+def core_outputs(model_name, inputs: dict[str, float]) -> dict[str, float]:
+    """The core model's outputs at its initial state for these input values (the rest at their defaults)."""
+    model = component(model_name).model()
+    defaults = model.Inputs()
+    values = model.Inputs(**{**{n: getattr(defaults, n) for n in defaults.__dataclass_fields__}, **inputs})
+    out = model.outputs(model.initial_state(), values)
+    return {n: float(getattr(out, n)) for n in out.__dataclass_fields__}
+
+
+def test_values_follow_their_inputs_whatever_the_order_asked_for(fmu_path, model_name):
+    a = Instance(fmu_path)
+    variables = {v.name: v for v in a.md.modelVariables}
+    inputs = [n for n, v in variables.items() if v.type == "Real" and v.causality == "input"]
+    outputs = [n for n, v in variables.items() if v.type == "Real" and v.causality == "output"]
+    parameter = next(n for n, v in variables.items() if v.type == "Real" and v.causality == "parameter")
+    mixed = [outputs[-1], inputs[0], parameter] + outputs[:-1]     # outputs, an input and a parameter in one call
+    vrs = [a.vr[n] for n in mixed]
+    for k, scale in enumerate((0.1, 0.1, 0.2, -0.3)):               # set the same values twice, then others
+        values = {n: scale * (i + 1) for i, n in enumerate(inputs)}
+        a.fmu.setReal([a.vr[n] for n in inputs], list(values.values()))
+        expected = core_outputs(model_name, values)
+        # three lists of references in turn, each asked for again after another
+        for names in (mixed, outputs[::-1], mixed):
+            got = dict(zip(names, a.fmu.getReal([a.vr[n] for n in names])))
+            for n in names:
+                want = values[n] if n in values else expected.get(n, float(variables[n].start or 0.0))
+                assert got[n] == pytest.approx(want, rel=1e-12, abs=1e-12), (k, n)
+        assert a.fmu.getReal(vrs) == a.fmu.getReal(vrs)
+    a.free()
+
+
+@pytest.mark.parametrize("call", ["set an output", "get a non-Real as Real"])
+def test_a_value_of_the_wrong_type_or_an_output_set_is_an_fmi_error_that_says_so(fmu_path, call):
+    model = FmuModel(fmu_path)
+    instance = model.instantiate("a")
+    variables = model.variables.values()
+    output = next(v for v in variables if v.type == "Real" and v.causality == "output")
+    real_input = next(v for v in variables if v.type == "Real" and v.causality == "input")
+    try:
+        instance.setup(0.0, 1.0)
+        instance.enter_initialization()
+        instance.value_setter([real_input.name])([0.5])                 # lists that work, kept
+        instance.fmu.getReal([output.valueReference])
+        if call == "set an output":
+            with pytest.raises(SlaveError, match=f"fmi2SetReal.*valueReference={output.valueReference} is an output "
+                                                 f"and cannot be set"):
+                instance.value_setter([real_input.name, output.name])([0.0, 1.0])
+        else:
+            other = next((v for v in variables if v.type in ("Boolean", "Integer")), None)
+            if other is None:
+                pytest.skip("no Boolean or Integer variable")
+            with pytest.raises(fmpy.fmi1.FMICallException, match="fmi2GetReal"):
+                instance.fmu.getReal([output.valueReference, other.valueReference])
+            assert instance.log.last_problem() == f"variable with valueReference={other.valueReference} is not of " \
+                                                  f"type Real"
+    finally:
+        instance.free()
+        model.close()
