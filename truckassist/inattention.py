@@ -358,7 +358,7 @@ class InattentionMonitor(Model):
     def __init__(self, params: InattentionParameters | None = None):
         super().__init__(params)
         self.path: Path = resolve_track(self.params.track)
-        self.corridor = Corridor(self.path, 0.5 * self.params.lane_width, CORRIDOR_DEVIATION)
+        self.corridor = Corridor.shared(self.path, 0.5 * self.params.lane_width, CORRIDOR_DEVIATION)
         self.gaze_search = GazeSearch(self.params.sector_half_angle)
         self._memo = (None, None)
 

@@ -9,6 +9,7 @@ track or of a road that passes near itself.
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 
 import numpy as np
@@ -284,6 +285,15 @@ class Corridor:
         self._knots = s.tolist()
         self._left = left[at]
         self._right = right[at][::-1]
+        for array in (self._left, self._right):
+            array.setflags(write=False)   # shared (:meth:`shared`): nobody may change it
+
+    @staticmethod
+    @functools.lru_cache(maxsize=32)
+    def shared(path: Path, half_width: float, deviation: float = 0.01) -> "Corridor":
+        """The corridor of these arguments, made once per process: finding the knots of a long road takes
+        tens of milliseconds, which every run of a sweep (every reset of an FMU) would pay again."""
+        return Corridor(path, half_width, deviation)
 
     def ring(self, start: "float | PathPoint", length: float, apex: complex | None = None) -> np.ndarray:
         """The corridor from ``start`` over ``length`` metres of path (at most to the end of an open

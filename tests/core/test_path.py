@@ -1,5 +1,6 @@
 """Path geometry (Fig. 6, eq. 4) and tracks."""
 import math
+import os
 
 import numpy as np
 import pytest
@@ -423,3 +424,22 @@ def test_a_corridor_of_an_open_path_starts_and_ends_where_asked_within_the_path(
     polygon = corridor.polygon(10.0, 20.0)
     ring = corridor.ring(10.0, 20.0)
     assert np.array_equal(polygon[:, 0] + 1j * polygon[:, 1], ring[:-1])
+
+
+def test_a_corridor_is_made_once_per_path_width_and_deviation_and_cannot_be_changed(tmp_path):
+    from truckassist.path import Corridor
+
+    day = resolve_track("day")
+    shared = Corridor.shared(day, 1.75, 0.01)
+    assert Corridor.shared(day, 1.75, 0.01) is shared
+    assert Corridor.shared(day, 1.5, 0.01) is not shared and Corridor.shared(day, 1.75, 0.02) is not shared
+    np.testing.assert_array_equal(shared.ring(300.0, 150.0), Corridor(day, 1.75, 0.01).ring(300.0, 150.0))
+    with pytest.raises(ValueError, match="read-only"):
+        shared._left[0] = 0.0
+    # a track file read again after it changed is another path, with its own corridor
+    track = tmp_path / "track.csv"
+    track.write_text("x,y\n" + "".join(f"{x},0\n" for x in range(0, 200, 5)))
+    first = Corridor.shared(resolve_track(str(track)), 1.75)
+    track.write_text("x,y\n" + "".join(f"{x},{0.001 * x * x}\n" for x in range(0, 200, 5)))
+    os.utime(track, (1e9, 1e9))   # another modification time, however fast the two writes
+    assert Corridor.shared(resolve_track(str(track)), 1.75) is not first
