@@ -118,9 +118,11 @@ class AreaProfile:
     def _spans(self, bearings: np.ndarray):
         """Per bearing and edge: the bearing limited to the edge's span, the part of u beyond the
         range (None where all is within it), and tan u (u limited to the range)."""
-        within = np.minimum(np.maximum(bearings[:, None], self._start), self._end)
+        within = np.maximum(bearings[:, None], self._start)
+        np.minimum(within, self._end, out=within)
         if self._in_range:
-            return within, None, np.tan(within - self._beta)
+            tan = np.subtract(within, self._beta)
+            return within, None, np.tan(tan, out=tan)
         u = wrap_angle(within - self._beta)   # in (-pi/2, pi/2) where the edge covers area
         v = np.minimum(np.maximum(u, -self._gamma), self._gamma)
         return within, u - v, np.tan(v)
@@ -165,13 +167,16 @@ class ProfileValues:
         area = tan @ profile._signed_half_d2
         self.area = area if beyond is None else area + beyond @ profile._signed_half_r2
 
-    def density(self, rows=slice(None)) -> np.ndarray:
-        """g at the bearings ``rows`` (an index array of any shape, or a slice, into the bearings evaluated),
-        m2/rad."""
-        tan = self._tan[rows]
+    def density(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """g at the bearings ``rows`` (indices into the bearings evaluated; all of them by default), m2/rad."""
+        tan, within, bearings = self._tan, self._within, self._bearings
+        if rows is not None:
+            tan, within, bearings = tan.take(rows, axis=0), within.take(rows, axis=0), bearings.take(rows)
+        g = np.multiply(tan, tan, out=tan if rows is not None else None)   # a taken copy is ours to overwrite
+        g += 1.0
         # an edge adds to the density only where the bearing is inside its span (not limited to it)
-        inside = self._within[rows] == self._bearings[rows][..., None]
-        return ((1.0 + tan * tan) * inside) @ self._profile._signed_half_d2
+        g *= within == bearings[:, None]
+        return g @ self._profile._signed_half_d2
 
 
 def polygon_ring(polygon) -> np.ndarray:
@@ -242,7 +247,7 @@ class GazeSearch:
             self._bearings = np.concatenate([self.grid - half_angle, self.grid + half_angle])   # within [-pi, pi]
             self._near, self._far = slice(0, m), slice(m, 2 * m)
         # the bearings of the near and far edges of grid points -1, 0 and 1
-        self._edges_about = np.array([-1, 0, 1]) + np.array([[self._near.start], [self._far.start]])
+        self._edges_about = np.array([-1, 0, 1, -1, 0, 1]) + np.repeat([self._near.start, self._far.start], 3)
         self._tail = len(self._bearings)   # where the gaze's sector edges and -pi, pi follow
 
     def __call__(self, profile: AreaProfile, gaze: float) -> tuple[float, float, float]:
@@ -259,7 +264,7 @@ class GazeSearch:
         # the slopes at the best grid point and its neighbours: g at the far edge less g at the near edge
         j = min(max(best, 1), m - 2)
         density = evaluated.density(self._edges_about + j)
-        slopes = (density[1] - density[0]).tolist()   # at grid points j - 1, j, j + 1
+        slopes = (density[3:] - density[:3]).tolist()   # at grid points j - 1, j, j + 1
         left = best if slopes[best - j + 1] > 0.0 else best - 1   # the interval on the rising side of the peak
         if not 0 <= left < m - 1:
             return found
