@@ -145,6 +145,7 @@ class Path:
         self._dxs, self._dys = seg[:, 0].tolist(), seg[:, 1].tolist()
         self._lengths, self._squared_lengths = seg_len.tolist(), (seg_len ** 2).tolist()
         self._arcs, self._headings, self._curvatures = self.s.tolist(), heading.tolist(), curvature.tolist()
+        self._last_segment = len(seg) - 1
 
     @property
     def n_segments(self) -> int:
@@ -176,13 +177,16 @@ class Path:
 
     def segment_at(self, s: float) -> int:
         """Index of the segment that arc length ``s`` (wrapped or clipped onto the path) lies on."""
-        s = self._wrap_s(float(s))
-        return min(max(bisect.bisect_right(self._arcs, s) - 1, 0), self.n_segments - 1)
+        return self._segment_of(self._wrap_s(float(s)))
+
+    def _segment_of(self, s: float) -> int:
+        """:meth:`segment_at` of an arc length already on the path."""
+        return min(max(bisect.bisect_right(self._arcs, s) - 1, 0), self._last_segment)
 
     def point_at(self, s: float) -> PathPoint:
         """The :class:`PathPoint` at arc length ``s`` (wrapped or clipped as in :meth:`sample`)."""
         s = self._wrap_s(float(s))
-        i = self.segment_at(s)
+        i = self._segment_of(s)
         return self._point_on(i, (s - self._arcs[i]) / self._lengths[i])
 
     def _point_on(self, i: int, t: float) -> PathPoint:
@@ -205,9 +209,9 @@ class Path:
         """
         if s_hint is None:
             return self._closest_of_all(x, y)
-        n, lengths = self.n_segments, self._lengths
-        i = self.segment_at(s_hint)
+        n, lengths = self._last_segment + 1, self._lengths
         s_hint = self._wrap_s(float(s_hint))
+        i = self._segment_of(s_hint)
         project = self._project
         t = project(i, x, y)
         if t >= 1.0:
