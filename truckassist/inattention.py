@@ -15,16 +15,17 @@ cross-section, is one of its vertices. Seen from the eye, the polygon's area wit
 bearings up to phi, G(phi), is known in closed form edge by edge, and so is its
 derivative g(phi) (:class:`AreaProfile`); a sector [c - h, c + h] holds
 G(c + h) - G(c - h), exactly for the polygon. ``A_max`` is found from a grid of gaze
-directions 5 deg apart, all evaluated in one call, and a cubic through the values and
-slopes (g(c + h) - g(c - h)) on both sides of the best grid point, whose peak is then
-evaluated exactly (:class:`GazeSearch`). Against an independent evaluation of the curved
-corridor on a 5 cm grid in road coordinates, summed by bearing
-(``tests/core/test_inattention.py``), A_i and A_max agree within 0.25 % of A_max on
-every built-in track, day and night (the chords' departure makes most of it: it shrinks
-with the departure allowed), and the peak found is within 0.1 % of the best of a 0.01 deg
-grid of the same closed form (a millionth on most poses; 0.3 % with the truck heading 70-85
-deg off its road, where the best gaze is near the end of the yaw range): well within the 1 %
-required.
+directions 5 deg apart (at most a sixth of the half-angle), all evaluated in one call
+(for the paper's 30 deg the sectors' edges fall on one lattice of 49 bearings), and a
+cubic through the values and slopes (g(c + h) - g(c - h)) on both sides of the best grid
+point, whose peak is then evaluated exactly (:class:`GazeSearch`). Against an
+independent evaluation of the curved corridor on a 5 cm grid in road coordinates,
+summed by bearing (``tests/core/test_inattention.py``), A_i and A_max agree within
+0.25 % of A_max on every built-in track, day and night (the chords' departure makes most
+of it: it shrinks with the departure allowed), and the peak found is within 0.1 % of the
+best of a 0.01 deg grid of the same closed form, for half-angles from 5 to 90 deg (a
+millionth on most poses; 0.3 % with the truck heading 70-85 deg off its road, where the
+best gaze is near the end of the yaw range): well within the 1 % required.
 
 The warning follows the EU rule for advanced driver distraction warning
 (Regulation (EU) 2023/2590): eyes off the road for more than 3.5 s above 50 km/h, or
@@ -42,8 +43,8 @@ from .path import Corridor, Path, wrap_angle
 from .tracks import lane_width_field, resolve_track, track_field
 from .vehicle import eye_offset_field, point_ahead
 
-__all__ = ["sector_area", "AreaProfile", "ProfileValues", "polygon_ring", "GazeSearch", "InattentionParameters", "InattentionMonitor",
-           "distraction_time_limit"]
+__all__ = ["sector_area", "AreaProfile", "ProfileValues", "polygon_ring", "GazeSearch", "InattentionParameters",
+           "InattentionMonitor", "distraction_time_limit"]
 
 GRID_STEP = math.radians(5.0)       # at most, between the gaze directions searched for A_max
 GRID_STEPS_PER_HALF_ANGLE = 6       # at least: a narrower sector is searched on a finer grid
@@ -217,9 +218,9 @@ class GazeSearch:
     The sectors about a grid of directions in [-pi/2, pi/2] at most ``grid_step``
     apart (by default 5 deg, and at most a sixth of the half-angle: a sector narrower than
     the paper's 30 deg would otherwise slip between grid points), and the sector of the
-    driver's gaze, are evaluated in one call of
-    :meth:`AreaProfile.at`, with the slopes of their areas (g at the far edge less g
-    at the near edge) at the best grid point and its neighbours. The cubic through the
+    driver's gaze, are evaluated in one call of :meth:`AreaProfile.at`, with the slopes
+    of their areas (g at the far edge less g at the near edge) at the best grid point and
+    its neighbours. The cubic through the
     values and slopes on both sides of the best grid point peaks at the best direction,
     where the area is evaluated exactly.
 
@@ -246,7 +247,7 @@ class GazeSearch:
         else:
             self._bearings = np.concatenate([self.grid - half_angle, self.grid + half_angle])   # within [-pi, pi]
             self._near, self._far = slice(0, m), slice(m, 2 * m)
-        # the bearings of the near and far edges of grid points -1, 0 and 1
+        # the bearings of the near and far edges of grid points j - 1, j and j + 1, less j
         self._edges_about = np.array([-1, 0, 1, -1, 0, 1]) + np.repeat([self._near.start, self._far.start], 3)
         self._tail = len(self._bearings)   # where the gaze's sector edges and -pi, pi follow
 
