@@ -1,6 +1,7 @@
 """Mutation testing with mutmut: plant one-line bugs in the core and the engine, see which no test catches.
 
-    python tools/mutation.py [core|engine|sweep ...] [--workers N] [--keep DIR] [--report] [--markdown FILE]
+    python tools/mutation.py [core|engine|sweep ...] [--workers N] [--keep DIR] [--report | --again
+        [--changed-only] [--timeouts]] [--markdown FILE]
 
 Groups (each module mutated against the tests of its own layer):
 
@@ -31,7 +32,8 @@ it is left.
 mutants of functions whose code changed are made and tested anew (mutmut keeps the outcome
 of the others by each function's hash), and the mutants still alive run again against the
 current tests (with ``--timeouts`` also those that ran into mutmut's timeout), in minutes
-instead of the half hour of a whole group.
+instead of the half hour of a whole group; ``--changed-only`` skips that second part (the
+core's 500 import-time and road-data survivors would take most of an hour).
 """
 from __future__ import annotations
 
@@ -166,7 +168,8 @@ def kind(mutant: str, diff: str, explanations: list[dict] = ()) -> tuple[str, st
     return "logic", ""
 
 
-def run_group(name: str, workers: int, keep: Path | None, how: str = "run", timeouts: bool = False) -> dict:
+def run_group(name: str, workers: int, keep: Path | None, how: str = "run", timeouts: bool = False,
+              changed_only: bool = False) -> dict:
     """Mutate and test a group (``how``: "run"), only report a kept run ("report"), or bring a kept run up to
     date with the code and tests as they are now ("again"; ``timeouts``: its timeouts run again too)."""
     only, tests = GROUPS[name]
@@ -175,16 +178,18 @@ def run_group(name: str, workers: int, keep: Path | None, how: str = "run", time
     if how == "run":
         _run(work, only, tests, workers, mutmut)
     elif how == "again":
-        _again(work, only, tests, workers, mutmut, timeouts)
+        _again(work, only, tests, workers, mutmut, timeouts, changed_only)
     return _collect(work, mutmut, keep)
 
 
-def _again(work: Path, only, tests, workers: int, mutmut: list[str], timeouts: bool = False) -> None:
+def _again(work: Path, only, tests, workers: int, mutmut: list[str], timeouts: bool = False,
+           changed_only: bool = False) -> None:
     """Bring a kept run up to date: the tracked files copied in as they are now; mutmut mutates the
     functions whose code changed again and tests their mutants (the others keep their outcome, mutmut
     compares each function's hash); then the mutants still alive run again against the current tests, and
     with ``timeouts`` those that ran into mutmut's timeout too (perhaps only because the machine was busy;
-    a mutant that loops for ever costs the whole timeout again)."""
+    a mutant that loops for ever costs the whole timeout again). ``changed_only``: the changed functions'
+    mutants alone (the others' survivors stay as they were, which can only overstate what is alive)."""
     if not (work / "mutants").is_dir():
         raise SystemExit(f"{work}: no kept run of this group to bring up to date")
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
@@ -196,7 +201,7 @@ def _again(work: Path, only, tests, workers: int, mutmut: list[str], timeouts: b
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(ROOT / f, target)
     (work / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)   # which tests run which code: anew
-    for names in ([], None):   # the changed functions' mutants; then those still alive, by name
+    for names in ([],) if changed_only else ([], None):   # the changed functions' mutants; then those alive
         if names is None:
             listing = subprocess.run([*mutmut, "results"], cwd=work, capture_output=True, text=True).stdout
             names = [line.strip().split(": ")[0] for line in listing.splitlines()
@@ -299,6 +304,8 @@ def main(argv=None) -> int:
     parser.add_argument("--again", action="store_true",
                         help="with --keep: bring the kept run up to date (changed functions mutated anew, survivors "
                              "run again against the tests as they are now)")
+    parser.add_argument("--changed-only", action="store_true",
+                        help="with --again: only the mutants of functions whose code changed")
     parser.add_argument("--timeouts", action="store_true",
                         help="with --again: also the mutants that ran into mutmut's timeout")
     parser.add_argument("--markdown", type=Path, help="also write the report to this file (docs/mutation.md)")
@@ -306,7 +313,8 @@ def main(argv=None) -> int:
     if (args.report or args.again) and not args.keep:
         parser.error("--report and --again need --keep DIR")
     how = "report" if args.report else "again" if args.again else "run"
-    results = [run_group(group, args.workers, args.keep, how, args.timeouts) for group in args.groups]
+    results = [run_group(group, args.workers, args.keep, how, args.timeouts, args.changed_only)
+               for group in args.groups]
     text = report(results, load_explanations())
     print(text, end="")
     if args.markdown:
