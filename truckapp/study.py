@@ -111,7 +111,11 @@ def study_table(results: list[GroupResult]) -> str:
     lines = ["| scene | assistant | runs | left the lane | P(leave lane) [95 % CI] | max path error: mean [95 % CI] | median | p95 | max |",
              "|---|---|---|---|---|---|---|---|---|"]
     for g in results:
-        lines.append(f"| {g.scene} | {g.assistant} | {g.runs} | {g.left_lane} | {g.p_leave:.3f} [{g.p_low:.3f}, {g.p_high:.3f}] "
+        runs = f"{g.runs}" + (f" ({g.failed} failed)" if g.failed else "")
+        if not g.runs:   # nothing to estimate from: say so rather than print nan
+            lines.append(f"| {g.scene} | {g.assistant} | {runs} | - | - | - | - | - | - |")
+            continue
+        lines.append(f"| {g.scene} | {g.assistant} | {runs} | {g.left_lane} | {g.p_leave:.3f} [{g.p_low:.3f}, {g.p_high:.3f}] "
                      f"| {g.max_error_mean:.3f} m [{g.max_error_low:.3f}, {g.max_error_high:.3f}] | "
                      f"{g.max_error_median:.3f} m | {g.max_error_p95:.3f} m | {g.max_error_max:.3f} m |")
     return "\n".join(lines)

@@ -60,9 +60,12 @@ def test_summarize_groups_by_scene_and_assistant():
                                                 0.5 if assist == "false" else 0.05)})
     rows.append({"scene": "night", "AssistController.assist_enabled": "true",
                  "Driver.seed": "1", "status": "failed", "error": "x"})
+    rows.append({"scene": "day", "AssistController.assist_enabled": "false",
+                 "Driver.seed": "11", "status": "failed", "error": "x"})
     groups = {(g.scene, g.assistant): g for g in summarize(rows)}
     off, on, night = groups[("day", "off")], groups[("day", "on")], groups[("night", "on")]
     assert (off.runs, off.left_lane, off.p_leave) == (10, 4, 0.4)
     assert (on.left_lane, on.max_error_mean, on.max_error_max) == (0, 0.05, 0.05)
     assert (night.runs, night.failed) == (0, 1)
-    assert "| day | off | 10 | 4 | 0.400" in study_table([off])
+    assert "| day | off | 10 (1 failed) | 4 | 0.400" in study_table([off])
+    assert study_table([night]).splitlines()[-1] == "| night | on | 0 (1 failed) | - | - | - | - | - | - |"
