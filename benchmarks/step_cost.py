@@ -20,6 +20,13 @@ of 2N runs less one of N). Medians of the repeats.
 The co-simulation's runs with and without recording reuse one execution's instances (reset
 between runs; another set of recorded variables only rewires them), so that no run's time
 holds an instantiation.
+
+The plain loop and the co-simulation are timed in CPU seconds of this process
+(``time.process_time``): on a shared virtual machine the time other guests take from it
+(steal) inflates wall-clock times by up to half from one run to the next; the calls of the
+per-FMU table are short and timed by the wall clock; the main job's real-time factor and
+the sweeps are wall-clock times, what a user waits for. ``compare_trees.py`` puts two
+checkouts side by side.
 """
 from __future__ import annotations
 
@@ -52,11 +59,11 @@ TIMED_CALLS = {"do_step": "doStep", "get_outputs": "get outputs", "set_inputs": 
 
 
 def plain_loop(stop: float) -> float:
-    """Seconds per macro step of the plain loop."""
+    """CPU seconds per macro step of the plain loop."""
     scenario = SCENARIOS["day_assisted"]
-    started = time.perf_counter()
+    started = time.process_time()
     simulate_system(scenario.config, stop, scenario.step)
-    return (time.perf_counter() - started) / round(stop / scenario.step)
+    return (time.process_time() - started) / round(stop / scenario.step)
 
 
 def core_costs(stop: float) -> dict[str, float]:
@@ -94,10 +101,11 @@ class CoSimulation:
         self.execution.run([], keep=True)
 
     def seconds_per_step(self, record: bool) -> float:
+        """CPU seconds per macro step of one run."""
         observers = [Recorder()] if record else []
-        started = time.perf_counter()
+        started = time.process_time()
         steps = self.execution.run(observers, keep=True)
-        return (time.perf_counter() - started) / steps
+        return (time.process_time() - started) / steps
 
     def call_costs(self) -> dict[str, dict[str, float]]:
         """Seconds per macro step in each timed call, per instance (a run with every output recorded)."""
@@ -178,7 +186,7 @@ def main() -> int:
     print(f"day_assisted, {args.stop_time:g} s simulated at T0 = {SCENARIOS['day_assisted'].step:g} s, "
           f"medians of {args.repeats} alternating repeats")
     print()
-    print("| what | us per macro step | ratio to the plain loop |")
+    print("| what | CPU us per macro step | ratio to the plain loop |")
     print("|---|---|---|")
     for label, values in (("plain loop over the core", loop), ("co-simulation, no recording", bare),
                           ("co-simulation, every output recorded", recorded)):
