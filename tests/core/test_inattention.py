@@ -213,17 +213,36 @@ def test_the_gaze_search_finds_the_best_for_half_angles_on_and_off_the_grid(half
     assert -1e-5 <= shortfall <= 1e-3   # between the 0.01 deg grid's points a narrow sector may see 1e-6 more
 
 
-@pytest.mark.parametrize("half_angle_deg, grid, bearings", [(30.0, 37, 37 + 12), (5.0, 217, 217 + 12),
-                                                            (22.5, 49, 49 + 12), (90.0, 37, 37 + 36),
-                                                            (30.5, 37, 2 * 37), (47.0, 37, 2 * 37)])
-def test_sectors_whose_edges_fall_on_the_grid_share_their_bearings(half_angle_deg, grid, bearings):
+@pytest.mark.parametrize("half_angle_deg, grid_step_deg, grid, bearings", [
+    (30.0, None, 37, 37 + 12), (5.0, None, 217, 217 + 12), (22.5, None, 49, 49 + 12), (90.0, None, 37, 37 + 36),
+    (30.0, 30.0, 7, 7 + 2), (30.5, None, 37, 2 * 37), (47.0, None, 37, 2 * 37)])
+def test_sectors_whose_edges_fall_on_the_grid_share_their_bearings(half_angle_deg, grid_step_deg, grid, bearings):
     from truckassist.inattention import GazeSearch
 
-    search = GazeSearch(math.radians(half_angle_deg))
-    assert (len(search.grid), len(search._bearings)) == (grid, bearings)
+    search = GazeSearch(math.radians(half_angle_deg), grid_step_deg and math.radians(grid_step_deg))
+    h, directions = search.half_angle, search.grid
+    assert (len(directions), len(search._bearings)) == (grid, bearings)
     near, far = search._bearings[search._near], search._bearings[search._far]
-    assert np.allclose(near, search.grid - search.half_angle, rtol=0, atol=1e-14)
-    assert np.allclose(far, search.grid + search.half_angle, rtol=0, atol=1e-14)
+    assert np.allclose(near, directions - h, rtol=0, atol=1e-14)
+    assert np.allclose(far, directions + h, rtol=0, atol=1e-14)
+    # the slopes' bearings about grid point j: the near edges of j - 1, j, j + 1, then their far edges
+    for j in range(1, len(directions) - 1):
+        about = directions[j - 1:j + 2]
+        np.testing.assert_allclose(search._bearings[search._edges_about + j], np.concatenate([about - h, about + h]),
+                                   rtol=0, atol=1e-14)
+
+
+def test_the_density_of_one_evaluation_can_be_asked_for_again():
+    monitor = InattentionMonitor(InattentionParameters(track="curve_r100"))
+    x, y, theta = pose_on(monitor, 120.0)
+    eye = point_ahead(x, y, theta, monitor.params.eye_offset)
+    profile = AreaProfile(monitor.visible_road(eye, None)[0], complex(*eye), monitor.params.sector_range, theta)
+    bearings = np.radians(np.arange(-60.0, 61.0, 7.5))
+    evaluated = profile.at(bearings)
+    first, rows = evaluated.density(), evaluated.density(np.array([2, 5, 9]))
+    np.testing.assert_array_equal(evaluated.density(), first)
+    np.testing.assert_array_equal(rows, first[[2, 5, 9]])
+    np.testing.assert_array_equal(evaluated.area, profile.cumulative(bearings))
 
 
 def test_the_gaze_search_grid_is_5_degrees_from_minus_to_plus_90():

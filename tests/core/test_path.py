@@ -434,8 +434,10 @@ def test_a_corridor_is_made_once_per_path_width_and_deviation_and_cannot_be_chan
     assert Corridor.shared(day, 1.75, 0.01) is shared
     assert Corridor.shared(day, 1.5, 0.01) is not shared and Corridor.shared(day, 1.75, 0.02) is not shared
     np.testing.assert_array_equal(shared.ring(300.0, 150.0), Corridor(day, 1.75, 0.01).ring(300.0, 150.0))
-    with pytest.raises(ValueError, match="read-only"):
-        shared._left[0] = 0.0
+    for corridor in (shared, Corridor(day, 1.5, 0.01)):   # also one made anew (not from the cache)
+        for edge in (corridor._left, corridor._right):
+            with pytest.raises(ValueError, match="read-only"):
+                edge[0] = 0.0
     # a track file read again after it changed is another path, with its own corridor
     track = tmp_path / "track.csv"
     track.write_text("x,y\n" + "".join(f"{x},0\n" for x in range(0, 200, 5)))
