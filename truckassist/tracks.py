@@ -15,7 +15,7 @@ import os
 import numpy as np
 
 from .model import InputError, quantity
-from .path import Path
+from .path import MAX_COORDINATE, Path
 
 __all__ = ["BUILTIN_TRACKS", "resolve_track", "track_field", "lane_width_field", "lane_margin", "track_from_curvature",
            "load_track_csv", "resample", "track_lane_width", "is_opendrive"]
@@ -166,6 +166,9 @@ def load_track_csv(filename: str) -> Path:
             raise InputError(f"track file '{filename}', line {number}: expected two numbers x,y, got '{line}'") from None
         if not (math.isfinite(x) and math.isfinite(y)):
             raise InputError(f"track file '{filename}', line {number}: x,y must be finite numbers, got '{line}'")
+        if abs(x) > MAX_COORDINATE or abs(y) > MAX_COORDINATE:   # before their differences overflow
+            raise InputError(f"track file '{filename}', line {number}: coordinates beyond {MAX_COORDINATE:g} m, "
+                             f"got '{line}'")
         rows.append([x, y])
         numbers.append(number)
     points = np.array(rows)

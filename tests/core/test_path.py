@@ -1,6 +1,7 @@
 """Path geometry (Fig. 6, eq. 4) and tracks."""
 import math
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -87,13 +88,16 @@ def test_csv_track_resampled_and_closed(tmp_path):
     ("x,y\n0,0\n1,oops\n2,2\n", "line 3: expected two numbers"),
     ("0,0\n1,0\n1,0\n2,0\n", "coincide"),
     ("x,y\n0,0\n1,inf\n2,0\n", "line 3: x,y must be finite numbers"),
+    ("x,y\n0,0\n1,0\n-1.7e308,0\n", "line 4: coordinates beyond 1e\\+09 m, got '-1.7e308,0'"),
+    ("x,y\n0,0\n1,0\n2,1.5e9\n", "line 4: coordinates beyond 1e\\+09 m, got '2,1.5e9'"),
     ("x,y\n0,0\n1,0\nx,y\n2,0\n", "line 4: expected two numbers x,y, got 'x,y'"),   # a header only on line 1
     ("x,y\nfoo\n0,0\n1,0\n2,0\n", "line 2: expected two numbers x,y, got 'foo'"),
 ])
 def test_bad_csv_track_names_the_file(tmp_path, content, message):
     f = tmp_path / "bad.csv"
     f.write_text(content)
-    with pytest.raises(ValueError, match=message) as info:
+    with pytest.raises(ValueError, match=message) as info, warnings.catch_warnings():
+        warnings.simplefilter("error")   # refused before any arithmetic overflows
         resolve_track(str(f))
     assert str(f) in str(info.value)
 
