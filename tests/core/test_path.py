@@ -79,8 +79,15 @@ def test_csv_track_resampled_and_closed(tmp_path):
     f = tmp_path / "ring.csv"
     f.write_text("x,y\n" + "\n".join(f"{x},{y}" for x, y in np.vstack([pts, pts[:1]])) + "\n")
     path = load_track_csv(str(f))
-    assert path.closed
+    assert path.closed and path.name == "ring.csv"   # the name its messages give
     assert np.all(np.abs(path.curvature * 40.0 - 1.0) < 0.01)
+
+
+@pytest.mark.parametrize("content", ["999999990,0\n999999995,0\n1e9,0\n", "0,-999999990\n0,-999999995\n0,-1e9\n"])
+def test_a_csv_track_may_reach_the_largest_coordinate_itself(tmp_path, content):
+    f = tmp_path / "far.csv"
+    f.write_text(content)
+    assert load_track_csv(str(f)).length == pytest.approx(10.0, abs=1e-6)
 
 
 @pytest.mark.parametrize("content, message", [
