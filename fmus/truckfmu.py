@@ -114,7 +114,7 @@ class _Glue:
         self._initialized = False
         self._stepped = False
         self._get_plans: dict[str, tuple[list, Any]] = {}   # FMI type -> (references, how to get them)
-        self._set_plans: dict[str, tuple[list, Any]] = {}
+        self._set_plans: dict[str, tuple[list, list]] = {}
         for kind, cls in (("parameter", m.Parameters), ("input", m.Inputs), ("output", m.Outputs)):
             for f in dataclasses.fields(cls):
                 if f.name in self._fields:
@@ -169,7 +169,7 @@ class _Glue:
         self._outputs_now = None
 
     def _set_input(self, name: str, value: Any) -> None:
-        if self._values[name] != value:
+        if self._values[name] != value:   # an importer that sets the same value again changes nothing
             self._values[name] = value
             self._inputs_now = self._outputs_now = None
 
@@ -236,32 +236,20 @@ class _Glue:
         kept = self._set_plans.get(fmi_type)
         if kept is None or kept[0] != vrs:
             kept = self._set_plans[fmi_type] = (list(vrs), self._set_plan(vrs, fmi_type))
-        inputs, parameters = kept[1]
-        if parameters is not None:
-            for (name, kind), value in zip(parameters, values):
-                (self._set_input if kind == "input" else self._set_parameter)(name, value)
-            return
-        current, changed = self._values, False
-        for name, value in zip(inputs, values):
-            if current[name] != value:   # an importer that sets the same value again changes nothing
-                current[name] = value
-                changed = True
-        if changed:
-            self._inputs_now = self._outputs_now = None
+        for (setter, name), value in zip(kept[1], values):
+            setter(name, value)
 
-    def _set_plan(self, vrs, fmi_type: str):
-        """(the input names of ``vrs``, None) when all are inputs, else (None, their (name, kind))."""
-        where = []
+    def _set_plan(self, vrs, fmi_type: str) -> list:
+        """(the setter, the name) of each of ``vrs``, checked."""
+        plan = []
         for vr in vrs:
             kind_of_value, kind, name = self._by_reference[vr]
             if kind_of_value != fmi_type:
                 raise TypeError(f"variable with valueReference={vr} is not of type {fmi_type}")
             if kind not in ("input", "parameter"):
                 raise TypeError(f"variable with valueReference={vr} is an {kind} and cannot be set")
-            where.append((name, kind))
-        if all(kind == "input" for _, kind in where):
-            return [name for name, _ in where], None
-        return None, where
+            plan.append((self._set_input if kind == "input" else self._set_parameter, name))
+        return plan
 
     def _get_reals(self, vrs):
         return [float(v) for v in self._get(vrs, "Real")]
