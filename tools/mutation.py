@@ -312,6 +312,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if (args.report or args.again) and not args.keep:
         parser.error("--report and --again need --keep DIR")
+    if (args.changed_only or args.timeouts) and not args.again:
+        parser.error("--changed-only and --timeouts go with --again")
     how = "report" if args.report else "again" if args.again else "run"
     results = [run_group(group, args.workers, args.keep, how, args.timeouts, args.changed_only)
                for group in args.groups]
