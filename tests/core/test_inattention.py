@@ -243,6 +243,10 @@ def test_the_density_of_one_evaluation_can_be_asked_for_again():
     np.testing.assert_array_equal(evaluated.density(), first)
     np.testing.assert_array_equal(rows, first[[2, 5, 9]])
     np.testing.assert_array_equal(evaluated.area, profile.cumulative(bearings))
+    # and it is the slope of the area: central differences of G, computed apart
+    step = 1e-6
+    slope = (profile.cumulative(bearings + step) - profile.cumulative(bearings - step)) / (2.0 * step)
+    np.testing.assert_allclose(first, slope, rtol=1e-5, atol=1e-6 * np.abs(slope).max())
 
 
 def test_the_gaze_search_grid_is_5_degrees_from_minus_to_plus_90():
