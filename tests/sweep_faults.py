@@ -2,7 +2,6 @@
 die, as a killed or out-of-memory worker would (imported by the workers, so they live in a module on the tests'
 path)."""
 import os
-from pathlib import Path
 
 MARKER = "SWEEP_FAULT_MARKER"
 
@@ -16,12 +15,14 @@ def broken(result):
 
 
 def die_once(result):
-    """The first call in a sweep kills its worker (a marker file says it happened); later calls report."""
-    marker = Path(os.environ[MARKER])
-    if not marker.exists():
-        marker.write_text("died once")
-        os._exit(9)
-    return samples(result)
+    """The first call in a sweep kills its worker (a marker file says it happened); later calls report.
+
+    The marker is created exclusively: two workers that reach here at once must not both see it missing."""
+    try:
+        os.close(os.open(os.environ[MARKER], os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:
+        return samples(result)
+    os._exit(9)
 
 
 def always_die(result):
