@@ -221,7 +221,11 @@ def test_the_window_under_xvfb_shows_road_and_truck(built_fmus, tmp_path):
     server = subprocess.Popen([xvfb, display, "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        time.sleep(1.0)
+        socket_file = Path(f"/tmp/.X11-unix/X{display[1:]}")
+        deadline = time.monotonic() + 30
+        while not socket_file.exists() and server.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)   # the server listens once its socket is there
+        assert socket_file.exists(), f"Xvfb {display} did not start (exit status {server.poll()})"
         script = (
             "import numpy as np\n"
             "from test_live import sample_frame\n"

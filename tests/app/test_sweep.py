@@ -100,14 +100,14 @@ def test_a_failing_run_is_recorded_and_the_sweep_goes_on(built_fmus, tmp_path):
 @pytest.mark.fmu
 def test_killed_sweep_loses_no_finished_run_and_resumes(built_fmus, tmp_path):
     command = [sys.executable, "-m", "truckapp.cli", "sweep", DAY, "--grid", "AssistController.w_y=0.05,0.1,0.2",
-               "--seeds", "2", "--stop-time", "3", "--workers", "1", "--out", str(tmp_path)]
+               "--seeds", "2", "--stop-time", "10", "--workers", "1", "--out", str(tmp_path)]
     child = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                              start_new_session=True)
     db = tmp_path / "day_assisted.sweep.sqlite"
     deadline = time.time() + 120
     stored = 0
     while time.time() < deadline and stored < 2:
-        time.sleep(0.2)
+        time.sleep(0.05)   # a run takes about 0.3 s: the sweep is caught part-way
         if db.exists():
             try:
                 stored = sqlite3.connect(str(db)).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
