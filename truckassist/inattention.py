@@ -35,6 +35,7 @@ threshold; the warning clears as soon as the gaze returns.
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 
@@ -350,6 +351,7 @@ class InattentionOutputs:
 
 
 _SIGHT_FIELDS = ("head_yaw", "x_rear", "y_rear", "theta")
+_sight_of = operator.attrgetter(*_SIGHT_FIELDS)   # what the areas depend on, besides the last arc length
 
 
 class InattentionMonitor(Model):
@@ -399,7 +401,7 @@ class InattentionMonitor(Model):
         return a_i, max(a_max, a_i), best_yaw, s_eye
 
     def _sight(self, state: InattentionState, inputs: InattentionInputs):
-        key = tuple(getattr(inputs, n) for n in _SIGHT_FIELDS) + (state.s,)
+        key = (_sight_of(inputs), state.s)
         if self._memo[0] != key:
             eye = point_ahead(inputs.x_rear, inputs.y_rear, inputs.theta, self.params.eye_offset)
             self._memo = (key, self.areas(eye, inputs.theta, inputs.head_yaw, state.s))
