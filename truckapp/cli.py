@@ -237,6 +237,8 @@ def _cmd_study(args) -> int:
     from .study import scene_of, study_figure, study_table, summarize
     from .systems import SSP_MODELS
 
+    if args.seeds < 1:   # a sweep without seeds would run each configuration once, unseeded
+        raise AppError(f"--seeds {args.seeds}: a study needs at least one driver seed")
     build_fmus()
     out_dir = Path(args.out)
     rows, complete = [], True

@@ -157,6 +157,14 @@ def test_bad_system_is_one_line_and_exit_2(built_fmus, tmp_path, change, message
     assert result.returncode == 2 and result.stderr.count("\n") == 1 and message in result.stderr
 
 
+@pytest.mark.parametrize("seeds", ["0", "-3"])
+def test_a_study_without_seeds_is_refused(tmp_path, seeds):
+    result = child("study", "--seeds", seeds, "--out", str(tmp_path))
+    assert (result.returncode, result.stderr) == (2, f"orchestrator: error: --seeds {seeds}: a study needs at least "
+                                                     f"one driver seed\n")
+    assert not list(tmp_path.iterdir())   # refused before anything ran
+
+
 def test_failing_run_is_one_line_exit_1_and_keeps_its_results(built_fmus, tmp_path):
     result = child("run", str(broken_ssd(tmp_path, "overflow")), "--stop-time", "1", "--out", str(tmp_path))
     assert result.returncode == 1 and result.stderr.count("\n") == 1

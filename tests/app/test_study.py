@@ -69,3 +69,12 @@ def test_summarize_groups_by_scene_and_assistant():
     assert (night.runs, night.failed) == (0, 1)
     assert "| day | off | 10 (1 failed) | 4 | 0.400" in study_table([off])
     assert study_table([night]).splitlines()[-1] == "| night | on | 0 (1 failed) | - | - | - | - | - | - |"
+    assert "| 0.500 m [0.500, 0.500] |" in study_table([off])   # ten equal errors: an interval of no width
+
+
+def test_a_group_of_one_run_has_no_interval_of_its_mean():
+    row = {"scene": "day", "AssistController.assist_enabled": "true", "Driver.seed": "1", "status": "ok",
+           **kpis(0.0, 0.25)}
+    (one,) = summarize([row])
+    assert study_table([one]).splitlines()[-1] == \
+        "| day | on | 1 | 0 | 0.000 [0.000, 0.793] | 0.250 m [-] | 0.250 m | 0.250 m | 0.250 m |"
