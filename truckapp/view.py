@@ -79,7 +79,10 @@ def read_runs(paths) -> dict[str, np.ndarray]:
     """Results by name (the file's stem) from CSV files, each checked for the columns the page draws."""
     runs = {}
     for path in map(Path, paths):
-        result = read_csv(path)
+        try:
+            result = read_csv(path)
+        except ValueError as e:   # it names the file, and the line where there is one
+            raise AppError(str(e)) from None
         missing = [c for c in COLUMNS.values() if c not in result.dtype.names]
         if missing:
             raise AppError(f"{path}: no column {missing[0]!r} (a replay needs the results of the project's system)")

@@ -96,6 +96,18 @@ def test_the_cli_writes_the_page_and_refuses_three_runs(two_runs, tmp_path):
     assert refused.returncode == 2 and refused.stderr.strip().count("\n") == 0 and "Traceback" not in refused.stderr
 
 
+@pytest.mark.parametrize("text, message", [
+    (None, "run.csv: No such file or directory"),
+    ("time,x\n0,1\n0.02\n", "run.csv, line 3: 1 values for 2 columns"),
+])
+def test_a_result_file_the_cli_cannot_read_is_one_line_and_exit_2(tmp_path, text, message):
+    if text is not None:
+        (tmp_path / "run.csv").write_text(text)
+    refused = subprocess.run([sys.executable, "-m", "truckapp.cli", "view", str(tmp_path / "run.csv")],
+                             capture_output=True, text=True)
+    assert (refused.returncode, refused.stderr) == (2, f"orchestrator: error: {tmp_path / message}\n")
+
+
 # ---- in a real browser ----
 
 @pytest.fixture(scope="module")
