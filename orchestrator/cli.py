@@ -338,9 +338,19 @@ def _cmd_flatten(args) -> int:
 
 # -- sweep ----------------------------------------------------------------------------------
 
+def _worker_count_argument(text: str) -> int:
+    try:
+        count = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
+    if count < 1:
+        raise argparse.ArgumentTypeError(f"{count}: a sweep needs at least one worker")
+    return count
+
+
 def add_parallel_arguments(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    where.add_argument("--workers", type=_worker_count_argument, metavar="N", help="local worker processes (default: one per core)")
     where.add_argument("--scheduler", metavar="ADDRESS", help="address of a Dask distributed scheduler")
     p.add_argument("--out", default="out", help="output folder for the store and the CSV (default out)")
 

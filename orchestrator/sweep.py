@@ -392,7 +392,7 @@ class SweepSummary:
 
 
 def _worker_count(workers: int | None) -> int:
-    return workers or max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    return workers if workers is not None else max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 
 
 def run_sweep(spec: SweepSpec, store: SweepStore, workers: int | None = None, scheduler: str | None = None,
@@ -404,6 +404,8 @@ def run_sweep(spec: SweepSpec, store: SweepStore, workers: int | None = None, sc
     """
     from .ssp import read_system
 
+    if workers is not None and workers < 1:
+        raise OrchestratorError(f"workers = {workers}: a sweep needs at least one worker")
     if not Path(spec.ssp).exists():
         raise OrchestratorError(f"{spec.ssp}: no such file")
     if spec.seeds and not spec.seed_variable:

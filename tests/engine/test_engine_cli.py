@@ -155,3 +155,12 @@ def test_flatten_writes_what_libcosim_reads(loop_system, tmp_path):
     assert result.returncode == 0, result.stderr
     text = (tmp_path / "flat.ssd").read_text()
     assert 'startElement="A"' in text and "ssd:Connectors" not in text.split("<ssd:Elements>")[0]
+
+
+@pytest.mark.parametrize("workers, message", [("0", "0: a sweep needs at least one worker"),
+                                              ("-2", "-2: a sweep needs at least one worker"),
+                                              ("two", "invalid int value: 'two'")])
+def test_a_worker_count_below_one_is_a_usage_error(chain, tmp_path, workers, message):
+    result = engine("sweep", str(chain), "--workers", workers, "--out", str(tmp_path))
+    assert result.returncode == 2 and result.stderr.endswith(f"error: argument --workers: {message}\n")
+    assert not list(tmp_path.iterdir())

@@ -357,6 +357,17 @@ def test_a_sweep_with_wrong_names_or_values_is_refused_before_any_run(spec, tmp_
         store.close()
 
 
+@pytest.mark.parametrize("workers", [0, -1])
+def test_a_sweep_without_a_worker_is_refused(spec, tmp_path, workers):
+    store = SweepStore(tmp_path / "s.sqlite")
+    try:   # it waited for ever on no worker
+        with pytest.raises(OrchestratorError, match=rf"^workers = {workers}: a sweep needs at least one worker$"):
+            run_sweep(spec(), store, workers=workers, progress=False)
+        assert store.rows() == []
+    finally:
+        store.close()
+
+
 def test_an_unreachable_scheduler_is_refused_before_any_run(spec, tmp_path):
     store = SweepStore(tmp_path / "s.sqlite")
     with pytest.raises(OrchestratorError, match=r"^scheduler tcp://127.0.0.1:9: cannot connect \(Connection refused\)$"):
