@@ -350,7 +350,8 @@ def _worker_count_argument(text: str) -> int:
 
 def add_parallel_arguments(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=_worker_count_argument, metavar="N", help="local worker processes (default: one per core)")
+    where.add_argument("--workers", type=_worker_count_argument, metavar="N",
+                       help="local worker processes (default: one per core)")
     where.add_argument("--scheduler", metavar="ADDRESS", help="address of a Dask distributed scheduler")
     p.add_argument("--out", default="out", help="output folder for the store and the CSV (default out)")
 
