@@ -28,6 +28,7 @@ What the application adds to the engine's commands (:mod:`orchestrator.cli`):
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import truckassist  # noqa: F401  first in sys.modules: every FMU meets this copy of the core, or refuses to run
@@ -273,8 +274,10 @@ def _stability_arguments(p):
 def _cmd_stability(args) -> int:
     from .stability import LoopPoint, convergence_limits, error_dependent_pole, report, write_figure
 
-    if not 0.0 < args.w < 2.0 or args.step <= 0.0 or args.speed <= 0.0:
-        raise AppError("--w must lie in (0, 2), --step and --speed must be positive")
+    for option, value, high in (("--w", args.w, 2.0), ("--step", args.step, math.inf), ("--speed", args.speed, math.inf)):
+        if not 0.0 < value < high:
+            raise AppError(f"{option} {value:g}: must lie in (0, 2)" if high == 2.0 else
+                           f"{option} {value:g}: must be positive and finite")
     point = LoopPoint(w=args.w, step=args.step, speed=args.speed)
     r = report(point)
 
@@ -389,6 +392,7 @@ COMMANDS: tuple[engine.Command, ...] = (
     engine.Command("check", "FMI compliance checks (default: the project's FMUs): errors, warnings and notes",
                    _check_arguments, _cmd_check),
     engine.engine_command("simulate"),
+    engine.engine_command("flatten"),
     engine.Command("sweep", "grids of parameters times driver seeds, in parallel, into a resumable store",
                    _sweep_arguments, _cmd_sweep),
     engine.Command("study", "assistant off vs on, day and night, over many driver seeds", _study_arguments, _cmd_study),

@@ -157,6 +157,43 @@ def test_bad_system_is_one_line_and_exit_2(built_fmus, tmp_path, change, message
     assert result.returncode == 2 and result.stderr.count("\n") == 1 and message in result.stderr
 
 
+@pytest.mark.parametrize("option, value, message", [
+    ("--w", "2", "--w 2: must lie in (0, 2)"),
+    ("--w", "nan", "--w nan: must lie in (0, 2)"),
+    ("--step", "0", "--step 0: must be positive and finite"),
+    ("--step", "inf", "--step inf: must be positive and finite"),
+    ("--speed", "-1", "--speed -1: must be positive and finite"),
+])
+def test_stability_names_the_option_at_fault(capsys, tmp_path, option, value, message):
+    code, out, err = run(capsys, "stability", option, value, "--out", str(tmp_path))
+    assert (code, out, err) == (2, "", f"orchestrator: error: {message}\n")
+
+
+def test_the_projects_command_has_every_command_of_the_engine():
+    from orchestrator.cli import ENGINE_COMMANDS
+    from truckapp.cli import COMMANDS
+
+    ours = [c.name for c in COMMANDS]
+    assert [c.name for c in ENGINE_COMMANDS if c.name not in ours] == []   # flatten was missing
+    assert len(set(ours)) == len(ours)
+
+
+def test_flatten_through_the_projects_command(built_fmus, tmp_path):
+    from orchestrator.ssp import read_system
+    from truckapp.systems import SSP_MODELS
+
+    result = child("flatten", "ssp_models/day_assisted.ssd", "--out", str(tmp_path / "flat.ssd"))
+    assert result.returncode == 0, result.stderr
+    with read_system(tmp_path / "flat.ssd") as flat, read_system(SSP_MODELS / "day_assisted.ssd") as system:
+        assert sorted(c.name for c in flat.components) == sorted(c.name for c in system.components)
+        names = {c.name for c in system.components}
+
+        def between_fmus(structure):
+            return {(k.start_element, k.start_connector, k.end_element, k.end_connector) for k in structure.connections
+                    if k.start_element in names and k.end_element in names}
+        assert between_fmus(flat) == between_fmus(system) and len(between_fmus(flat)) == len(flat.connections) == 23
+
+
 @pytest.mark.parametrize("seeds", ["0", "-3"])
 def test_a_study_without_seeds_is_refused(tmp_path, seeds):
     result = child("study", "--seeds", seeds, "--out", str(tmp_path))
