@@ -64,7 +64,8 @@ class Recorder(Observer):
         self.written: Path | None = None   # the file the run's rows are in, once it finished
 
     def wants(self, execution) -> list[str]:
-        return list(self.variables) if self.variables is not None else execution.output_variables()
+        """The variables recorded, each once, in the order first named."""
+        return list(dict.fromkeys(self.variables)) if self.variables is not None else execution.output_variables()
 
     def prepare(self, execution) -> None:
         names = self.wants(execution)

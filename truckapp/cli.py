@@ -346,7 +346,10 @@ def _cmd_live(args) -> int:
     from .systems import SSP_MODELS
 
     if args.write_config:
-        Path(args.write_config).write_text(default_config_text(), encoding="utf-8")
+        try:
+            Path(args.write_config).write_text(default_config_text(), encoding="utf-8")
+        except OSError as e:
+            raise AppError(f"--write-config {args.write_config}: cannot be written ({e.strerror})") from None
         print(f"live config: {args.write_config}")
         return 0
     config = read_config(args.config)

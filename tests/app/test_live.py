@@ -279,6 +279,14 @@ def test_the_written_default_config_reads_back_as_the_defaults(tmp_path):
     assert done.stderr.strip().splitlines()[-1].startswith("orchestrator: error: no wheel or joystick 'no such wheel'")
 
 
+def test_a_config_that_cannot_be_written_is_one_line(tmp_path):
+    target = tmp_path / "no such folder" / "c.toml"
+    done = subprocess.run([sys.executable, "-m", "truckapp.cli", "live", "--write-config", str(target)],
+                          capture_output=True, text=True)
+    assert (done.returncode, done.stderr) == (2, f"orchestrator: error: --write-config {target}: cannot be written "
+                                                 f"(No such file or directory)\n")
+
+
 def test_a_system_without_a_driver_is_refused_with_one_line(tmp_path):
     from fmu_factory import chain_system
 

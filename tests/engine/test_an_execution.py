@@ -236,6 +236,14 @@ def test_recording_one_output_still_reads_the_outputs_the_connections_need(folde
     assert list(recorder.result["C.y"]) == pytest.approx([0.0, 15.0, 30.0])
 
 
+def test_a_variable_named_twice_is_recorded_once(folder, prepared, tmp_path):
+    recorder = Recorder(["C.y", "A.y", "C.y"], csv_path=tmp_path / "r.csv")
+    prepared(chain(folder), step=0.5).run([recorder])
+    assert recorder.result.dtype.names == ("time", "C.y", "A.y")
+    assert list(recorder.result["C.y"]) == pytest.approx([0.0, 15.0, 30.0])
+    assert (tmp_path / "r.csv").read_text().splitlines()[0] == '"time","C.y","A.y"'
+
+
 def test_a_root_output_is_recorded_through_the_transformation_of_its_connection(folder, prepared):
     path = system(folder, component("Clock", "Clock"),
                   connection("Clock.y", "shown", '<ssc:LinearTransformation factor="2" offset="1"/>'),
