@@ -497,6 +497,19 @@ def _check_spec(spec: SweepSpec, system) -> None:
     from .execution import Execution, RunConfig
 
     _metrics_function(spec)
+    fixed = dict(spec.fixed)
+    swept = [name for name, _ in spec.grid]
+    for name, vals in spec.grid:
+        if swept.count(name) > 1:   # the runs would take the last grid's values only
+            raise OrchestratorError(f"grid: '{name}' is swept twice; give all its values at once")
+        if name in fixed:
+            raise OrchestratorError(f"grid: '{name}' is swept and also given one value for every run (--set)")
+        twice = next((v for v in vals if vals.count(v) > 1), None)
+        if twice is not None:   # the same run twice
+            raise OrchestratorError(f"grid: '{name}' takes the value {twice} twice")
+    if spec.seeds and (spec.seed_variable in swept or spec.seed_variable in fixed):
+        raise OrchestratorError(f"'{spec.seed_variable}' takes the seeds 1..{spec.seeds}; it cannot also be swept "
+                                f"or set")
 
     values = dict(spec.fixed)
     values.update({name: vals[0] for name, vals in spec.grid})

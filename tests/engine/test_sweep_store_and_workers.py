@@ -343,6 +343,11 @@ def test_a_run_whose_worker_always_dies_is_lost_and_tried_again_on_resume(spec, 
     (dict(metrics="sweep_faults:MARKER"), r"^metrics 'sweep_faults:MARKER': module 'sweep_faults' has no function "
                                           r"'MARKER'$"),
     (dict(metrics="no_such_module:f"), r"^metrics 'no_such_module:f': cannot be imported \(ModuleNotFoundError"),
+    (dict(grid=parse_grid(["C.gain=2", "C.gain=3"])), r"^grid: 'C.gain' is swept twice; give all its values at once$"),
+    (dict(fixed=(("C.gain", "2"),)), r"^grid: 'C.gain' is swept and also given one value for every run \(--set\)$"),
+    (dict(grid=parse_grid(["C.gain=2,3,2"])), r"^grid: 'C.gain' takes the value 2 twice$"),
+    (dict(grid=parse_grid(["C.seed=1,2"])), r"^'C.seed' takes the seeds 1..2; it cannot also be swept or set$"),
+    (dict(grid=(), fixed=(("C.seed", "5"),)), r"^'C.seed' takes the seeds 1..2; it cannot also be swept or set$"),
 ])
 def test_a_sweep_with_wrong_names_or_values_is_refused_before_any_run(spec, tmp_path, change, message):
     store = SweepStore(tmp_path / "s.sqlite")
