@@ -65,6 +65,11 @@ class Execution:
     def __init__(self, system: SystemStructure, config: RunConfig = RunConfig(), times_required: bool = True):
         if config.algorithm not in ALGORITHMS:
             raise OrchestratorError(f"unknown algorithm '{config.algorithm}' (choose {', '.join(ALGORITHMS)})")
+        if not (isinstance(config.loop_iterations, int) and config.loop_iterations >= 2):
+            raise OrchestratorError(f"loop_iterations = {config.loop_iterations!r}: at least 2 (a loop has converged "
+                                    f"when two iterations agree)")
+        if not 0.0 <= config.loop_tolerance < math.inf:
+            raise OrchestratorError(f"loop_tolerance = {config.loop_tolerance!r}: must be finite and not negative")
         self.system = system
         self.config = config
         self.algorithm = ALGORITHMS[config.algorithm]()

@@ -3,6 +3,7 @@ non-finite outputs, loop settings, and what an execution says before it ran.
 
 Each expectation is worked out by hand from the C of the FMUs below.
 """
+import math
 import shutil
 import warnings
 
@@ -320,6 +321,20 @@ def test_the_loop_settings_of_the_configuration_are_used(folder, prepared):
     execution = prepared(loop(folder), start_time=0.5, stop_time=1.0, step=0.5, loop_iterations=3)
     with pytest.raises(OrchestratorError, match=r"did not converge at t = 0\.5 s: after 3 iterations A\.u, B\.u"):
         execution.run([Recorder()])
+
+
+@pytest.mark.parametrize("settings, message", [
+    (dict(loop_iterations=1), r"^loop_iterations = 1: at least 2 \(a loop has converged when two iterations agree\)$"),
+    (dict(loop_iterations=0), r"^loop_iterations = 0: at least 2"),
+    (dict(loop_iterations=2.5), r"^loop_iterations = 2.5: at least 2"),
+    (dict(loop_tolerance=-1e-9), r"^loop_tolerance = -1e-09: must be finite and not negative$"),
+    (dict(loop_tolerance=math.nan), r"^loop_tolerance = nan: must be finite and not negative$"),
+    (dict(loop_tolerance=math.inf), r"^loop_tolerance = inf: must be finite and not negative$"),
+])
+def test_loop_settings_that_cannot_converge_are_refused(folder, prepared, settings, message):
+    # with one iteration or none a loop could only ever fail, after the run had started
+    with pytest.raises(OrchestratorError, match=message):
+        prepared(loop(folder), step=0.5, **settings)
 
 
 def test_a_converging_loop_reaches_its_fixed_point_within_the_tolerance_asked_for(folder, prepared):
