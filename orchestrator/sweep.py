@@ -392,7 +392,9 @@ class SweepSummary:
 
 
 def _worker_count(workers: int | None) -> int:
-    return workers if workers is not None else max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    if workers is not None:
+        return workers
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 
 
 def run_sweep(spec: SweepSpec, store: SweepStore, workers: int | None = None, scheduler: str | None = None,
@@ -511,7 +513,7 @@ def _check_spec(spec: SweepSpec, system) -> None:
         raise OrchestratorError(f"'{spec.seed_variable}' takes the seeds 1..{spec.seeds}; it cannot also be swept "
                                 f"or set")
 
-    values = dict(spec.fixed)
+    values = fixed
     values.update({name: vals[0] for name, vals in spec.grid})
     if spec.seeds:
         values[spec.seed_variable] = "1"

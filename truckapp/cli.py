@@ -274,10 +274,11 @@ def _stability_arguments(p):
 def _cmd_stability(args) -> int:
     from .stability import LoopPoint, convergence_limits, error_dependent_pole, report, write_figure
 
-    for option, value, high in (("--w", args.w, 2.0), ("--step", args.step, math.inf), ("--speed", args.speed, math.inf)):
+    for option, value, high, rule in (("--w", args.w, 2.0, "must lie in (0, 2)"),
+                                      ("--step", args.step, math.inf, "must be positive and finite"),
+                                      ("--speed", args.speed, math.inf, "must be positive and finite")):
         if not 0.0 < value < high:
-            raise AppError(f"{option} {value:g}: must lie in (0, 2)" if high == 2.0 else
-                           f"{option} {value:g}: must be positive and finite")
+            raise AppError(f"{option} {value:g}: {rule}")
     point = LoopPoint(w=args.w, step=args.step, speed=args.speed)
     r = report(point)
 
