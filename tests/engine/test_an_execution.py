@@ -337,6 +337,16 @@ def test_loop_settings_that_cannot_converge_are_refused(folder, prepared, settin
         prepared(loop(folder), step=0.5, **settings)
 
 
+def test_the_least_loop_settings_that_can_converge_are_taken(folder, prepared):
+    # with k_b = 0 the second iteration repeats the first exactly: two iterations and no tolerance suffice
+    recorder = Recorder(["A.y", "B.u"])
+    execution = prepared(loop(folder, 0.5, 0.0), step=0.5, loop_iterations=2, loop_tolerance=0.0)
+    execution.run([recorder])
+    assert list(recorder.result["A.y"]) == list(recorder.result["B.u"]) == [1.0, 1.0, 1.0]
+    solves, iterations, most = execution.loop_statistics
+    assert solves >= 3 and iterations == 2 * solves and most == 2   # every solve took the two iterations
+
+
 def test_a_converging_loop_reaches_its_fixed_point_within_the_tolerance_asked_for(folder, prepared):
     # y_A = 1 / (1 - 0.25) = 4/3; each iteration shrinks the error by k_a k_b = 1/4
     loose, tight = Recorder(["A.y"]), Recorder(["A.y"])

@@ -21,7 +21,7 @@ from orchestrator import OrchestratorError, sweep
 from orchestrator.cli import parse_grid
 from orchestrator.execution import RunConfig
 from orchestrator.sweep import MAX_ATTEMPTS, SweepSpec, SweepStore, run_one, run_sweep, runs_of, statistics
-from ssd_text import component, ssd
+from ssd_text import component, ssd, values
 from sweep_faults import MARKER
 
 RAMP = CModel("Ramp", [Var("gain", causality="parameter", start=1.0), Var("seed", "Integer", "parameter", start=0),
@@ -348,6 +348,10 @@ def test_a_run_whose_worker_always_dies_is_lost_and_tried_again_on_resume(spec, 
     (dict(grid=parse_grid(["C.gain=2,3,2"])), r"^grid: 'C.gain' takes the value 2 twice$"),
     (dict(grid=parse_grid(["C.seed=1,2"])), r"^'C.seed' takes the seeds 1..2; it cannot also be swept or set$"),
     (dict(grid=(), fixed=(("C.seed", "5"),)), r"^'C.seed' takes the seeds 1..2; it cannot also be swept or set$"),
+    # what only the check's own execution meets, with the spec's step, algorithm and values
+    (dict(step=0.3), r"stop time 1 s is not a whole number of steps of 0.3 s"),
+    (dict(algorithm="nope"), r"^unknown algorithm 'nope'"),
+    (dict(grid=(), seeds=0, fixed=(("C.nothing", "1"),)), r"C.nothing"),   # no grid, no seeds: only the values
 ])
 def test_a_sweep_with_wrong_names_or_values_is_refused_before_any_run(spec, tmp_path, change, message):
     store = SweepStore(tmp_path / "s.sqlite")
@@ -369,6 +373,46 @@ def test_a_sweep_without_a_worker_is_refused(spec, tmp_path, workers):
         with pytest.raises(OrchestratorError, match=rf"^workers = {workers}: a sweep needs at least one worker$"):
             run_sweep(spec(), store, workers=workers, progress=False)
         assert store.rows() == []
+    finally:
+        store.close()
+
+
+def test_with_strict_a_binding_that_matches_nothing_is_refused_before_any_run(spec, tmp_path):
+    build(RAMP, tmp_path)
+    bound = ssd(tmp_path, f'<ssd:System name="Root"><ssd:Elements>'
+                          f'{component("C", "Ramp", bindings=values(("nothing", "Real", 1, "")))}'
+                          f'</ssd:Elements></ssd:System>', name="bound")
+    store = SweepStore(tmp_path / "s.sqlite")
+    try:
+        assert run_sweep(spec(ssp=str(bound), grid=(), seeds=1), store, workers=1, progress=False).ok == 1
+        with pytest.raises(OrchestratorError, match="nothing"):
+            run_sweep(spec(ssp=str(bound), grid=(), seeds=1, strict=True), store, workers=1, progress=False)
+    finally:
+        store.close()
+
+
+def test_a_changed_system_file_makes_new_runs(spec, tmp_path):
+    build(RAMP, tmp_path)
+    body = f'<ssd:System name="Root"><ssd:Elements>{component("C", "Ramp")}</ssd:Elements></ssd:System>'
+    system_path = ssd(tmp_path, body, name="ramp")
+    store = SweepStore(tmp_path / "s.sqlite")
+    try:
+        first = run_sweep(spec(ssp=str(system_path)), store, workers=1, progress=False)
+        assert (first.total, first.reused) == (4, 0)
+        ssd(tmp_path, "<!-- edited -->" + body, name="ramp")   # the same system in other bytes: a new identity
+        again = run_sweep(spec(ssp=str(system_path)), store, workers=1, progress=False)
+        assert (again.total, again.reused, again.ok) == (4, 0, 4) and not set(again.order) & set(first.order)
+    finally:
+        store.close()
+
+
+def test_a_sweep_shows_its_progress_unless_told_not_to(spec, tmp_path, capsys):
+    store = SweepStore(tmp_path / "s.sqlite")
+    try:
+        run_sweep(spec(grid=(), seeds=1), store, workers=1)
+        assert "1/1" in capsys.readouterr().err
+        run_sweep(spec(grid=(), seeds=2), store, workers=1, progress=False)
+        assert capsys.readouterr().err == ""
     finally:
         store.close()
 
