@@ -85,7 +85,8 @@ def test_runs_are_the_grid_times_the_seeds_with_stable_ids(spec):
         [{"A.x": "1", "B.y": "b", "C.seed": "1"}]
     assert runs_of(spec(seeds=0, grid=()), "digest")[0].values == {}
     fixed = runs_of(spec(seeds=0, grid=parse_grid(["C.gain=5"]), fixed=(("C.gain", "1"), ("C.seed", "7"))), "d")
-    assert [r.values for r in fixed] == [{"C.gain": "5", "C.seed": "7"}]   # a grid's value wins over a fixed one
+    # runs_of alone lets a grid's value win over a fixed one; run_sweep refuses a name both swept and fixed
+    assert [r.values for r in fixed] == [{"C.gain": "5", "C.seed": "7"}]
 
 
 @pytest.mark.parametrize("change", [
