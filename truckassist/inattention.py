@@ -148,12 +148,13 @@ class AreaProfile:
         c = np.asarray(directions, dtype=float)
         n = len(c)
         lo, hi = wrap_angle(c - half_angle), wrap_angle(c + half_angle)
-        area = self.cumulative(np.concatenate([lo, hi, _HALF_TURNS]))
+        evaluated = self.at(np.concatenate([lo, hi, _HALF_TURNS]))
+        area = evaluated.area
         behind = (area[-1] - area[-2]) * (lo > hi)   # a sector across the bearing pi holds G(pi) - G(-pi) more
         inside = area[n:2 * n] - area[:n] + behind
         if not slopes:
             return inside
-        density = self.density(np.concatenate([lo, hi]))
+        density = evaluated.density(np.arange(2 * n))   # the same evaluation's spans, at the sectors' edges
         return inside, density[n:] - density[:n]
 
 
