@@ -115,8 +115,8 @@ def study_table(results: list[GroupResult]) -> str:
         if not g.runs:   # nothing to estimate from: say so rather than print nan
             lines.append(f"| {g.scene} | {g.assistant} | {runs} | - | - | - | - | - | - |")
             continue
-        # one run has no interval of its mean
-        mean_interval_text = "-" if g.runs < 2 else f"{g.max_error_low:.3f}, {g.max_error_high:.3f}"
+        # mean_interval gives none (NaN) for a single run
+        mean_interval_text = "-" if math.isnan(g.max_error_low) else f"{g.max_error_low:.3f}, {g.max_error_high:.3f}"
         lines.append(f"| {g.scene} | {g.assistant} | {runs} | {g.left_lane} | {g.p_leave:.3f} [{g.p_low:.3f}, {g.p_high:.3f}] "
                      f"| {g.max_error_mean:.3f} m [{mean_interval_text}] | "
                      f"{g.max_error_median:.3f} m | {g.max_error_p95:.3f} m | {g.max_error_max:.3f} m |")
