@@ -20,7 +20,11 @@ run and the same command resumes with the missing ones. Outcomes:
 
 Local workers are processes the sweep manages itself: one run each at a time, so a
 worker that dies (killed, out of memory) costs only the run it had, which is tried again
-on a new worker. One store serves one sweep at a time: a second sweep on the same store
+on a new worker. A worker that exits before it starts (multiprocessing's spawn imports
+the main script again in each worker, which a script without a ``__main__`` guard or read
+from standard input does not allow) costs no run: after :data:`MAX_ATTEMPTS` such
+workers in a row the sweep stops with an :class:`OrchestratorError`, keeping what is
+stored. One store serves one sweep at a time: a second sweep on the same store
 is refused while the first holds its lock.
 
 Every worker keeps one :class:`~orchestrator.execution.Execution` per system and resets
@@ -51,7 +55,8 @@ from . import OrchestratorError
 __all__ = ["SweepSpec", "Run", "runs_of", "SweepStore", "run_sweep", "run_one", "SweepSummary", "statistics",
            "MAX_ATTEMPTS"]
 
-MAX_ATTEMPTS = 3   # tries of a run whose worker was lost
+MAX_ATTEMPTS = 3   # tries of a run whose worker was lost; also: workers in a row that exit before they start
+_STARTED = "started"   # a local worker's first message: it runs, so a later loss is its run's
 
 
 @dataclass(frozen=True)
@@ -292,6 +297,7 @@ def _worker_main(connection, spec: SweepSpec) -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the sweep decides when its workers stop
+    connection.send(_STARTED)
     while True:
         task = connection.recv()
         if task is None:
@@ -307,14 +313,15 @@ class _LocalPool:
         self.spec = spec
         self.count = count
         self._context = multiprocessing.get_context("spawn")
-        self._workers: list[list] = []   # [process, connection, task or None]
+        self._workers: list[list] = []   # [process, connection, task or None, started]
+        self._failed_starts = 0          # workers in a row that exited before they started
 
     def _start(self) -> list:
         parent, child = self._context.Pipe()
         process = self._context.Process(target=_worker_main, args=(child, self.spec), daemon=True)
         process.start()
         child.close()
-        worker = [process, parent, None]
+        worker = [process, parent, None, False]
         self._workers.append(worker)
         return worker
 
@@ -333,12 +340,14 @@ class _LocalPool:
                 busy = [w for w in self._workers if w[2] is not None]
                 ready = multiprocessing.connection.wait([w[1] for w in busy] + [w[0].sentinel for w in busy])
                 for worker in busy:
-                    process, connection, task = worker
+                    process, connection, task, _ = worker
                     if connection in ready:
                         try:
                             outcome = connection.recv()
                         except (EOFError, OSError):
                             outcome = None
+                        if outcome == _STARTED:
+                            worker[3], self._failed_starts, outcome = True, 0, None
                         if outcome is not None:
                             worker[2] = None
                             on_done(task, outcome, attempts.get(task.id, 0) + 1)
@@ -347,24 +356,36 @@ class _LocalPool:
                         process.join()
                         self._workers.remove(worker)
                         connection.close()
-                        attempts[task.id] = attempts.get(task.id, 0) + 1
-                        if attempts[task.id] < MAX_ATTEMPTS:
-                            queue.insert(0, task)  # again, on a fresh worker
+                        if not worker[3]:   # not its run's fault
+                            queue.insert(0, task)
+                            self._failed_start(process.exitcode)
                         else:
-                            on_done(task, None, attempts[task.id], process.exitcode)
+                            attempts[task.id] = attempts.get(task.id, 0) + 1
+                            if attempts[task.id] < MAX_ATTEMPTS:
+                                queue.insert(0, task)  # again, on a fresh worker
+                            else:
+                                on_done(task, None, attempts[task.id], process.exitcode)
                         if queue:
                             self._start()
         finally:
             self.close()
 
+    def _failed_start(self, exitcode) -> None:
+        self._failed_starts += 1
+        if self._failed_starts >= MAX_ATTEMPTS:
+            raise OrchestratorError(
+                f"sweep workers exit before they start ({self._failed_starts} in a row, exit status {exitcode}; "
+                f"their error is printed above): each worker imports the main script again, so a script that runs "
+                f"a sweep must be a file and start it under `if __name__ == \"__main__\":`")
+
     def close(self) -> None:
-        for process, connection, _ in self._workers:
+        for process, connection, *_ in self._workers:
             try:
                 connection.send(None)
             except (OSError, BrokenPipeError):
                 pass
         deadline = time.time() + 10.0
-        for process, connection, _ in self._workers:
+        for process, connection, *_ in self._workers:
             process.join(max(0.0, deadline - time.time()))
             if process.is_alive():
                 process.terminate()

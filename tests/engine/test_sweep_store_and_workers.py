@@ -12,6 +12,9 @@ import multiprocessing
 import os
 import signal
 import sqlite3
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
@@ -191,6 +194,7 @@ def test_the_worker_loop_runs_what_it_is_sent_in_order_until_none(spec, worker):
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN   # the sweep decides when its workers stop
     finally:
         signal.signal(signal.SIGINT, interrupt)
+    assert parent.recv() == sweep._STARTED   # first of all: the worker runs
     outcomes = [parent.recv() for _ in range(3)]
     assert [(o[0], o[1]) for o in outcomes] == [("a", "ok"), ("b", "failed"), ("c", "ok")]
     assert outcomes[2][3]["C.y.max"] == 3.0
@@ -326,6 +330,65 @@ def test_a_run_whose_worker_always_dies_is_lost_and_tried_again_on_resume(spec, 
     rows = store.rows(summary.order)
     assert [(r["status"], r["attempts"]) for r in rows] == [("lost", MAX_ATTEMPTS)] * 2
     assert store.finished() == set()   # a resume runs them again
+    store.close()
+
+
+SWEEP_SCRIPT = textwrap.dedent("""\
+    import os, sys
+    from orchestrator.cli import parse_grid
+    from orchestrator.sweep import SweepSpec, SweepStore, run_sweep
+    {before}
+    spec = SweepSpec(ssp=sys.argv[1], grid=parse_grid(["C.gain=2,3,4"]), stop_time=1.0, step=0.25)
+    {guard}
+        summary = run_sweep(spec, SweepStore(sys.argv[2]), workers=2, progress=False)
+        print(summary.ok, summary.lost)
+    """)
+
+
+def run_script(script: str, *args: str, stdin: bool = False, tmp_path=None) -> subprocess.CompletedProcess:
+    if stdin:
+        return subprocess.run([sys.executable, "-", *args], input=script, capture_output=True, text=True, timeout=25)
+    path = tmp_path / "my_sweep.py"
+    path.write_text(script)
+    return subprocess.run([sys.executable, str(path), *args], capture_output=True, text=True, timeout=25)
+
+
+@pytest.mark.parametrize("stdin", [False, True], ids=["script without a main guard", "script on standard input"])
+def test_workers_that_cannot_start_stop_the_sweep_in_one_line_and_cost_no_run(spec, tmp_path, stdin):
+    store_file = tmp_path / "s.sqlite"
+    store = SweepStore(store_file)
+    first = run_sweep(spec(grid=parse_grid(["C.gain=2"]), seeds=0, seed_variable=None), store, workers=1,
+                      progress=False)
+    store.close()
+    assert first.ok == 1
+    script = SWEEP_SCRIPT.format(before="", guard="if True:")   # spawn runs it again in every worker
+    done = run_script(script, spec().ssp, str(store_file), stdin=stdin, tmp_path=tmp_path)
+    assert done.returncode == 1
+    message = done.stderr.strip().splitlines()[-1]
+    assert message.startswith(f"orchestrator.OrchestratorError: sweep workers exit before they start ({MAX_ATTEMPTS} "
+                              f"in a row, exit status 1; their error is printed above)")
+    assert message.endswith('start it under `if __name__ == "__main__":`')
+    # each worker said why; no more were started than the limit and the one that was starting beside them
+    # (the last traceback is the script's), not three per run (9) as for workers lost while running
+    assert MAX_ATTEMPTS <= done.stderr.count("Traceback (most recent call last)") - 1 <= MAX_ATTEMPTS + 1
+    store = SweepStore(store_file)
+    assert [(r["C.gain"], r["status"]) for r in store.rows()] == [("2", "ok")]   # what was done is kept, none lost
+    store.close()
+
+
+def test_a_worker_that_exits_before_it_starts_costs_its_run_nothing(spec, tmp_path):
+    # the first worker to import the script exits at once (as an import-time failure would); the others run
+    before = ("if __name__ != '__main__':\n"
+              "    try:\n"
+              "        os.close(os.open(sys.argv[2] + '.once', os.O_CREAT | os.O_EXCL | os.O_WRONLY))\n"
+              "        sys.exit(3)\n"
+              "    except FileExistsError:\n"
+              "        pass")
+    script = SWEEP_SCRIPT.format(before=before, guard='if __name__ == "__main__":')
+    done = run_script(script, spec().ssp, str(tmp_path / "s.sqlite"), tmp_path=tmp_path)
+    assert (done.returncode, done.stdout.split()) == (0, ["3", "0"]), done.stderr
+    store = SweepStore(tmp_path / "s.sqlite")
+    assert [r["attempts"] for r in store.rows()] == [1, 1, 1]   # the worker that never started charged no run
     store.close()
 
 
@@ -550,7 +613,7 @@ def test_local_workers_are_fresh_processes_that_end_with_the_sweep(spec):
     pool = sweep._LocalPool(spec(), 1)
     # spawned, not forked: a fork would copy FMU instances and their threads' locks mid-use
     assert pool._context.get_start_method() == "spawn"
-    process, connection, task = pool._start()
-    assert process.daemon and task is None   # a sweep that dies takes its workers with it
+    process, connection, task, started = pool._start()
+    assert process.daemon and (task, started) == (None, False)   # a sweep that dies takes its workers with it
     pool.close()
     assert process.exitcode == 0 and pool._workers == []
