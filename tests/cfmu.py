@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, tostring
 
-__all__ = ["Var", "CModel", "build", "DEFECTS", "fmu_state_functions", "step_defects"]
+__all__ = ["Var", "CModel", "build", "DEFECTS", "shared_c", "model_functions", "add_units_and_experiment"]
 
 DEFECTS = {
     "reset-keeps-state": "fmi2Reset does not restore the start values",
@@ -138,6 +138,67 @@ def step_defects(fmi_version: int) -> str:
     return _STEP_DEFECTS.format(p=f"fmi{fmi_version}")
 
 
+# the state machine's check of a call: the same C in FMI 2.0 and 3.0 but for the names
+_STATE_CHECK = r'''
+static int allowed(Model* m, int mask, const char* call) {{
+#ifdef DEFECT_NO_STATE_CHECKS
+    return 1;
+#else
+    if (mask & (1 << m->v.phase)) return 1;
+#ifdef DEFECT_CRASH_ON_WRONG_STATE
+    *(volatile int*)0 = 0;
+#endif
+    char text[200];
+    snprintf(text, sizeof text, "%s is not allowed in this state", call);
+    say(m, {p}Error, text);
+    return 0;
+#endif
+}}
+'''
+
+
+def shared_c(api: str, fmi_version: int) -> str:
+    """``api`` with the C that FMI 2.0 and 3.0 share but for the names put in at its placeholders: FMU state,
+    the doStep defects, the check of a call's state."""
+    return (api.replace("@FMU_STATE@", fmu_state_functions(fmi_version).strip())
+            .replace("@STEP_DEFECTS@\n", step_defects(fmi_version).lstrip("\n"))
+            .replace("@STATE_CHECK@\n", _STATE_CHECK.format(p=f"fmi{fmi_version}").lstrip("\n")))
+
+
+def model_functions(model: CModel, fmi_version: int, first_real_output: str | None) -> list[str]:
+    """The C of compute_outputs and model_step from the model's fragments, with the output defects applied to
+    ``first_real_output`` (a C expression), if there is one."""
+    p = f"fmi{fmi_version}"
+    tampering = ""
+    if first_real_output is not None:
+        tampering = (f"#ifdef DEFECT_NAN_OUTPUT\n    if (m->v.time >= 0.5 - 1e-9) {first_real_output} = NAN;\n#endif\n"
+                     f"#ifdef DEFECT_SHARED_STATE\n    {first_real_output} += 1e-3 * (alive - 1);\n#endif\n")
+    return [f"static void compute_outputs(Model* m, double t) {{\n    (void)t;\n{model.outputs}\n{tampering}}}",
+            f"static {p}Status model_step(Model* m, double t, double h) {{\n    (void)t; (void)h;\n{model.step}\n"
+            f"    return {p}OK;\n}}"]
+
+
+def add_units_and_experiment(root: Element, model: CModel, type_definition) -> None:
+    """UnitDefinitions, TypeDefinitions (``type_definition(types, name, spec)`` writes one) and
+    DefaultExperiment of a model description, in the order both FMI versions ask."""
+    if model.units:
+        units = SubElement(root, "UnitDefinitions")
+        for name, base in model.units.items():
+            unit = SubElement(units, "Unit", name=name)
+            SubElement(unit, "BaseUnit", {k: repr(v) if isinstance(v, float) else str(v) for k, v in base.items()})
+    if model.types:
+        types = SubElement(root, "TypeDefinitions")
+        for name, spec in model.types.items():
+            type_definition(types, name, spec)
+    experiment = {}
+    if model.stop_time is not None:
+        experiment["stopTime"] = repr(model.stop_time)
+    if model.step_size is not None:
+        experiment["stepSize"] = repr(model.step_size)
+    if experiment:
+        SubElement(root, "DefaultExperiment", startTime="0.0", **experiment)
+
+
 _API = r'''
 typedef void* fmi2Component;
 typedef void* fmi2ComponentEnvironment;
@@ -192,20 +253,7 @@ static void say(Model* m, fmi2Status status, const char* text) {  /* text withou
     if (m->cb.logger) m->cb.logger(m->cb.componentEnvironment, m->name, status, "log", text);
 }
 
-static int allowed(Model* m, int mask, const char* call) {
-#ifdef DEFECT_NO_STATE_CHECKS
-    return 1;
-#else
-    if (mask & (1 << m->v.phase)) return 1;
-#ifdef DEFECT_CRASH_ON_WRONG_STATE
-    *(volatile int*)0 = 0;
-#endif
-    char text[200];
-    snprintf(text, sizeof text, "%s is not allowed in this state", call);
-    say(m, fmi2Error, text);
-    return 0;
-#endif
-}
+@STATE_CHECK@
 #define ANY ((1 << INSTANTIATED) | (1 << INITIALIZING) | (1 << STEPPING) | (1 << TERMINATED))
 #define SETTABLE ((1 << INSTANTIATED) | (1 << INITIALIZING) | (1 << STEPPING))
 
@@ -379,8 +427,7 @@ def _source(model: CModel, guid: str) -> str:
              f'#define GUID "{guid}"', *(f"#define N{k.upper()} {count[k]}" for k in "ribs")]
     for d in model.defects:
         lines.append(f"#define DEFECT_{d.upper().replace('-', '_')} 1")
-    lines.append(_API.replace("@FMU_STATE@", fmu_state_functions(2).strip())
-                 .replace("@STEP_DEFECTS@\n", step_defects(2).lstrip("\n")))
+    lines.append(shared_c(_API, 2))
     for name, (kind, index) in slots.items():
         lines.append(f"#define V_{name} (m->v.{kind}[{index}])")
     defaults = []
@@ -392,14 +439,18 @@ def _source(model: CModel, guid: str) -> str:
     lines.append("static void set_defaults(Model* m) {\n    memset(&m->v, 0, sizeof m->v);\n" + "\n".join(defaults) + "\n}")
     first_real_output = next((slots[v.name][1] for v in model.variables if v.causality == "output" and v.type == "Real"),
                              None)
-    tampering = ""
-    if first_real_output is not None:
-        tampering = (f"#ifdef DEFECT_NAN_OUTPUT\n    if (m->v.time >= 0.5 - 1e-9) m->v.r[{first_real_output}] = NAN;\n#endif\n"
-                     f"#ifdef DEFECT_SHARED_STATE\n    m->v.r[{first_real_output}] += 1e-3 * (alive - 1);\n#endif\n")
-    lines.append(f"static void compute_outputs(Model* m, double t) {{\n    (void)t;\n{model.outputs}\n{tampering}}}")
-    lines.append(f"static fmi2Status model_step(Model* m, double t, double h) {{\n    (void)t; (void)h;\n{model.step}\n"
-                 f"    return fmi2OK;\n}}")
+    lines += model_functions(model, 2, None if first_real_output is None else f"m->v.r[{first_real_output}]")
     return "\n".join(lines) + "\n"
+
+
+def _type_definition(types: Element, name: str, spec: dict) -> None:
+    simple = SubElement(types, "SimpleType", name=name)
+    if "unit" in spec:
+        SubElement(simple, "Real", unit=spec["unit"])
+    else:
+        enumeration = SubElement(simple, "Enumeration")
+        for item, value in spec.items():
+            SubElement(enumeration, "Item", name=item, value=str(value))
 
 
 def _description(model: CModel, guid: str) -> bytes:
@@ -408,28 +459,7 @@ def _description(model: CModel, guid: str) -> bytes:
                    generationTool="tests/cfmu.py", variableNamingConvention="structured")
     SubElement(root, "CoSimulation", modelIdentifier=model.name, needsExecutionTool="false",
                **{k: str(v).lower() for k, v in model.capabilities.items()})
-    if model.units:
-        units = SubElement(root, "UnitDefinitions")
-        for name, base in model.units.items():
-            unit = SubElement(units, "Unit", name=name)
-            SubElement(unit, "BaseUnit", {k: repr(v) if isinstance(v, float) else str(v) for k, v in base.items()})
-    if model.types:
-        types = SubElement(root, "TypeDefinitions")
-        for name, spec in model.types.items():
-            simple = SubElement(types, "SimpleType", name=name)
-            if "unit" in spec:
-                SubElement(simple, "Real", unit=spec["unit"])
-            else:
-                enumeration = SubElement(simple, "Enumeration")
-                for item, value in spec.items():
-                    SubElement(enumeration, "Item", name=item, value=str(value))
-    experiment = {}
-    if model.stop_time is not None:
-        experiment["stopTime"] = repr(model.stop_time)
-    if model.step_size is not None:
-        experiment["stepSize"] = repr(model.step_size)
-    if experiment:
-        SubElement(root, "DefaultExperiment", startTime="0.0", **experiment)
+    add_units_and_experiment(root, model, _type_definition)
     variables = SubElement(root, "ModelVariables")
     index = {}
     for position, v in enumerate(model.variables, start=1):

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from xml.etree.ElementTree import Element, SubElement, tostring
 
-from cfmu import fmu_state_functions, step_defects
+from cfmu import add_units_and_experiment, model_functions, shared_c
 
 __all__ = ["source", "description", "FLOATS", "INTEGERS"]
 
@@ -75,20 +75,7 @@ static void say(Model* m, fmi3Status status, const char* text) {
     if (m->log) m->log(m->env, status, "log", text);
 }
 
-static int allowed(Model* m, int mask, const char* call) {
-#ifdef DEFECT_NO_STATE_CHECKS
-    return 1;
-#else
-    if (mask & (1 << m->v.phase)) return 1;
-#ifdef DEFECT_CRASH_ON_WRONG_STATE
-    *(volatile int*)0 = 0;
-#endif
-    char text[200];
-    snprintf(text, sizeof text, "%s is not allowed in this state", call);
-    say(m, fmi3Error, text);
-    return 0;
-#endif
-}
+@STATE_CHECK@
 #define READABLE ((1 << INITIALIZING) | (1 << STEPPING) | (1 << TERMINATED))
 #define SETTABLE ((1 << INSTANTIATED) | (1 << INITIALIZING) | (1 << STEPPING))
 
@@ -292,8 +279,7 @@ def source(model, guid: str) -> str:
                   "    if (slot == T_Time) return asked == T_Float64;\n"
                   "    if (slot == T_Enumeration) return asked == T_Int64;\n"
                   "    return slot == asked;\n}")
-    lines.append(_API3.replace("@SLOTS@", slot_table).replace("@FMU_STATE@", fmu_state_functions(3).strip())
-                 .replace("@STEP_DEFECTS@\n", step_defects(3).lstrip("\n")))
+    lines.append(shared_c(_API3.replace("@SLOTS@", slot_table), 3))
     for t, ct in _C_TYPES.items():
         lines.append(f"GETTER({t}, {ct})\nSETTER({t}, {ct})")
     lines += [f"EXPORT fmi3Status fmi3{name}(void) {{ return fmi3Error; }}" for name in _UNUSED]
@@ -323,13 +309,7 @@ def source(model, guid: str) -> str:
     lines.append("static void set_defaults(Model* m) {\n    memset(&m->v, 0, sizeof m->v);\n" + "\n".join(defaults) + "\n}")
     first_real = next((v.name for v in model.variables if v.causality == "output" and v.type == "Float64"
                        and not v.dimensions), None)
-    tampering = ""
-    if first_real is not None:
-        tampering = (f"#ifdef DEFECT_NAN_OUTPUT\n    if (m->v.time >= 0.5 - 1e-9) V({first_real}) = NAN;\n#endif\n"
-                     f"#ifdef DEFECT_SHARED_STATE\n    V({first_real}) += 1e-3 * (alive - 1);\n#endif\n")
-    lines.append(f"static void compute_outputs(Model* m, double t) {{\n    (void)t;\n{model.outputs}\n{tampering}}}")
-    lines.append(f"static fmi3Status model_step(Model* m, double t, double h) {{\n    (void)t; (void)h;\n{model.step}\n"
-                 f"    return fmi3OK;\n}}")
+    lines += model_functions(model, 3, None if first_real is None else f"V({first_real})")
     return "\n".join(lines) + "\n"
 
 
@@ -342,6 +322,15 @@ def _start_text(v) -> str:
     return " ".join(repr(float(x or 0.0)) for x in values)
 
 
+def _type_definition(types: Element, name: str, spec: dict) -> None:
+    if "unit" in spec:
+        SubElement(types, "Float64Type", name=name, unit=spec["unit"])
+    else:
+        enumeration = SubElement(types, "EnumerationType", name=name)
+        for item, value in spec.items():
+            SubElement(enumeration, "Item", name=item, value=str(value))
+
+
 def description(model, guid: str) -> bytes:
     slots, _ = _slots(model)
     root = Element("fmiModelDescription", fmiVersion="3.0", modelName=model.name, instantiationToken=guid,
@@ -349,27 +338,7 @@ def description(model, guid: str) -> bytes:
     flags = {"canGetAndSetFMUstate": "canGetAndSetFMUState", "canSerializeFMUstate": "canSerializeFMUState"}
     SubElement(root, "CoSimulation", modelIdentifier=model.name,
                **{flags.get(k, k): str(v).lower() for k, v in model.capabilities.items()})
-    if model.units:
-        units = SubElement(root, "UnitDefinitions")
-        for name, base in model.units.items():
-            unit = SubElement(units, "Unit", name=name)
-            SubElement(unit, "BaseUnit", {k: repr(v) if isinstance(v, float) else str(v) for k, v in base.items()})
-    if model.types:
-        types = SubElement(root, "TypeDefinitions")
-        for name, spec in model.types.items():
-            if "unit" in spec:
-                SubElement(types, "Float64Type", name=name, unit=spec["unit"])
-            else:
-                enumeration = SubElement(types, "EnumerationType", name=name)
-                for item, value in spec.items():
-                    SubElement(enumeration, "Item", name=item, value=str(value))
-    experiment = {}
-    if model.stop_time is not None:
-        experiment["stopTime"] = repr(model.stop_time)
-    if model.step_size is not None:
-        experiment["stepSize"] = repr(model.step_size)
-    if experiment:
-        SubElement(root, "DefaultExperiment", startTime="0.0", **experiment)
+    add_units_and_experiment(root, model, _type_definition)
     variables = SubElement(root, "ModelVariables")
     for v in model.variables:
         variability = v.variability or ("fixed" if v.causality == "parameter" else
