@@ -306,6 +306,14 @@ def _worker_main(connection, spec: SweepSpec) -> None:
     _close_all()
 
 
+@dataclass(eq=False)
+class _Worker:
+    process: multiprocessing.process.BaseProcess
+    connection: multiprocessing.connection.Connection
+    task: Run | None = None      # the run it has
+    started: bool = False        # it said so: a loss from now on is its run's
+
+
 class _LocalPool:
     """Worker processes, each running one run at a time; a worker that dies is replaced and costs only its run."""
 
@@ -313,15 +321,15 @@ class _LocalPool:
         self.spec = spec
         self.count = count
         self._context = multiprocessing.get_context("spawn")
-        self._workers: list[list] = []   # [process, connection, task or None, started]
+        self._workers: list[_Worker] = []
         self._failed_starts = 0          # workers in a row that exited before they started
 
-    def _start(self) -> list:
+    def _start(self) -> _Worker:
         parent, child = self._context.Pipe()
         process = self._context.Process(target=_worker_main, args=(child, self.spec), daemon=True)
         process.start()
         child.close()
-        worker = [process, parent, None, False]
+        worker = _Worker(process, parent)
         self._workers.append(worker)
         return worker
 
@@ -332,31 +340,32 @@ class _LocalPool:
         for _ in range(min(self.count, len(queue))):
             self._start()
         try:
-            while queue or any(w[2] is not None for w in self._workers):
+            while queue or any(w.task is not None for w in self._workers):
                 for worker in self._workers:
-                    if worker[2] is None and queue:
-                        worker[2] = queue.pop(0)
-                        worker[1].send((worker[2].id, worker[2].values))
-                busy = [w for w in self._workers if w[2] is not None]
-                ready = multiprocessing.connection.wait([w[1] for w in busy] + [w[0].sentinel for w in busy])
+                    if worker.task is None and queue:
+                        worker.task = queue.pop(0)
+                        worker.connection.send((worker.task.id, worker.task.values))
+                busy = [w for w in self._workers if w.task is not None]
+                waited = [w.connection for w in busy] + [w.process.sentinel for w in busy]
+                ready = multiprocessing.connection.wait(waited)
                 for worker in busy:
-                    process, connection, task, _ = worker
+                    process, connection, task = worker.process, worker.connection, worker.task
                     if connection in ready:
                         try:
                             outcome = connection.recv()
                         except (EOFError, OSError):
                             outcome = None
                         if outcome == _STARTED:
-                            worker[3], self._failed_starts, outcome = True, 0, None
+                            worker.started, self._failed_starts, outcome = True, 0, None
                         if outcome is not None:
-                            worker[2] = None
+                            worker.task = None
                             on_done(task, outcome, attempts.get(task.id, 0) + 1)
                             continue
                     if process.sentinel in ready or not process.is_alive():
                         process.join()
                         self._workers.remove(worker)
                         connection.close()
-                        if not worker[3]:   # not its run's fault
+                        if not worker.started:   # not its run's fault
                             queue.insert(0, task)
                             self._failed_start(process.exitcode)
                         else:
@@ -379,18 +388,18 @@ class _LocalPool:
                 f"a sweep must be a file and start it under `if __name__ == \"__main__\":`")
 
     def close(self) -> None:
-        for process, connection, *_ in self._workers:
+        for worker in self._workers:
             try:
-                connection.send(None)
+                worker.connection.send(None)
             except (OSError, BrokenPipeError):
                 pass
         deadline = time.time() + 10.0
-        for process, connection, *_ in self._workers:
-            process.join(max(0.0, deadline - time.time()))
-            if process.is_alive():
-                process.terminate()
-                process.join()
-            connection.close()
+        for worker in self._workers:
+            worker.process.join(max(0.0, deadline - time.time()))
+            if worker.process.is_alive():
+                worker.process.terminate()
+                worker.process.join()
+            worker.connection.close()
         self._workers = []
 
 

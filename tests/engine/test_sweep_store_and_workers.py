@@ -613,7 +613,8 @@ def test_local_workers_are_fresh_processes_that_end_with_the_sweep(spec):
     pool = sweep._LocalPool(spec(), 1)
     # spawned, not forked: a fork would copy FMU instances and their threads' locks mid-use
     assert pool._context.get_start_method() == "spawn"
-    process, connection, task, started = pool._start()
-    assert process.daemon and (task, started) == (None, False)   # a sweep that dies takes its workers with it
+    worker = pool._start()
+    process = worker.process
+    assert process.daemon and (worker.task, worker.started) == (None, False)   # a sweep that dies takes its workers with it
     pool.close()
     assert process.exitcode == 0 and pool._workers == []
