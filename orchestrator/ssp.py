@@ -580,19 +580,24 @@ class _SsdReader(_Reader):
     def component(self, c) -> Union[Component, System]:
         name = c.get("name")
         kind = c.get("type", FMU_TYPE)
+        source = c.get("source")
+        if not source:   # the SSP 1.0 schema requires it; SSP 2.0 files are read without one
+            self.fail(c, f"component '{name}' has no source")
+        if source.startswith("#"):
+            self.fail(c, f"component '{name}': references into the SSD ('{source}') are not supported")
         if kind in (SSD_TYPE, SSP_TYPE):
-            return self.referenced_system(c, name, kind)
+            return self.referenced_system(c, name, kind, source)
         if kind != FMU_TYPE:
             self.fail(c, f"component '{name}' of type '{kind}' is not supported (FMUs, SSDs and SSPs are)")
         implementation = c.get("implementation", "any")
         if implementation not in ("any", "CoSimulation"):
             self.fail(c, f"component '{name}': implementation '{implementation}' is not supported (co-simulation only)")
-        return Component(name, c.get("source"), self.connectors(c, f"component '{name}'"), self.bindings(c),
+        return Component(name, source, self.connectors(c, f"component '{name}'"), self.bindings(c),
                          self.where(c), self.path.parent)
 
-    def referenced_system(self, c, name: str, kind: str) -> System:
+    def referenced_system(self, c, name: str, kind: str, source: str) -> System:
         """A component that is another SSD or SSP: its root system in place of the component (SSP 5.6.1)."""
-        path = self.referenced(c, c.get("source"), "system")
+        path = self.referenced(c, source, "system")
         if kind == SSP_TYPE:
             raise OrchestratorError(f"{self.where(c)}: component '{name}': an .ssp inside an SSP is not supported "
                                     f"(reference its SystemStructure.ssd)")

@@ -3,6 +3,7 @@
 Every system here is an SSD written out in full, as a tool would write it, around FMUs
 compiled from C in the tests (``cfmu``); each expectation is worked out by hand.
 """
+import re
 import shutil
 import zipfile
 from pathlib import Path
@@ -427,6 +428,44 @@ def test_a_system_referencing_another_ssd_runs_it_as_a_sub_system(folder):
     assert list(run(path, step=0.5)["Sub.G.y"]) == [0.0, 1.0, 2.0]
 
 
+def test_a_referenced_ssd_takes_the_bindings_of_the_component_that_references_it(folder):
+    # Inner binds G.k = 2 on its component; the referencing component binds G.k = 5 a level higher: it wins
+    inner = ssd(folder, f'''
+    <ssd:System name="Inner">
+      {connectors(("in", "input", "Real", ""))}
+      <ssd:Elements>{component("G", "Gain", bindings=values(("k", "Real", "2.0", "")))}</ssd:Elements>
+      <ssd:Connections>{connection("in", "G.u")}</ssd:Connections>
+    </ssd:System>''', file="inner.ssd")
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("C", "Clock")}
+        <ssd:Component name="Sub" type="application/x-ssp-definition" source="{inner.name}">
+          {values(("G.k", "Real", "5.0", ""))}</ssd:Component></ssd:Elements>
+      <ssd:Connections>{connection("C.y", "Sub.in")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    assert list(run(path, step=0.5)["Sub.G.y"]) == [0.0, 2.5, 5.0]
+
+
+def test_a_system_binding_that_names_nothing_is_said_or_with_strict_refused(folder):
+    # Root has the connectors gain and result; "gian" is neither, nor an element's variable
+    path = nested(folder)
+    path.write_text(path.read_text().replace(values(("gain", "Real", "3.0", "")),
+                                             values(("gain", "Real", "3.0", ""), ("gian", "Real", "9.0", ""))))
+    with pytest.raises(OrchestratorError, match="system 'Root' has no connector or element variable 'gian'$"):
+        run(path, step=0.25, strict=True)
+    with read_system(path) as system:
+        execution = Execution(system, RunConfig(step=0.25))
+        try:
+            assert [n for n in execution.flat.notes if "'gian'" in n] == [
+                f"{path}, line 6: parameter 'gian': system 'Root' has no connector or element variable 'gian'; ignored "
+                f"(SSP 5.6.1)"]
+            recorder = Recorder()
+            execution.run([recorder])
+        finally:
+            execution.close()
+    assert recorder.result["result"][-1] == 3.0
+
+
 def test_ssp_2_files_are_read(folder):
     path = ssd(folder, f'''
     <ssd:System name="Root">
@@ -444,6 +483,11 @@ def test_ssp_2_files_are_read(folder):
     ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu"><ssd:ParameterBindings>'
      '<ssd:ParameterBinding source="missing.ssv"/></ssd:ParameterBindings></ssd:Component></ssd:Elements></ssd:System>',
      "parameter file 'missing.ssv' not found"),
+    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="#fmu"/></ssd:Elements></ssd:System>',
+     "component 'A': references into the SSD ('#fmu') are not supported"),
+    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="bad.ssd" '
+     'type="application/x-ssp-package"/></ssd:Elements></ssd:System>',
+     "component 'A': an .ssp inside an SSP is not supported (reference its SystemStructure.ssd)"),
     ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu" implementation="ModelExchange"/>'
      '</ssd:Elements></ssd:System>', "implementation 'ModelExchange' is not supported"),
     ('<ssd:System name="s"><ssd:SignalDictionaries><ssd:SignalDictionary name="d"/></ssd:SignalDictionaries>'
@@ -455,9 +499,19 @@ def test_ssp_2_files_are_read(folder):
 def test_broken_or_unsupported_content_is_named_with_its_place(tmp_path, body, message):
     path = tmp_path / "bad.ssd"
     path.write_text(HEAD.format(name="t", version="1.0") + body + TAIL)
-    with pytest.raises(OrchestratorError, match=message) as info:
+    with pytest.raises(OrchestratorError, match=re.escape(message)) as info:
         read_system(path)
     assert str(path) in str(info.value) and "line" in str(info.value)
+
+
+@pytest.mark.parametrize("component", ['<ssd:Component name="A"/>',
+                                       '<ssd:Component name="A" type="application/x-ssp-definition"/>'],
+                         ids=["an FMU", "a system"])
+def test_a_component_without_a_source_is_named_in_ssp_2_files_too(tmp_path, component):
+    # SSP 1.0's schema requires the attribute; SSP 2.0 files are read without a schema
+    path = ssd(tmp_path, f'<ssd:System name="s"><ssd:Elements>{component}</ssd:Elements></ssd:System>', version="2.0")
+    with pytest.raises(OrchestratorError, match=f"^{re.escape(str(path))}, line 3: component 'A' has no source$"):
+        read_system(path)
 
 
 def test_an_unknown_ssp_version_is_named(tmp_path):
