@@ -466,6 +466,65 @@ def test_a_system_binding_that_names_nothing_is_said_or_with_strict_refused(fold
     assert recorder.result["result"][-1] == 3.0
 
 
+def referencing(folder) -> Path:
+    """Root: Clock C and Sub, a component that references inner.ssd (G, a Gain, bound by p.ssv)."""
+    (folder / "p.ssv").write_text(
+        '<?xml version="1.0" encoding="UTF-8"?>\n<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/'
+        'SystemStructureParameterValues" version="1.0" name="p"><ssv:Parameters><ssv:Parameter name="k">'
+        '<ssv:Real value="2.0"/></ssv:Parameter></ssv:Parameters></ssv:ParameterSet>\n')
+    ssd(folder, f'''
+    <ssd:System name="Inner">
+      {connectors(("in", "input", "Real", ""))}
+      <ssd:Elements>{component("G", "Gain", connectors(("u", "input", "Real", ""), ("y", "output", "Real", "")),
+                               '<ssd:ParameterBindings><ssd:ParameterBinding source="p.ssv"/></ssd:ParameterBindings>')}
+      </ssd:Elements>
+      <ssd:Connections>{connection("in", "G.u")}</ssd:Connections>
+    </ssd:System>''', file="inner.ssd")
+    return ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("C", "Clock")}
+        <ssd:Component name="Sub" type="application/x-ssp-definition" source="inner.ssd"/></ssd:Elements>
+      <ssd:Connections>{connection("C.y", "Sub.in")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+
+
+def test_components_are_found_by_qualified_name_at_every_level(folder):
+    with read_system(referencing(folder)) as system:
+        assert system.component("C").source == "Clock.fmu" and system.component("Sub.G").source == "Gain.fmu"
+        assert system.component("Sub.G").connector("y").kind == "output" and system.component("Sub.G").connector("k") is None
+        for missing in ("G", "Sub", "Sub.C", "Sub.G.u"):
+            with pytest.raises(KeyError):
+                system.component(missing)
+        assert [p.name for p in system.fmu_files()] == ["Clock.fmu", "Gain.fmu"]
+        changed = system.with_root(connections=())
+        assert changed.connections == () and changed.system.elements == system.system.elements
+        assert changed.default_experiment == system.default_experiment and system.connections != ()
+
+
+def test_the_digest_of_a_system_covers_every_file_it_reads_and_not_where_they_are(folder, tmp_path_factory):
+    path = referencing(folder)
+
+    def digest(of=path):
+        with read_system(of) as system:
+            return system.digest()
+
+    before = digest()
+    assert digest() == before
+    copy = tmp_path_factory.mktemp("elsewhere")
+    for f in folder.iterdir():
+        shutil.copy(f, copy / f.name)
+    assert digest(copy / path.name) == before           # the same files in another folder: the same runs
+    for name in ("system.ssd", "inner.ssd", "p.ssv", "Clock.fmu", "Gain.fmu"):   # each file the run depends on
+        changed = copy / name
+        original = changed.read_bytes()
+        changed.write_bytes(original.replace(b"2.0", b"3.0") if name.endswith(".ssv") else original + b" ")
+        assert digest(copy / path.name) != before, name
+        changed.write_bytes(original)
+    assert digest(copy / path.name) == before
+    (copy / "Half.fmu").write_bytes(b"not read")   # a file the system does not name changes nothing
+    assert digest(copy / path.name) == before
+
+
 def test_ssp_2_files_are_read(folder):
     path = ssd(folder, f'''
     <ssd:System name="Root">
