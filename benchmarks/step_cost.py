@@ -8,6 +8,10 @@ noisy: the ratios measured together are what counts, not the absolute numbers):
 - the plain Python loop over the core models (:func:`truckapp.system.simulate_system`);
 - the co-simulation of the five FMUs of ``ssp_models/day_assisted.ssd``, without and
   with recording every output;
+- the same co-simulation with every core model frozen (``outputs`` and ``step`` return the
+  first answer they gave, again and again): what the FMI layer, the glue and the engine cost
+  without the core's work (a lower bound: with values that never change, the glue skips the
+  records it would rebuild);
 - per FMU, the microseconds per step spent in fmi2DoStep, in getting its outputs and in
   setting its inputs (timed around the engine's calls, which adds about 0.2 us to each),
   beside what its core model's ``outputs`` and ``step`` cost in the plain loop;
@@ -31,6 +35,7 @@ checkouts side by side.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import statistics
 import subprocess
 import sys
@@ -90,6 +95,28 @@ def core_costs(stop: float) -> dict[str, float]:
             setattr(cls, method, original)
     steps = round(stop / scenario.step)
     return {name: total / steps for name, total in spent.items()}
+
+
+@contextlib.contextmanager
+def frozen_core():
+    """Every core model's ``outputs`` and ``step`` return, per model instance, the first answer they gave (the FMUs
+    run in this process on the same classes)."""
+    patched = []
+    for spec in COMPONENTS:
+        for method in ("outputs", "step"):
+            original = getattr(spec.model, method)
+
+            def first_answer(model, *args, _original=original, _key=f"_frozen_{method}"):
+                if _key not in model.__dict__:
+                    model.__dict__[_key] = _original(model, *args)
+                return model.__dict__[_key]
+            patched.append((spec.model, method, original))
+            setattr(spec.model, method, first_answer)
+    try:
+        yield
+    finally:
+        for cls, method, original in patched:
+            setattr(cls, method, original)
 
 
 class CoSimulation:
@@ -168,7 +195,7 @@ def main() -> int:
     args = parser.parse_args()
     build_fmus()
     cosim = CoSimulation(args.stop_time)
-    loop, bare, recorded = [], [], []
+    loop, bare, recorded, frozen = [], [], [], []
     calls: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     cores: dict[str, list[float]] = defaultdict(list)
     for _ in range(args.repeats):
@@ -177,6 +204,8 @@ def main() -> int:
             cores[name].append(cost)
         bare.append(cosim.seconds_per_step(record=False))
         recorded.append(cosim.seconds_per_step(record=True))
+        with frozen_core():
+            frozen.append(cosim.seconds_per_step(record=False))
         for instance, costs in cosim.call_costs().items():
             for name, cost in costs.items():
                 calls[instance][name].append(cost)
@@ -189,7 +218,8 @@ def main() -> int:
     print("| what | CPU us per macro step | ratio to the plain loop |")
     print("|---|---|---|")
     for label, values in (("plain loop over the core", loop), ("co-simulation, no recording", bare),
-                          ("co-simulation, every output recorded", recorded)):
+                          ("co-simulation, every output recorded", recorded),
+                          ("co-simulation, core models frozen (FMI layer, glue and engine alone)", frozen)):
         print(f"| {label} | {us * median(values):.0f} | {median(values) / median(loop):.2f} |")
     print()
     print("| FMU | " + " | ".join(TIMED_CALLS.values()) + " | total | of which its core model (plain loop) |")
