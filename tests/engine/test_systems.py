@@ -406,6 +406,37 @@ def test_an_error_inside_an_ssp_names_the_archive_and_member_and_no_copy_stays(f
     assert set(Path(tempfile_dir()).glob("ssp_*")) == before
 
 
+def test_an_ssp_may_hold_a_referenced_ssd_and_an_error_there_names_its_member(folder, tmp_path):
+    root = referencing(folder)
+    archive = tmp_path / "nested.ssp"
+    with zipfile.ZipFile(archive, "w") as z:
+        for name in ("Clock.fmu", "Gain.fmu", "inner.ssd", "p.ssv"):
+            z.write(folder / name, name)
+        z.write(root, "SystemStructure.ssd")
+    assert list(run(archive, step=0.5)["Sub.G.y"]) == [0.0, 1.0, 2.0]
+    with zipfile.ZipFile(tmp_path / "broken.ssp", "w") as z:
+        with zipfile.ZipFile(archive) as good:
+            for member in good.namelist():
+                data = good.read(member)
+                z.writestr(member, data.replace(b'source="Gain.fmu"', b'source="Gain.fmu" implementation="ModelExchange"')
+                           if member == "inner.ssd" else data)
+    with pytest.raises(OrchestratorError, match=rf"^{re.escape(str(tmp_path / 'broken.ssp'))}:inner.ssd, line 6: "
+                                                r"component 'G': implementation 'ModelExchange' is not supported"):
+        read_system(tmp_path / "broken.ssp")
+
+
+def test_an_extraction_removed_by_someone_else_closes_without_an_error(folder, tmp_path):
+    archive = tmp_path / "a.ssp"
+    with zipfile.ZipFile(archive, "w") as z:
+        z.write(ssd(folder, f'''<ssd:System name="Root"><ssd:Elements>{component("C", "Clock")}</ssd:Elements>
+                </ssd:System>'''), "SystemStructure.ssd")
+        z.write(folder / "Clock.fmu", "Clock.fmu")
+    system = read_system(archive)
+    shutil.rmtree(system.extraction.folder)
+    system.close()
+    assert not system.extraction.folder.exists()
+
+
 def tempfile_dir():
     import tempfile
 
@@ -523,6 +554,8 @@ def test_the_digest_of_a_system_covers_every_file_it_reads_and_not_where_they_ar
     assert digest(copy / path.name) == before
     (copy / "Half.fmu").write_bytes(b"not read")   # a file the system does not name changes nothing
     assert digest(copy / path.name) == before
+    (copy / "Gain.fmu").unlink()                   # a missing file is part of what a run depends on, too
+    assert digest(copy / path.name) != before
 
 
 def test_ssp_2_files_are_read(folder):
@@ -542,6 +575,8 @@ def test_ssp_2_files_are_read(folder):
     ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu"><ssd:ParameterBindings>'
      '<ssd:ParameterBinding source="missing.ssv"/></ssd:ParameterBindings></ssd:Component></ssd:Elements></ssd:System>',
      "parameter file 'missing.ssv' not found"),
+    ('<ssd:System name="s"><ssd:ParameterBindings><ssd:ParameterBinding source="#p"/></ssd:ParameterBindings>'
+     '</ssd:System>', "references into the SSD ('#p') are not supported"),
     ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="#fmu"/></ssd:Elements></ssd:System>',
      "component 'A': references into the SSD ('#fmu') are not supported"),
     ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="bad.ssd" '

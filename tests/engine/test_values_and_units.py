@@ -41,6 +41,17 @@ DEG_C = UnitDefinition("degC", (0, 0, 0, 0, 1, 0, 0, 0), offset=273.15)
 RATIO = UnitDefinition("1")
 
 
+@pytest.mark.parametrize("base, exponents, factor, offset", [
+    ({"m": "1"}, (0, 1, 0, 0, 0, 0, 0, 0), 1.0, 0.0),                         # factor and offset by default
+    ({"m": 1, "s": "-1", "factor": "0.2777777777777778"}, (0, 1, -1, 0, 0, 0, 0, 0), 0.2777777777777778, 0.0),
+    ({"K": 1, "offset": "273.15"}, (0, 0, 0, 0, 1, 0, 0, 0), 1.0, 273.15),
+    ({"kg": "", "rad": 1, "factor": "", "offset": ""}, (0, 0, 0, 0, 0, 0, 0, 1), 1.0, 0.0),   # empty attributes
+])
+def test_a_unit_is_read_from_its_base_unit_attributes(base, exponents, factor, offset):
+    unit = UnitDefinition.from_base("u", base)
+    assert (unit.exponents, unit.factor, unit.offset) == (exponents, factor, offset)
+
+
 @pytest.mark.parametrize("unit, text", [(M, "m"), (ACCELERATION, "m*s^-2"), (DEG_C, "K"), (RATIO, "1"),
                                         (UnitDefinition("N", (1, 1, -2, 0, 0, 0, 0, 0)), "kg*m*s^-2")])
 def test_a_unit_is_written_by_its_base_units(unit, text):
