@@ -27,3 +27,33 @@ def die_once(result):
 
 def always_die(result):
     os._exit(9)
+
+
+STARTS = "SWEEP_FAULT_STARTS"   # a folder: one file per worker started, named by its number
+
+
+def _start_number() -> int:
+    """This worker's number in the order the workers started (1, 2, ...), from files created exclusively."""
+    number = 1
+    while True:
+        try:
+            os.close(os.open(os.path.join(os.environ[STARTS], str(number)), os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            return number
+        except FileExistsError:
+            number += 1
+
+
+def exit_before_start(connection, spec):
+    """In place of a sweep's worker: exits before it says it started, as one whose import of the main script
+    fails does."""
+    _start_number()
+    os._exit(1)
+
+
+def start_every_third(connection, spec):
+    """In place of a sweep's worker: workers 1, 2, 4, 5, ... exit before they start; 3, 6, ... run as usual."""
+    if _start_number() % 3:
+        os._exit(1)
+    from orchestrator.sweep import _worker_main
+
+    _worker_main(connection, spec)

@@ -25,7 +25,8 @@ from orchestrator.cli import parse_grid
 from orchestrator.execution import RunConfig
 from orchestrator.sweep import MAX_ATTEMPTS, SweepSpec, SweepStore, run_one, run_sweep, runs_of, statistics
 from ssd_text import component, ssd, values
-from sweep_faults import MARKER
+import sweep_faults
+from sweep_faults import MARKER, STARTS
 
 RAMP = CModel("Ramp", [Var("gain", causality="parameter", start=1.0), Var("seed", "Integer", "parameter", start=0),
                        Var("y", causality="output"), Var("twice", causality="local")],
@@ -330,6 +331,34 @@ def test_a_run_whose_worker_always_dies_is_lost_and_tried_again_on_resume(spec, 
     rows = store.rows(summary.order)
     assert [(r["status"], r["attempts"]) for r in rows] == [("lost", MAX_ATTEMPTS)] * 2
     assert store.finished() == set()   # a resume runs them again
+    store.close()
+
+
+def test_workers_that_exit_before_they_start_stop_the_sweep_after_three_in_a_row(spec, tmp_path, monkeypatch):
+    # in this process, with workers that exit at once in place of the real ones (the script tests below run
+    # the sweep in a child process, which mutmut does not see)
+    monkeypatch.setenv(STARTS, str(tmp_path))
+    monkeypatch.setattr(sweep, "_worker_main", sweep_faults.exit_before_start)
+    store = SweepStore(tmp_path / "s.sqlite")
+    with pytest.raises(OrchestratorError, match=rf"^sweep workers exit before they start \({MAX_ATTEMPTS} in a row, "
+                                                r"exit status 1; their error is printed above\)"):
+        run_sweep(spec(), store, workers=1, progress=False)
+    assert sorted(int(p.name) for p in tmp_path.iterdir() if p.name.isdigit()) == list(range(1, MAX_ATTEMPTS + 1))
+    assert store.rows() == []
+    store.close()
+
+
+def test_a_worker_that_starts_ends_the_row_of_those_that_did_not(spec, tmp_path, monkeypatch):
+    # workers 1 and 2 exit before they start, 3 starts and dies in its first run (die_once), 4 and 5 exit
+    # before they start, 6 runs the rest: never three in a row, and only the run that died is charged
+    monkeypatch.setenv(STARTS, str(tmp_path))
+    monkeypatch.setenv(MARKER, str(tmp_path / "died"))
+    monkeypatch.setattr(sweep, "_worker_main", sweep_faults.start_every_third)
+    store = SweepStore(tmp_path / "s.sqlite")
+    summary = run_sweep(spec(grid=(), seeds=2, metrics="sweep_faults:die_once"), store, workers=1, progress=False)
+    assert (summary.ok, summary.lost, summary.failed) == (2, 0, 0)
+    assert sorted(r["attempts"] for r in store.rows()) == [1, 2]
+    assert len([p for p in tmp_path.iterdir() if p.name.isdigit()]) == 6
     store.close()
 
 
