@@ -1,6 +1,6 @@
 """Mutation testing with mutmut: plant one-line bugs in the core and the engine, see which no test catches.
 
-    python tools/mutation.py [core|engine|sweep ...] [--workers N] [--keep DIR] [--report | --again
+    python tools/mutation.py [core|engine|sweep|ssp ...] [--workers N] [--keep DIR] [--report | --again
         [--changed-only] [--timeouts]] [--markdown FILE]
 
 Groups (each module mutated against the tests of its own layer):
@@ -9,7 +9,11 @@ Groups (each module mutated against the tests of its own layer):
 - ``engine``: ``orchestrator/algorithm.py``, ``execution.py`` against ``tests/engine``;
 - ``sweep``: ``orchestrator/sweep.py`` against ``tests/engine/test_sweep_store_and_workers.py`` (a
   native FMU whose statistics are worked out by hand; the worker's side also runs in the
-  test's own process, since mutmut sees which tests reach a function in that process only).
+  test's own process, since mutmut sees which tests reach a function in that process only);
+- ``ssp``: the SSP reader (``orchestrator/ssp.py``) and the values and units it converts
+  (``values.py``, ``units.py``) against the engine's tests that read systems in their own
+  process (the SSP features on small native FMUs, values and units, the reader's property
+  tests, an execution); those through the CLI run children, which mutmut does not see.
 
 The tracked files are copied into a scratch folder with a ``[tool.mutmut]`` section for the
 group (mutmut reads its configuration from the folder it runs in), mutmut runs there, and
@@ -55,6 +59,9 @@ GROUPS = {
     "core": (["truckassist/*"], ["tests/core"]),
     "engine": (["orchestrator/algorithm.py", "orchestrator/execution.py"], ["tests/engine"]),
     "sweep": (["orchestrator/sweep.py"], ["tests/engine/test_sweep_store_and_workers.py"]),
+    "ssp": (["orchestrator/ssp.py", "orchestrator/values.py", "orchestrator/units.py"],
+            [f"tests/engine/{name}.py" for name in ("test_systems", "test_values_and_units",
+                                                     "test_engine_reader_properties", "test_an_execution")]),
 }
 
 
@@ -326,7 +333,7 @@ def main(argv=None) -> int:
 
 MARKDOWN_HEAD = """# Mutation testing: the mutants no test kills, and why they stay
 
-Written by `python tools/mutation.py core engine sweep --markdown docs/mutation.md` (mutmut; see the
+Written by `python tools/mutation.py core engine sweep ssp --markdown docs/mutation.md` (mutmut; see the
 tool's docstring for the groups and kinds). Kinds: **text** changes only the wording of a message;
 **import time** is code that runs while the modules are imported, which mutmut never switches on;
 **road data** is the shape of a built-in road; **equivalent** is explained by hand in
