@@ -71,52 +71,52 @@ def plain_loop(stop: float) -> float:
     return (time.process_time() - started) / round(stop / scenario.step)
 
 
-def core_costs(stop: float) -> dict[str, float]:
-    """Seconds per macro step in each core model's ``outputs`` and ``step``, in the plain loop."""
-    scenario = SCENARIOS["day_assisted"]
-    spent: dict[str, float] = defaultdict(float)
-    patched = []
-    for spec in COMPONENTS:
-        for method in ("outputs", "step"):
-            original = getattr(spec.model, method)
-
-            def timed(model, *args, _original=original, _name=spec.name):
-                started = time.perf_counter()
-                try:
-                    return _original(model, *args)
-                finally:
-                    spent[_name] += time.perf_counter() - started
-            patched.append((spec.model, method, original))
-            setattr(spec.model, method, timed)
-    try:
-        simulate_system(scenario.config, stop, scenario.step)
-    finally:
-        for cls, method, original in patched:
-            setattr(cls, method, original)
-    steps = round(stop / scenario.step)
-    return {name: total / steps for name, total in spent.items()}
-
-
 @contextlib.contextmanager
-def frozen_core():
-    """Every core model's ``outputs`` and ``step`` return, per model instance, the first answer they gave (the FMUs
-    run in this process on the same classes)."""
+def core_methods_replaced(replacement):
+    """Inside: each core model's ``outputs`` and ``step`` is ``replacement(original, component name, method name)``
+    (the FMUs run in this process on the same classes, so theirs too)."""
     patched = []
     for spec in COMPONENTS:
         for method in ("outputs", "step"):
             original = getattr(spec.model, method)
-
-            def first_answer(model, *args, _original=original, _key=f"_frozen_{method}"):
-                if _key not in model.__dict__:
-                    model.__dict__[_key] = _original(model, *args)
-                return model.__dict__[_key]
             patched.append((spec.model, method, original))
-            setattr(spec.model, method, first_answer)
+            setattr(spec.model, method, replacement(original, spec.name, method))
     try:
         yield
     finally:
         for cls, method, original in patched:
             setattr(cls, method, original)
+
+
+def core_costs(stop: float) -> dict[str, float]:
+    """Seconds per macro step in each core model's ``outputs`` and ``step``, in the plain loop."""
+    scenario = SCENARIOS["day_assisted"]
+    spent: dict[str, float] = defaultdict(float)
+
+    def timed(original, name, _):
+        def call(model, *args):
+            started = time.perf_counter()
+            try:
+                return original(model, *args)
+            finally:
+                spent[name] += time.perf_counter() - started
+        return call
+
+    with core_methods_replaced(timed):
+        simulate_system(scenario.config, stop, scenario.step)
+    steps = round(stop / scenario.step)
+    return {name: total / steps for name, total in spent.items()}
+
+
+def first_answer(original, _, method):
+    """A core model's method frozen: per model instance, the first answer it gave, again and again."""
+    key = f"_frozen_{method}"
+
+    def call(model, *args):
+        if key not in model.__dict__:
+            model.__dict__[key] = original(model, *args)
+        return model.__dict__[key]
+    return call
 
 
 class CoSimulation:
@@ -204,7 +204,7 @@ def main() -> int:
             cores[name].append(cost)
         bare.append(cosim.seconds_per_step(record=False))
         recorded.append(cosim.seconds_per_step(record=True))
-        with frozen_core():
+        with core_methods_replaced(first_answer):
             frozen.append(cosim.seconds_per_step(record=False))
         for instance, costs in cosim.call_costs().items():
             for name, cost in costs.items():
