@@ -9,15 +9,21 @@ states over [t, t + h] and may return another status (``return fmi2Discard;``). 
 fragments ``V(name)`` is a variable (a ``char[256]`` for Strings), ``t`` and ``h`` the
 step, ``m`` the instance. :func:`build` writes the C file (the FMI 2.0 API implemented
 here, with state checks, FMU state and serialization), compiles it with the system C
-compiler and zips it with its model description.
+compiler (once per process for the same C text: many test modules build the same models) and
+zips it with its model description.
 
 ``defects`` break an FMU on purpose, one way each, for the compliance checks: see
 :data:`DEFECTS`.
 """
 from __future__ import annotations
 
+import atexit
+import functools
+import hashlib
 import os
+import shutil
 import subprocess
+import tempfile
 import uuid
 import zipfile
 from dataclasses import dataclass, field
@@ -501,6 +507,30 @@ def _description(model: CModel, guid: str) -> bytes:
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root)
 
 
+def _compiled(source: Path, text: str) -> Path:
+    """The shared library compiled from ``source`` (holding ``text``): compiled once per process and text.
+
+    Pytest sets a module's fixtures up again each time the order of the tests asked for returns to the
+    module (mutmut asks for the tests of a function in such an order): without this, every return
+    compiled that module's FMUs again."""
+    compiler = os.environ.get("CC", "cc")
+    binary = _cache_folder() / (hashlib.sha256(f"{compiler}\0{text}".encode()).hexdigest() + ".so")
+    if not binary.exists():
+        partial = binary.with_suffix(f".{os.getpid()}")   # renamed once whole: an interrupted compile leaves no .so
+        subprocess.run([compiler, "-shared", "-fPIC", "-O1", "-fvisibility=hidden", "-o", str(partial), str(source),
+                        "-lm"], check=True, capture_output=True)
+        partial.replace(binary)
+    return binary
+
+
+@functools.cache
+def _cache_folder() -> Path:
+    folder = Path(tempfile.mkdtemp(prefix="cfmu_"))
+    owner = os.getpid()   # a forked child that exits normally runs this too: only the owner removes it
+    atexit.register(lambda: os.getpid() == owner and shutil.rmtree(folder, ignore_errors=True))
+    return folder
+
+
 def build(model: CModel, folder: str | os.PathLike, extra_files: dict[str, str] | None = None) -> Path:
     """Compile ``model`` and write ``folder/<name>.fmu`` (with ``extra_files``: archive name -> text);
     returns its path."""
@@ -516,9 +546,7 @@ def build(model: CModel, folder: str | os.PathLike, extra_files: dict[str, str] 
     source = folder / f"{model.name}.c"
     source.write_text(text)
     binary = folder / f"{model.name}.so"
-    compiler = os.environ.get("CC", "cc")
-    subprocess.run([compiler, "-shared", "-fPIC", "-O1", "-fvisibility=hidden", "-o", str(binary), str(source), "-lm"],
-                   check=True, capture_output=True)
+    shutil.copyfile(_compiled(source, text), binary)
     description_guid = "{00000000-0000-0000-0000-000000000000}" if "wrong-guid" in model.defects else guid
     fmu = folder / f"{model.name}.fmu"
     with zipfile.ZipFile(fmu, "w") as z:
