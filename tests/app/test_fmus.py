@@ -245,7 +245,7 @@ def test_values_follow_their_inputs_whatever_the_order_asked_for(fmu_path, model
             for n in names:
                 want = values[n] if n in values else expected.get(n, float(variables[n].start or 0.0))
                 assert got[n] == pytest.approx(want, rel=1e-12, abs=1e-12), (k, n)
-        assert a.fmu.getReal(vrs) == a.fmu.getReal(vrs)
+        assert a.fmu.getReal(vrs) == [got[n] for n in mixed]   # the same list again at once, as checked above
     a.free()
 
 
