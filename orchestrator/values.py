@@ -29,8 +29,7 @@ def settable_problem(variable) -> str | None:
     initial = initial_of(variable)
     if variable.variability != "constant" and initial in ("exact", "approx"):
         return None
-    article = "an" if variable.causality[0] in "aeiou" else "a"
-    what = "a constant" if variable.variability == "constant" else f"{article} {variable.causality}"
+    what = "a constant" if variable.variability == "constant" else _a(variable.causality)
     return (f"is {what} with initial {initial or 'unset'}; only inputs and variables with initial exact or approx "
             f"can be set")
 
@@ -82,4 +81,9 @@ def _convert(kind: str, value, where: str):
         return value
     if kind == "String" and isinstance(value, str):
         return value
-    raise OrchestratorError(f"{where}: a {type(value).__name__} value cannot set a {kind} variable")
+    raise OrchestratorError(f"{where}: {_a(type(value).__name__)} value cannot set {_a(kind)} variable")
+
+
+def _a(word: str) -> str:
+    """``word`` after its indefinite article: "an input", "a parameter", "an Integer", "a UInt8"."""
+    return f"{'an' if word[:1].lower() in 'aeio' else 'a'} {word}"   # no causality or type starts with a vowel u

@@ -1,13 +1,16 @@
-"""Values and units by themselves: the range of every FMI integer type, and unit scopes and conversions.
+"""Values and units by themselves: values from text or typed sets, the range of every FMI integer type, which
+variables can be set, and unit scopes and conversions.
 
 The engine's SSP and CLI tests reach these through files and child processes; here each rule is
 checked at its edges, against numbers written out by hand.
 """
+from types import SimpleNamespace
+
 import pytest
 
 from orchestrator import OrchestratorError
-from orchestrator.units import IDENTITY, UnitDefinition, UnitTable
-from orchestrator.values import convert_value
+from orchestrator.units import IDENTITY, Affine, UnitDefinition, UnitTable, fmu_units
+from orchestrator.values import convert_value, initial_of, settable_problem
 
 # the smallest and largest value of each FMI integer type (FMI 2.0's Integer and enumerations are 32-bit)
 INTEGER_LIMITS = {
@@ -83,3 +86,103 @@ def test_a_unit_without_a_definition_is_an_error_or_passed_unconverted_and_said(
     assert inner.conversion("m", "ft", "B") is IDENTITY
     assert said == ["B: units 'm' and 'ft' differ and 'ft' has no definition to convert by; the value is passed "
                     "unconverted"]
+
+
+@pytest.mark.parametrize("kind, value, expected", [
+    ("Real", "2.5", 2.5), ("Float64", "2.5", 2.5), ("Float32", "-1e3", -1000.0),
+    ("Real", 3, 3.0), ("Float64", 3, 3.0), ("Float32", 0.5, 0.5),
+    ("Integer", "7", 7), ("Enumeration", "2", 2), ("Int16", "-7", -7), ("UInt8", 9, 9), ("Integer", -3, -3),
+    ("Boolean", "true", True), ("Boolean", "FALSE", False), ("Boolean", "1", True), ("Boolean", "0", False),
+    ("Boolean", True, True), ("Boolean", False, False),
+    ("String", "a text", "a text"), ("String", "", ""),
+])
+def test_a_value_is_taken_as_its_type_from_text_or_a_typed_value(kind, value, expected):
+    converted = convert_value(kind, value, "C.v")
+    assert converted == expected and type(converted) is type(expected)
+
+
+@pytest.mark.parametrize("kind, value, message", [
+    ("Real", "fast", "C.v: 'fast' is not a valid Real"),
+    ("Float32", "1,5", "C.v: '1,5' is not a valid Float32"),
+    ("Int8", "1.5", "C.v: '1.5' is not a valid Int8"),
+    ("Boolean", "yes", "C.v: 'yes' is not a valid Boolean"),
+    ("Boolean", "2", "C.v: '2' is not a valid Boolean"),
+    ("Real", True, "C.v: a bool value cannot set a Real variable"),
+    ("Float64", False, "C.v: a bool value cannot set a Float64 variable"),
+    ("Integer", 1.5, "C.v: a float value cannot set an Integer variable"),
+    ("Enumeration", True, "C.v: a bool value cannot set an Enumeration variable"),
+    ("UInt16", 2.0, "C.v: a float value cannot set a UInt16 variable"),
+    ("Boolean", 1, "C.v: an int value cannot set a Boolean variable"),
+    ("String", 1.0, "C.v: a float value cannot set a String variable"),
+])
+def test_a_value_that_is_not_of_its_type_is_refused_naming_it(kind, value, message):
+    with pytest.raises(OrchestratorError) as refused:
+        convert_value(kind, value, "C.v")
+    assert str(refused.value) == message
+
+
+def variable(causality, variability="continuous", initial=None):
+    return SimpleNamespace(causality=causality, variability=variability, initial=initial)
+
+
+# FMI 2.0, 2.2.7 and FMI 3.0, 2.4.7.5: the default initial, and whether a value may be set before initialization
+@pytest.mark.parametrize("var, initial, problem", [
+    (variable("parameter", "fixed"), "exact", None),
+    (variable("parameter", "tunable", "approx"), "approx", None),
+    (variable("calculatedParameter", "fixed"), "calculated",
+     "is a calculatedParameter with initial calculated"),
+    (variable("input"), None, None),
+    (variable("input", "discrete", "exact"), "exact", None),
+    (variable("independent"), None, "is an independent with initial unset"),
+    (variable("output"), "calculated", "is an output with initial calculated"),
+    (variable("output", "discrete", "exact"), "exact", None),
+    (variable("output", "constant"), "exact", "is a constant with initial exact"),
+    (variable("local"), "calculated", "is a local with initial calculated"),
+    (variable("local", "continuous", "exact"), "exact", None),
+    (variable("local", "constant"), "exact", "is a constant with initial exact"),
+], ids=lambda v: v if isinstance(v, str) or v is None else f"{v.causality}-{v.variability}-{v.initial}")
+def test_the_initial_of_a_variable_and_whether_it_can_be_set(var, initial, problem):
+    assert initial_of(var) == initial
+    expected = None if problem is None else f"{problem}; only inputs and variables with initial exact or approx can be set"
+    assert settable_problem(var) == expected
+
+
+DEG_F = UnitDefinition("degF", DEG_C.exponents, factor=5.0 / 9.0, offset=273.15 - 32.0 * 5.0 / 9.0)
+MM = UnitDefinition("mm", M.exponents, factor=0.001)
+
+
+@pytest.mark.parametrize("source, target, pairs", [
+    ("degF", "degC", [(212.0, 100.0), (32.0, 0.0), (-40.0, -40.0)]),
+    ("degC", "degF", [(100.0, 212.0), (0.0, 32.0)]),
+    ("km", "mm", [(1.5, 1.5e6)]),
+    ("mm", "km", [(2.0e6, 2.0)]),
+    ("degF", "K", [(32.0, 273.15)]),
+])
+def test_a_conversion_maps_values_between_units_that_both_have_a_factor_or_an_offset(source, target, pairs):
+    convert = UnitTable([M, KM, MM, DEG_C, DEG_F, UnitDefinition("K", DEG_C.exponents)]).conversion(source, target, "B")
+    for value, expected in pairs:
+        assert convert(value) == pytest.approx(expected, rel=1e-12, abs=1e-9)
+
+
+def test_a_conversion_followed_by_a_linear_transformation_is_one_affine_map():
+    to_celsius = UnitTable([DEG_C, DEG_F]).conversion("degF", "degC", "B")
+    doubled_plus_one = to_celsius.then(Affine(2.0, 1.0))
+    for value in (212.0, 32.0, 50.0):
+        assert doubled_plus_one(value) == pytest.approx(2.0 * to_celsius(value) + 1.0, rel=1e-12)
+    assert doubled_plus_one(212.0) == pytest.approx(201.0, rel=1e-12)
+
+
+def test_the_units_of_a_model_description_are_read_with_factor_and_offset():
+    from fmpy.model_description import BaseUnit, Unit
+
+    fahrenheit = Unit("degF")
+    fahrenheit.baseUnit = BaseUnit()
+    fahrenheit.baseUnit.K, fahrenheit.baseUnit.factor, fahrenheit.baseUnit.offset = 1, DEG_F.factor, DEG_F.offset
+    partial = Unit("rpm")   # an object carrying only some attributes takes the defaults for the others
+    partial.baseUnit = SimpleNamespace(rad=1, s=-1, factor=0.10471975511965977)
+    plain = Unit("1")
+    table = fmu_units(SimpleNamespace(unitDefinitions=[fahrenheit, partial, plain]))
+    assert table.get("degF") == DEG_F
+    assert table.get("rpm") == UnitDefinition("rpm", (0, 0, -1, 0, 0, 0, 0, 1), 0.10471975511965977, 0.0)
+    assert table.get("1") == RATIO
+    assert table.conversion("degF", "degF", "B") is IDENTITY
