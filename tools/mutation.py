@@ -1,6 +1,6 @@
 """Mutation testing with mutmut: plant one-line bugs in the core and the engine, see which no test catches.
 
-    python tools/mutation.py [core|engine|sweep|ssp ...] [--workers N] [--keep DIR] [--report | --again
+    python tools/mutation.py [core|engine|sweep|ssp|structure ...] [--workers N] [--keep DIR] [--report | --again
         [--changed-only] [--timeouts]] [--markdown FILE]
 
 Groups (each module mutated against the tests of its own layer):
@@ -12,8 +12,13 @@ Groups (each module mutated against the tests of its own layer):
   test's own process, since mutmut sees which tests reach a function in that process only);
 - ``ssp``: the SSP reader (``orchestrator/ssp.py``) and the values and units it converts
   (``values.py``, ``units.py``) against the engine's tests that read systems in their own
-  process (the SSP features on small native FMUs, values and units, the reader's property
-  tests, an execution); those through the CLI run children, which mutmut does not see.
+  process (the SSP features on small native FMUs, the object model read whole, values and
+  units, the reader's property tests, an execution, FMI 3.0); those through the CLI run
+  children, which mutmut does not see;
+- ``structure``: the flattening of a system (``orchestrator/structure.py``), its experiment
+  (``experiment.py``), the recording observers (``observer.py``) and the result files
+  (``results.py``) against the same kind of in-process tests, with those of the algorithms,
+  of FMI 3.0 and of the compliance checks.
 
 The tracked files are copied into a scratch folder with a ``[tool.mutmut]`` section for the
 group (mutmut reads its configuration from the folder it runs in), mutmut runs there, and
@@ -60,8 +65,13 @@ GROUPS = {
     "engine": (["orchestrator/algorithm.py", "orchestrator/execution.py"], ["tests/engine"]),
     "sweep": (["orchestrator/sweep.py"], ["tests/engine/test_sweep_store_and_workers.py"]),
     "ssp": (["orchestrator/ssp.py", "orchestrator/values.py", "orchestrator/units.py"],
-            [f"tests/engine/{name}.py" for name in ("test_systems", "test_values_and_units",
-                                                     "test_engine_reader_properties", "test_an_execution")]),
+            [f"tests/engine/{name}.py" for name in ("test_systems", "test_reader_object_model", "test_values_and_units",
+                                                     "test_engine_reader_properties", "test_an_execution", "test_fmi3")]),
+    "structure": (["orchestrator/structure.py", "orchestrator/experiment.py", "orchestrator/observer.py",
+                   "orchestrator/results.py"],
+                  [f"tests/engine/{name}.py" for name in ("test_systems", "test_reader_object_model", "test_an_execution",
+                                                           "test_algorithm", "test_values_and_units",
+                                                           "test_engine_reader_properties", "test_fmi3", "test_checks")]),
 }
 
 
@@ -202,11 +212,10 @@ def _again(work: Path, only, tests, workers: int, mutmut: list[str], timeouts: b
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
     mutated = [f for f in files if any(fnmatch.fnmatch(f, pattern) for pattern in only)]
     for f in files:
-        if f == "pyproject.toml":   # the kept one holds the group's [tool.mutmut]
-            continue
         for target in [work / f] + ([] if f in mutated else [work / "mutants" / f]):
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(ROOT / f, target)
+    _add_config(work, only, tests)   # the group's tests as they are listed now
     (work / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)   # which tests run which code: anew
     for names in ([],) if changed_only else ([], None):   # the changed functions' mutants; then those alive
         if names is None:
@@ -221,6 +230,11 @@ def _again(work: Path, only, tests, workers: int, mutmut: list[str], timeouts: b
             raise SystemExit(f"mutmut run failed in {work}:\n{done.stderr[-2000:]}")
 
 
+def _add_config(work: Path, only, tests) -> None:
+    """The group's ``[tool.mutmut]`` after the project's pyproject.toml (mutmut reads it in ``work``)."""
+    (work / "pyproject.toml").write_text((ROOT / "pyproject.toml").read_text() + config(only, tests))
+
+
 def _run(work: Path, only, tests, workers: int, mutmut: list[str]) -> None:
     if work.exists():
         shutil.rmtree(work)
@@ -229,8 +243,7 @@ def _run(work: Path, only, tests, workers: int, mutmut: list[str]) -> None:
         target = work / f
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / f, target)
-    with open(work / "pyproject.toml", "a") as f:
-        f.write(config(only, tests))
+    _add_config(work, only, tests)
     subprocess.run([*mutmut, "run", "--max-children", str(workers)], cwd=work, stdout=subprocess.DEVNULL,
                    stderr=subprocess.DEVNULL)
 

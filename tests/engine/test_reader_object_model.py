@@ -1,0 +1,221 @@
+"""The SSP reader's object model: documents holding every element the reader keeps, read into exactly the
+structure written out by hand.
+
+The other engine tests run what they read; here the typed object model itself is compared whole
+(dataclass equality: every kept field), so that a value read wrongly and never used by a run, or
+used only by the SSD writer, is seen too.
+"""
+from pathlib import Path
+
+import pytest
+
+from orchestrator.ssp import (Component, Connection, Connector, DefaultExperiment, Enumeration, LinearTransformation,
+                              MappingEntry, MappingTransformation, Parameter, ParameterBinding, ParameterMapping,
+                              ParameterSet, System, SystemStructure, read_system)
+from orchestrator.units import UnitDefinition
+from ssd_text import HEAD, TAIL
+
+OSP = 'xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"'
+OMS = 'xmlns:oms="https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"'
+
+SSV = f'''<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="tyres">
+  <ssv:Parameters>
+    <ssv:Parameter name="stiffness"><ssv:Real value="1.5e5" unit="kN/rad"/></ssv:Parameter>
+    <ssv:Parameter name="axles"><ssv:Integer value="3"/></ssv:Parameter>
+    <ssv:Parameter name="winter"><ssv:Boolean value="true"/></ssv:Parameter>
+    <ssv:Parameter name="label"><ssv:String value="N3 truck"/></ssv:Parameter>
+    <ssv:Parameter name="mode"><ssv:Enumeration value="fast"/></ssv:Parameter>
+  </ssv:Parameters>
+  <ssv:Units>
+    <ssc:Unit name="kN/rad"><ssc:BaseUnit kg="1" m="1" s="-2" rad="-1" factor="1000"/></ssc:Unit>
+  </ssv:Units>
+</ssv:ParameterSet>
+'''
+
+SSM = '''<?xml version="1.0" encoding="UTF-8"?>
+<ssm:ParameterMapping xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0">
+  <ssm:MappingEntry source="stiffness" target="c_alpha"><ssc:LinearTransformation factor="0.5" offset="2"/></ssm:MappingEntry>
+  <ssm:MappingEntry source="axles" target="n" suppressUnitConversion="true"/>
+  <ssm:MappingEntry source="mode" target="m">
+    <ssc:EnumerationMappingTransformation>
+      <ssc:MapEntry source="fast" target="slow"/><ssc:MapEntry source="slow" target="fast"/>
+    </ssc:EnumerationMappingTransformation>
+  </ssm:MappingEntry>
+</ssm:ParameterMapping>
+'''
+
+BODY = '''
+  <ssd:System name="Truck" description="a truck and its driver">
+    <ssd:Connectors>
+      <ssd:Connector name="speed" kind="input"><ssc:Real unit="km/h"/></ssd:Connector>
+      <ssd:Connector name="gear" kind="output"><ssc:Enumeration name="Mode"/></ssd:Connector>
+      <ssd:Connector name="mass" kind="parameter"><ssc:Real/></ssd:Connector>
+      <ssd:Connector name="load" kind="calculatedParameter"><ssc:Integer/></ssd:Connector>
+      <ssd:Connector name="bus" kind="inout"><ssc:String/></ssd:Connector>
+    </ssd:Connectors>
+    <ssd:ParameterBindings>
+      <ssd:ParameterBinding>
+        <ssd:ParameterValues>
+          <ssv:ParameterSet version="1.0" name="inline">
+            <ssv:Parameters><ssv:Parameter name="mass"><ssv:Real value="4e4"/></ssv:Parameter></ssv:Parameters>
+          </ssv:ParameterSet>
+        </ssd:ParameterValues>
+        <ssd:ParameterMapping>
+          <ssm:ParameterMapping version="1.0">
+            <ssm:MappingEntry source="mass" target="Tyres.m">
+              <ssc:IntegerMappingTransformation><ssc:MapEntry source="1" target="2"/></ssc:IntegerMappingTransformation>
+            </ssm:MappingEntry>
+          </ssm:ParameterMapping>
+        </ssd:ParameterMapping>
+      </ssd:ParameterBinding>
+    </ssd:ParameterBindings>
+    <ssd:Elements>
+      <ssd:Component name="Tyres" source="parts/tyres%20v2.fmu" type="application/x-fmu-sharedlibrary" implementation="CoSimulation">
+        <ssd:Connectors>
+          <ssd:Connector name="c_alpha" kind="parameter"><ssc:Real unit="N/rad"/></ssd:Connector>
+          <ssd:Connector name="slip" kind="output"><ssc:Boolean/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding source="tyres.ssv" prefix="front.">
+            <ssd:ParameterMapping source="tyres.ssm"/>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:System name="Cab">
+        <ssd:Connectors><ssd:Connector name="warning" kind="output"><ssc:Boolean/></ssd:Connector></ssd:Connectors>
+        <ssd:Elements>
+          <ssd:Component name="Driver" source="../driver.fmu">
+            <ssd:Connectors><ssd:Connector name="alarm" kind="output"><ssc:Boolean/></ssd:Connector></ssd:Connectors>
+          </ssd:Component>
+        </ssd:Elements>
+        <ssd:Connections><ssd:Connection startElement="Driver" startConnector="alarm" endConnector="warning"/></ssd:Connections>
+      </ssd:System>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startConnector="speed" endElement="Tyres" endConnector="c_alpha" suppressUnitConversion="true">
+        <ssc:LinearTransformation factor="3.6" offset="-1"/>
+      </ssd:Connection>
+      <ssd:Connection startElement="" startConnector="mass" endElement="Tyres" endConnector="c_alpha">
+        <ssc:LinearTransformation/>
+      </ssd:Connection>
+      <ssd:Connection startElement="Cab" startConnector="warning" endElement="Tyres" endConnector="slip">
+        <ssc:BooleanMappingTransformation>
+          <ssc:MapEntry source="true" target="false"/><ssc:MapEntry source="0" target="1"/>
+        </ssc:BooleanMappingTransformation>
+      </ssd:Connection>
+      <ssd:Connection startElement="Tyres" startConnector="slip" endConnector="gear"/>
+    </ssd:Connections>
+    <ssd:Annotations>
+      <ssc:Annotation type="org.openmodelica">
+        <oms:Annotations><oms:SimulationInformation><oms:FixedStepMaster stepSize="0.05"/></oms:SimulationInformation>
+        </oms:Annotations>
+      </ssc:Annotation>
+    </ssd:Annotations>
+  </ssd:System>
+  <ssd:Enumerations>
+    <ssc:Enumeration name="Mode"><ssc:Item name="slow" value="1"/><ssc:Item name="fast" value="2"/></ssc:Enumeration>
+    <ssc:Enumeration name="Light"><ssc:Item name="off" value="0"/></ssc:Enumeration>
+  </ssd:Enumerations>
+  <ssd:Units>
+    <ssc:Unit name="km/h"><ssc:BaseUnit m="1" s="-1" factor="0.2777777777777778"/></ssc:Unit>
+    <ssc:Unit name="degF"><ssc:BaseUnit K="1" factor="0.5555555555555556" offset="255.37222222222223"/></ssc:Unit>
+    <ssc:Unit name="1"><ssc:BaseUnit/></ssc:Unit>
+  </ssd:Units>
+  {experiment}
+'''
+
+OSP_EXPERIMENT = '''<ssd:DefaultExperiment startTime="0.5" stopTime="4">
+    <ssd:Annotations>
+      <ssc:Annotation type="com.opensimulationplatform">
+        <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="0.01"/></osp:Algorithm>
+      </ssc:Annotation>
+    </ssd:Annotations>
+  </ssd:DefaultExperiment>'''
+
+
+def write(folder: Path, experiment: str) -> Path:
+    (folder / "tyres.ssv").write_text(SSV)
+    (folder / "tyres.ssm").write_text(SSM)
+    path = folder / "rich.ssd"
+    head = HEAD.format(name="rich", version="1.0").replace(' version="1.0" name=', f' {OSP} {OMS} version="1.0" name=')
+    path.write_text(head + BODY.format(experiment=experiment) + TAIL)
+    return path
+
+
+def expected(path: Path, experiment: DefaultExperiment) -> SystemStructure:
+    tyres_set = ParameterSet("tyres", (
+        Parameter("stiffness", "Real", 1.5e5, "kN/rad"), Parameter("axles", "Integer", 3),
+        Parameter("winter", "Boolean", True), Parameter("label", "String", "N3 truck"),
+        Parameter("mode", "Enumeration", "fast")),
+        units=(UnitDefinition("kN/rad", (1, 1, -2, 0, 0, 0, 0, -1), 1000.0),))
+    tyres_mapping = ParameterMapping((
+        MappingEntry("stiffness", "c_alpha", LinearTransformation(0.5, 2.0)),
+        MappingEntry("axles", "n", None, True),
+        MappingEntry("mode", "m", MappingTransformation("Enumeration", (("fast", "slow"), ("slow", "fast"))))),
+        str(path.parent / "tyres.ssm"))
+    tyres = Component("Tyres", "parts/tyres%20v2.fmu", (
+        Connector("c_alpha", "parameter", "Real", "N/rad"), Connector("slip", "output", "Boolean")),
+        (ParameterBinding(tyres_set, "tyres.ssv", "front.", tyres_mapping, "tyres.ssm"),))
+    cab = System("Cab", (Component("Driver", "../driver.fmu", (Connector("alarm", "output", "Boolean"),)),),
+                 (Connector("warning", "output", "Boolean"),), (Connection("Driver", "alarm", None, "warning"),))
+    inline = ParameterBinding(ParameterSet("inline", (Parameter("mass", "Real", 4e4),)), None, "",
+                              ParameterMapping((MappingEntry("mass", "Tyres.m",
+                                                             MappingTransformation("Integer", ((1, 2),))),),
+                                               str(path)))
+    root = System("Truck", (tyres, cab), (
+        Connector("speed", "input", "Real", "km/h"), Connector("gear", "output", "Enumeration", None, "Mode"),
+        Connector("mass", "parameter", "Real"), Connector("load", "calculatedParameter", "Integer"),
+        Connector("bus", "inout", "String")), (
+        Connection(None, "speed", "Tyres", "c_alpha", LinearTransformation(3.6, -1.0), True),
+        Connection(None, "mass", "Tyres", "c_alpha", LinearTransformation(1.0, 0.0)),
+        Connection("Cab", "warning", "Tyres", "slip", MappingTransformation("Boolean", ((True, False), (False, True)))),
+        Connection("Tyres", "slip", None, "gear")),
+        (inline,), "a truck and its driver", 0.05)
+    units = (UnitDefinition("km/h", (0, 1, -1, 0, 0, 0, 0, 0), 0.2777777777777778),
+             UnitDefinition("degF", (0, 0, 0, 0, 1, 0, 0, 0), 0.5555555555555556, 255.37222222222223),
+             UnitDefinition("1"))
+    enumerations = (Enumeration("Mode", (("slow", 1), ("fast", 2))), Enumeration("Light", (("off", 0),)))
+    return SystemStructure("rich", root, experiment, path, units, enumerations, "1.0")
+
+
+@pytest.mark.parametrize("experiment, default", [
+    (OSP_EXPERIMENT, DefaultExperiment(0.5, 4.0, 0.01)),                   # libcosim's step, over OMSimulator's
+    ('<ssd:DefaultExperiment stopTime="2"/>', DefaultExperiment(None, 2.0, 0.05)),   # OMSimulator's step
+    ("", DefaultExperiment(None, None, 0.05)),
+], ids=["osp-step", "oms-step", "no-experiment"])
+def test_a_document_reads_into_the_structure_it_describes(tmp_path, experiment, default):
+    path = write(tmp_path, experiment)
+    with read_system(path) as structure:
+        assert structure == expected(path, default)
+        assert structure.files == (path, tmp_path / "tyres.ssv", tmp_path / "tyres.ssm")
+        assert structure.where() == str(path)
+
+
+def test_what_a_structure_keeps_for_messages_and_paths(tmp_path):
+    path = write(tmp_path, "")
+    lines = path.read_text().splitlines()
+
+    def line_of(text: str) -> str:
+        return f"{path}, line {next(i for i, line in enumerate(lines, 1) if text in line)}"
+
+    with read_system(path) as structure:
+        tyres, cab = structure.system.elements
+        assert structure.system.where == line_of('<ssd:System name="Truck"')
+        assert tyres.where == line_of('<ssd:Component name="Tyres"') and cab.where == line_of('<ssd:System name="Cab"')
+        assert tyres.connectors[1].where == line_of('<ssd:Connector name="slip"')
+        assert structure.system.connections[2].where == line_of('<ssd:Connection startElement="Cab"')
+        binding = tyres.bindings[0]
+        assert binding.parameter_set.source == str(tmp_path / "tyres.ssv")
+        assert binding.parameter_set.parameters[0].where == f"{tmp_path / 'tyres.ssv'}, line 5"
+        assert tyres.base == tmp_path and cab.components[0].base == tmp_path and structure.system.base == tmp_path
+        # percent-decoded and resolved against the SSD's folder, as RFC 3986 says
+        assert structure.resolve_component(tyres) == tmp_path / "parts" / "tyres v2.fmu"
+        assert structure.resolve_component(cab.components[0]) == tmp_path.parent / "driver.fmu"
+        assert structure.fmu_files() == [tmp_path / "parts" / "tyres v2.fmu", tmp_path.parent / "driver.fmu"]
+        assert structure.component("Cab.Driver") is cab.components[0] and structure.system.element("Cab") is cab
+        assert structure.system.element("Nobody") is None
+        assert structure.display(tmp_path / "x.fmu") == str(tmp_path / "x.fmu")
+        assert structure.description == "a truck and its driver"
