@@ -27,6 +27,7 @@ The step of the default experiment is read from the OSP annotation libcosim read
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import tempfile
 import urllib.parse
@@ -408,10 +409,11 @@ class _Reader:
         except OSError:
             raise OrchestratorError(f"{self.shown}: cannot be read") from None
         except etree.XMLSyntaxError as e:
-            raise OrchestratorError(f"{self.shown}: not well-formed XML ({e.msg}, line {e.lineno})") from None
+            what = re.sub(r", line \d+, column \d+$", "", e.msg)   # libxml2's position, said before it like any other
+            raise OrchestratorError(f"{self.shown}, line {e.lineno}: not well-formed XML ({what})") from None
         root = tree.getroot()
         if etree.QName(root).localname != root_name:
-            raise OrchestratorError(f"{self.shown}, line {root.sourceline}: expected an {root_name} element, "
+            raise OrchestratorError(f"{self.shown}, line {root.sourceline}: expected a {root_name} element, "
                                     f"found {etree.QName(root).localname}")
         version = root.get("version", "")
         if version.startswith("1."):

@@ -589,13 +589,80 @@ def test_ssp_2_files_are_read(folder):
     ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu">' +
      values(("b", "Binary", "00", "")).replace(' value="00"', ' value="00"') + '</ssd:Component></ssd:Elements></ssd:System>',
      "Binary values are not supported"),
+    ('<ssd:System name="s"><ssd:ParameterBindings><ssd:ParameterBinding type="application/json" source="p.json"/>'
+     '</ssd:ParameterBindings></ssd:System>',
+     "parameter binding of type 'application/json' is not supported (only application/x-ssp-parameter-set)"),
+    ('<ssd:System name="s"><ssd:ParameterBindings><ssd:ParameterBinding sourceBase="component" source="p.ssv"/>'
+     '</ssd:ParameterBindings></ssd:System>',
+     "sourceBase='component' (a parameter file inside an FMU) is not supported"),
+    ('<ssd:System name="s"><ssd:ParameterBindings><ssd:ParameterBinding/></ssd:ParameterBindings></ssd:System>',
+     "a ParameterBinding needs a source or ParameterValues"),
+    ('<ssd:System name="s"><ssd:ParameterBindings><ssd:ParameterBinding source="p.ssv"><ssd:ParameterMapping '
+     'type="text/csv" source="m.csv"/></ssd:ParameterBinding></ssd:ParameterBindings></ssd:System>',
+     "parameter mapping of type 'text/csv' is not supported (only application/x-ssp-parameter-mapping)"),
+    ('<ssd:System name="s"><ssd:ParameterBindings><ssd:ParameterBinding source="p.ssv"><ssd:ParameterMapping/>'
+     '</ssd:ParameterBinding></ssd:ParameterBindings></ssd:System>',
+     "a ParameterMapping needs a source or an inline ssm:ParameterMapping"),
+    ('<ssd:System name="s"><ssd:ParameterBindings><ssd:ParameterBinding source="p.ssv"><ssd:ParameterMapping '
+     'source="missing.ssm"/></ssd:ParameterBinding></ssd:ParameterBindings></ssd:System>',
+     "parameter mapping 'missing.ssm' not found"),
+    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu">' +
+     connectors(("x", "input", "Real", ""), ("x", "output", "Real", "")) + '</ssd:Component></ssd:Elements></ssd:System>',
+     "component 'A' has two connectors named 'x'"),
+    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu"/><ssd:System name="A"/>'
+     '</ssd:Elements></ssd:System>', "system 's' has two elements named 'A'"),
 ])
 def test_broken_or_unsupported_content_is_named_with_its_place(tmp_path, body, message):
     path = tmp_path / "bad.ssd"
     path.write_text(HEAD.format(name="t", version="1.0") + body + TAIL)
-    with pytest.raises(OrchestratorError, match=re.escape(message)) as info:
+    (tmp_path / "p.ssv").write_text('<?xml version="1.0"?><ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/'
+                                    'SystemStructureParameterValues" version="1.0" name="p"><ssv:Parameters/>'
+                                    '</ssv:ParameterSet>')
+    with pytest.raises(OrchestratorError, match=f"^{re.escape(str(path))}, line [23]: .*{re.escape(message)}"):
         read_system(path)
-    assert str(path) in str(info.value) and "line" in str(info.value)
+
+
+# read without a schema, so the reader's own checks are all there is
+@pytest.mark.parametrize("body, message", [
+    ('<ssd:System name="s"><ssd:Connectors><ssd:Connector name="x" kind="input"/></ssd:Connectors></ssd:System>',
+     "line 3: connector 'system 's'.x' has no type"),
+    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu">' + values(("k", "Real", "1", ""))
+     .replace(' value="1"', '') + '</ssd:Component></ssd:Elements></ssd:System>', "line 3: parameter 'k': no value"),
+    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu">' + values(("k", "Real", "1", ""))
+     .replace('<ssv:Real value="1"/>', '') + '</ssd:Component></ssd:Elements></ssd:System>',
+     "line 3: parameter 'k' has no type"),
+])
+def test_broken_content_of_ssp_2_files_is_named_with_its_place(tmp_path, body, message):
+    path = ssd(tmp_path, body, version="2.0")
+    with pytest.raises(OrchestratorError, match=f"^{re.escape(str(path))}, {re.escape(message)}$"):
+        read_system(path)
+
+
+@pytest.mark.parametrize("name, members, message", [
+    ("model.ssp", {"SystemStructure.ssd": "<x/>", "../evil.txt": ""}, "unsafe path '../evil.txt' in the archive"),
+    ("model.ssp", {"SystemStructure.ssd": "<x/>", "/etc/evil": ""}, "unsafe path '/etc/evil' in the archive"),
+    ("model.ssp", {"SystemStructure.ssd": "<x/>", "resources\\evil": ""}, "unsafe path 'resources\\evil' in the archive"),
+    ("model.ssp", {"resources/a.fmu": ""}, "no SystemStructure.ssd at the root of the archive"),
+    ("model.ssd", {"modelDescription.xml": "<x/>"}, "an FMU, not an SSP system (.ssd or .ssp); simulate and check take "
+                                                    "FMUs"),
+    ("model.ssd", {"SystemStructure.ssd": "<x/>"}, "a zip archive; an SSP archive is named .ssp"),
+])
+def test_an_archive_that_is_not_a_system_or_not_safe_is_refused_naming_why(tmp_path, name, members, message):
+    path = tmp_path / name
+    with zipfile.ZipFile(path, "w") as z:
+        for member, text in members.items():
+            z.writestr(member, text)
+    with pytest.raises(OrchestratorError, match=f"^{re.escape(str(path))}: {re.escape(message)}$"):
+        read_system(path)
+
+
+def test_another_ssp_document_given_as_the_ssd_is_named_for_what_it_is(tmp_path):
+    path = tmp_path / "model.ssd"
+    path.write_text('<?xml version="1.0"?>\n<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/'
+                    'SystemStructureParameterValues" version="1.0" name="p"/>')
+    with pytest.raises(OrchestratorError, match=f"^{re.escape(str(path))}, line 2: expected a "
+                                                f"SystemStructureDescription element, found ParameterSet$"):
+        read_system(path)
 
 
 @pytest.mark.parametrize("component", ['<ssd:Component name="A"/>',
