@@ -489,7 +489,7 @@ def read_ssv(path: str | os.PathLike, shown: str | None = None) -> ParameterSet:
     return _parameter_set(reader, reader.parse("SystemStructureParameterValues.xsd", "ParameterSet"))
 
 
-def _transformation(reader: _Reader, node) -> Transformation | None:
+def _transformation(node) -> Transformation | None:
     for child in _children(node):
         name = _local(child)
         if name == "LinearTransformation":
@@ -506,8 +506,8 @@ def _transformation(reader: _Reader, node) -> Transformation | None:
 def _mapping(reader: _Reader, node) -> ParameterMapping:
     entries = []
     for e in node.findall("ssm:MappingEntry", NS):
-        entries.append(MappingEntry(e.get("source"), e.get("target"), _transformation(reader, e),
-                                    e.get("suppressUnitConversion", "false") == "true"))
+        entries.append(MappingEntry(e.get("source"), e.get("target"), _transformation(e),
+                                    e.get("suppressUnitConversion") == "true"))
     return ParameterMapping(tuple(entries), reader.shown)
 
 
@@ -629,8 +629,8 @@ class _SsdReader(_Reader):
         for k in node.findall("ssd:Connections/ssd:Connection", NS):
             # an empty element is the system itself, as a missing one (OMSimulator writes startElement="")
             connections.append(Connection(k.get("startElement") or None, k.get("startConnector"),
-                                          k.get("endElement") or None, k.get("endConnector"), _transformation(self, k),
-                                          k.get("suppressUnitConversion", "false") == "true", self.where(k)))
+                                          k.get("endElement") or None, k.get("endConnector"), _transformation(k),
+                                          k.get("suppressUnitConversion") == "true", self.where(k)))
         return System(name, tuple(elements), self.connectors(node, f"system '{name}'"), tuple(connections),
                       self.bindings(node), node.get("description"), self.oms_step(node), self.where(node),
                       self.path.parent)

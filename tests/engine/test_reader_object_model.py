@@ -9,9 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from orchestrator import OrchestratorError, ssp
 from orchestrator.ssp import (Component, Connection, Connector, DefaultExperiment, Enumeration, LinearTransformation,
                               MappingEntry, MappingTransformation, Parameter, ParameterBinding, ParameterMapping,
-                              ParameterSet, System, SystemStructure, read_system)
+                              ParameterSet, System, SystemStructure, read_system, resolve_uri)
 from orchestrator.units import UnitDefinition
 from ssd_text import HEAD, TAIL
 
@@ -219,3 +220,47 @@ def test_what_a_structure_keeps_for_messages_and_paths(tmp_path):
         assert structure.system.element("Nobody") is None
         assert structure.display(tmp_path / "x.fmu") == str(tmp_path / "x.fmu")
         assert structure.description == "a truck and its driver"
+
+
+@pytest.mark.parametrize("uri, expected", [
+    ("a.fmu", "{base}/a.fmu"),
+    ("parts/a%20b.fmu", "{base}/parts/a b.fmu"),          # percent-decoded
+    ("../a.fmu", "{base}/../a.fmu"),
+    ("/abs/a.fmu", "/abs/a.fmu"),
+    ("file:/abs/a.fmu", "/abs/a.fmu"),
+    ("file:///abs/a%23.fmu", "/abs/a#.fmu"),
+    ("file://localhost/abs/a.fmu", "/abs/a.fmu"),
+    ("FILE:///abs/a.fmu", "/abs/a.fmu"),
+])
+def test_a_uri_reference_names_a_local_file(tmp_path, uri, expected):
+    assert resolve_uri(uri, tmp_path, "S") == Path(expected.format(base=tmp_path)).resolve()
+
+
+def test_a_one_letter_scheme_is_a_windows_drive_not_a_scheme(tmp_path):
+    assert resolve_uri("C:/models/a.fmu", tmp_path, "S").name == "a.fmu"
+
+
+@pytest.mark.parametrize("uri, message", [
+    ("http://example.com/a.fmu", "S: 'http://example.com/a.fmu': the URI scheme 'http' is not supported (only files: "
+                                 "relative references and file: URIs)"),
+    ("xy:a.fmu", "S: 'xy:a.fmu': the URI scheme 'xy' is not supported (only files: relative references and file: "
+                 "URIs)"),
+    ("file://server/share/a.fmu", "S: 'file://server/share/a.fmu': a file on another host (server) is not supported"),
+])
+def test_a_uri_that_names_no_local_file_is_refused(tmp_path, uri, message):
+    with pytest.raises(OrchestratorError) as refused:
+        resolve_uri(uri, tmp_path, "S")
+    assert str(refused.value) == message
+
+
+def test_the_schemas_are_compiled_when_first_needed_and_then_kept(tmp_path, monkeypatch):
+    monkeypatch.setattr(ssp, "_schemas", {})
+    path = write(tmp_path, "")
+    read_system(path).close()
+    assert set(ssp._schemas) == {"SystemStructureDescription.xsd", "SystemStructureParameterValues.xsd",
+                                 "SystemStructureParameterMapping.xsd"}
+    kept = dict(ssp._schemas)
+    path.write_text(path.read_text().replace('<ssd:Connector name="bus" kind="inout">', '<ssd:Connector name="bus">'))
+    with pytest.raises(OrchestratorError, match="not valid SSP 1.0"):
+        read_system(path)
+    assert ssp._schemas == kept
