@@ -58,12 +58,15 @@ def convert_value(kind: str, value, where: str):
     return result
 
 
+_REALS = ("Real", "Float64", "Float32")
+
+
 def _convert(kind: str, value, where: str):
     if isinstance(value, str):
         try:
-            if kind in ("Real", "Float64", "Float32"):
+            if kind in _REALS:
                 return float(value)
-            if kind in ("Integer", "Enumeration") or kind.startswith(("Int", "UInt")):
+            if _is_integer(kind):
                 return int(value)
             if kind == "Boolean":
                 if value.lower() not in ("true", "false", "1", "0"):
@@ -72,16 +75,18 @@ def _convert(kind: str, value, where: str):
             return value
         except ValueError:
             raise OrchestratorError(f"{where}: '{value}' is not a valid {kind}") from None
-    if kind in ("Real", "Float64", "Float32") and isinstance(value, (int, float)) and not isinstance(value, bool):
+    if kind in _REALS and isinstance(value, (int, float)) and not isinstance(value, bool):
         return float(value)
-    if (kind in ("Integer", "Enumeration") or kind.startswith(("Int", "UInt"))) and isinstance(value, int) \
-            and not isinstance(value, bool):
+    if _is_integer(kind) and isinstance(value, int) and not isinstance(value, bool):
         return value
     if kind == "Boolean" and isinstance(value, bool):
         return value
-    if kind == "String" and isinstance(value, str):
-        return value
     raise OrchestratorError(f"{where}: {_a(type(value).__name__)} value cannot set {_a(kind)} variable")
+
+
+def _is_integer(kind: str) -> bool:
+    """FMI 2.0's Integer and Enumeration, FMI 3.0's Int8 to UInt64."""
+    return kind == "Enumeration" or kind.startswith(("Int", "UInt"))
 
 
 def _a(word: str) -> str:

@@ -5,6 +5,7 @@ The other engine tests run what they read; here the typed object model itself is
 (dataclass equality: every kept field), so that a value read wrongly and never used by a run, or
 used only by the SSD writer, is seen too.
 """
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -137,11 +138,12 @@ OSP_EXPERIMENT = '''<ssd:DefaultExperiment startTime="0.5" stopTime="4">
   </ssd:DefaultExperiment>'''
 
 
-def write(folder: Path, experiment: str) -> Path:
+def write(folder: Path, experiment: str, version: str = "1.0") -> Path:
     (folder / "tyres.ssv").write_text(SSV)
     (folder / "tyres.ssm").write_text(SSM)
     path = folder / "rich.ssd"
-    head = HEAD.format(name="rich", version="1.0").replace(' version="1.0" name=', f' {OSP} {OMS} version="1.0" name=')
+    head = HEAD.format(name="rich", version=version).replace(f' version="{version}" name=',
+                                                            f' {OSP} {OMS} version="{version}" name=')
     path.write_text(head + BODY.format(experiment=experiment) + TAIL)
     return path
 
@@ -264,3 +266,116 @@ def test_the_schemas_are_compiled_when_first_needed_and_then_kept(tmp_path, monk
     with pytest.raises(OrchestratorError, match="not valid SSP 1.0"):
         read_system(path)
     assert ssp._schemas == kept
+
+
+def test_an_ssp_archive_is_named_by_its_members_and_read_as_its_ssd(tmp_path):
+    folder = tmp_path / "content"
+    folder.mkdir()
+    write(folder, "")
+    archive = tmp_path / "truck.ssp"
+    with zipfile.ZipFile(archive, "w") as z:
+        z.write(folder / "rich.ssd", "SystemStructure.ssd")
+        for name in ("tyres.ssv", "tyres.ssm"):
+            z.write(folder / name, name)
+    with read_system(archive) as structure:
+        assert structure.archive == archive and structure.where() == f"{archive}:SystemStructure.ssd"
+        extracted = structure.path.parent
+        assert structure.display(extracted / "tyres.ssv") == f"{archive}:tyres.ssv"
+        assert structure.system.bindings[0].mapping.source == f"{archive}:SystemStructure.ssd"
+        tyres = structure.system.elements[0]
+        assert tyres.bindings[0].parameter_set.source == f"{archive}:tyres.ssv"
+        assert tyres.bindings[0].mapping.source == f"{archive}:tyres.ssm"
+        assert tyres.where == f"{archive}:SystemStructure.ssd, line {tyres_line(folder / 'rich.ssd')}"
+
+
+def tyres_line(path: Path) -> int:
+    return next(i for i, line in enumerate(path.read_text().splitlines(), 1) if '<ssd:Component name="Tyres"' in line)
+
+
+def test_a_structure_made_in_code_is_named_by_its_name_and_resolves_against_the_working_folder(monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)
+    made = SystemStructure("made", System("Root"))
+    assert made.where() == "made"
+    assert made.resolve("a.fmu") == tmp_path / "a.fmu"
+    assert made.resolve("a.fmu", tmp_path / "elsewhere") == tmp_path / "elsewhere" / "a.fmu"
+
+
+def test_the_components_of_a_referenced_ssd_resolve_against_its_own_folder(tmp_path):
+    (tmp_path / "sub").mkdir()
+    inner = ('<ssd:System name="Inner"><ssd:Elements><ssd:Component name="B" source="b.fmu"/></ssd:Elements>'
+             '</ssd:System>')
+    (tmp_path / "sub" / "inner.ssd").write_text(HEAD.format(name="inner", version="1.0") + inner + TAIL)
+    outer = ('<ssd:System name="Outer"><ssd:Elements><ssd:Component name="Sub" source="sub/inner.ssd" '
+             'type="application/x-ssp-definition"/><ssd:Component name="A" source="a.fmu"/></ssd:Elements></ssd:System>')
+    (tmp_path / "outer.ssd").write_text(HEAD.format(name="outer", version="1.0") + outer + TAIL)
+    with read_system(tmp_path / "outer.ssd") as structure:
+        assert structure.resolve_component(structure.component("Sub.B")) == tmp_path / "sub" / "b.fmu"
+        assert structure.resolve_component(structure.component("A")) == tmp_path / "a.fmu"
+        assert structure.fmu_files() == [tmp_path / "sub" / "b.fmu", tmp_path / "a.fmu"]
+
+
+@pytest.mark.parametrize("annotation, step", [
+    ('<oms:FixedStepMaster stepSize="0.25"/>', 0.25),
+    ('<oms:VariableStepMaster absoluteTolerance="1e-4"/>', None),     # no fixed step to take
+    ('<oms:FixedStepMaster stepSize=""/>', None),
+], ids=["fixed", "variable", "empty"])
+def test_the_step_of_omsimulators_annotation_is_read_when_it_gives_one(tmp_path, annotation, step):
+    path = tmp_path / "oms.ssd"
+    path.write_text(HEAD.format(name="oms", version="1.0").replace(' version="1.0" name=', f' {OMS} version="1.0" name=')
+                    + '<ssd:System name="s"><ssd:Annotations><ssc:Annotation type="org.openmodelica"><oms:Annotations>'
+                    f'<oms:SimulationInformation>{annotation}</oms:SimulationInformation></oms:Annotations>'
+                    '</ssc:Annotation></ssd:Annotations></ssd:System>' + TAIL)
+    with read_system(path) as structure:
+        assert structure.system.step_size == step and structure.default_experiment.step_size == step
+
+
+@pytest.mark.parametrize("version, experiment, message", [
+    ("1.0", OSP_EXPERIMENT.replace('baseStepSize="0.01"', 'baseStepSize="fast"'), "baseStepSize: 'fast' is not a valid Real"),
+    ("1.0", OSP_EXPERIMENT.replace(' baseStepSize="0.01"', ''), "baseStepSize: '' is not a valid Real"),
+    # SSP 1.0's schema refuses these itself
+    ("2.0", '<ssd:DefaultExperiment startTime="soon"/>', "startTime: 'soon' is not a valid Real"),
+    ("2.0", '<ssd:DefaultExperiment stopTime="later"/>', "stopTime: 'later' is not a valid Real"),
+])
+def test_a_time_of_the_default_experiment_that_is_no_number_is_named_with_its_place(tmp_path, version, experiment,
+                                                                                     message):
+    path = write(tmp_path, experiment, version)
+    lines = path.read_text().splitlines()
+    element = "FixedStepAlgorithm" if "baseStepSize" in message else "DefaultExperiment"
+    line = next(i for i, text in enumerate(lines, 1) if f"<{'osp' if element.startswith('Fixed') else 'ssd'}:{element}" in text)
+    with pytest.raises(OrchestratorError) as refused:
+        read_system(path)
+    assert str(refused.value) == f"{path}, line {line}: {message}"
+
+
+def test_a_bad_step_of_omsimulators_annotation_is_named_with_its_place(tmp_path):
+    path = write(tmp_path, "")
+    path.write_text(path.read_text().replace('stepSize="0.05"', 'stepSize="fast"'))
+    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1) if "FixedStepMaster" in text)
+    with pytest.raises(OrchestratorError) as refused:
+        read_system(path)
+    assert str(refused.value) == f"{path}, line {line}: stepSize: 'fast' is not a valid Real"
+
+
+def test_malformed_xml_is_named_by_its_line_once_with_libxml2s_words(tmp_path):
+    path = tmp_path / "bad.ssd"
+    path.write_text("<a>\n<b></a>\n")
+    with pytest.raises(OrchestratorError) as refused:
+        read_system(path)
+    assert str(refused.value) == f"{path}, line 2: not well-formed XML (Opening and ending tag mismatch: b line 2 and a)"
+
+
+def test_a_document_without_a_version_is_named(tmp_path):
+    path = tmp_path / "bare.ssd"
+    path.write_text(HEAD.format(name="t", version="1.0").replace(' version="1.0" name=', ' name=')
+                    + '<ssd:System name="s"/>' + TAIL)
+    with pytest.raises(OrchestratorError) as refused:
+        read_system(path)
+    assert str(refused.value) == f"{path}, line 2: SSP version '' is not supported (1.0 and 2.0 are)"
+
+
+def test_an_ssp_2_unit_without_base_units_is_dimensionless(tmp_path):
+    path = tmp_path / "units.ssd"
+    path.write_text(HEAD.format(name="t", version="2.0") + '<ssd:System name="s"/><ssd:Units><ssc:Unit name="1"/>'
+                    '<ssc:Unit name="km"><ssc:BaseUnit m="1" factor="1000"/></ssc:Unit></ssd:Units>' + TAIL)
+    with read_system(path) as structure:
+        assert structure.units == (UnitDefinition("1"), UnitDefinition("km", (0, 1, 0, 0, 0, 0, 0, 0), 1000.0))

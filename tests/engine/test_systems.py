@@ -586,6 +586,8 @@ def test_ssp_2_files_are_read(folder):
      '</ssd:Elements></ssd:System>', "implementation 'ModelExchange' is not supported"),
     ('<ssd:System name="s"><ssd:SignalDictionaries><ssd:SignalDictionary name="d"/></ssd:SignalDictionaries>'
      '</ssd:System>', "SignalDictionaries is not supported"),
+    ('<ssd:System name="s"><ssd:Elements><ssd:SignalDictionaryReference name="r" dictionary="d"/></ssd:Elements>'
+     '</ssd:System>', "SignalDictionaryReference is not supported"),
     ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu">' +
      values(("b", "Binary", "00", "")).replace(' value="00"', ' value="00"') + '</ssd:Component></ssd:Elements></ssd:System>',
      "Binary values are not supported"),
