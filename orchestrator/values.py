@@ -91,4 +91,4 @@ def _is_integer(kind: str) -> bool:
 
 def _a(word: str) -> str:
     """``word`` after its indefinite article: "an input", "a parameter", "an Integer", "a UInt8"."""
-    return f"{'an' if word[:1].lower() in 'aeio' else 'a'} {word}"   # no causality or type starts with a vowel u
+    return f"{'an' if word[:1].lower() in 'aeio' else 'a'} {word}"   # not u: "a UInt8", and no causality starts with u
