@@ -107,12 +107,12 @@ def change_of(diff: str) -> str:
 
 _PLACE = re.compile(r"\bself\._where\b|\bwhere\b|\bsystem\.where\(\)|(?<=\.variable\(qualified, )\"[^\"]*\"|"
                     r"f\"\{(where|at)\}[^\"]*\"")
-_MESSAGE = re.compile(r"\braise\b|Error\(|problems\.append\(|notes\.append\(|\bwarn\w*\(|\bprint\(|\"\"\"")
+_MESSAGE = re.compile(r"\braise\b|Error\(|\.fail\(|problems\.append\(|notes\.append\(|\bwarn\w*\(|\bprint\(|\"\"\"")
 
 
 def _in_a_message(diff: str) -> bool:
-    """Whether the first changed line is part of a message: a raise, an error, a warning or a problem appended,
-    or a string that continues one begun on one of the three lines before it, or a docstring."""
+    """Whether the first changed line is part of a message: a raise, an error (a reader's ``fail``), a warning or a
+    problem appended, or a string that continues one begun on one of the three lines before it, or a docstring."""
     lines = [line for line in diff.splitlines() if not line.startswith(("---", "+++", "@@"))]
     first = next((k for k, line in enumerate(lines) if line.startswith("-")), 0)
     if _MESSAGE.search(lines[first]):

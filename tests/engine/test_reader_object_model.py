@@ -217,6 +217,7 @@ def test_what_a_structure_keeps_for_messages_and_paths(tmp_path):
         # percent-decoded and resolved against the SSD's folder, as RFC 3986 says
         assert structure.resolve_component(tyres) == tmp_path / "parts" / "tyres v2.fmu"
         assert structure.resolve_component(cab.components[0]) == tmp_path.parent / "driver.fmu"
+        assert structure.resolve("tyres.ssv") == tmp_path / "tyres.ssv"   # the SSD's folder, not the working one
         assert structure.fmu_files() == [tmp_path / "parts" / "tyres v2.fmu", tmp_path.parent / "driver.fmu"]
         assert structure.component("Cab.Driver") is cab.components[0] and structure.system.element("Cab") is cab
         assert structure.system.element("Nobody") is None
