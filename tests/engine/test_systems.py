@@ -716,3 +716,47 @@ def test_an_observer_sets_free_inputs_between_steps_for_the_steps_that_follow(fo
     with read_system(path) as system:
         assert Execution(system, RunConfig(step=0.05)).run([recorder, Hand()]) == 10
     assert len(recorder.result) == 11 and (folder / "early.csv").exists()
+
+
+# -- a binding's parameters, mapped: each rule by itself ----------------------------------------------------------
+
+def test_a_mapping_renames_transforms_and_drops_units_as_its_entries_say():
+    from orchestrator.ssp import (LinearTransformation, MappingEntry, MappingTransformation, Parameter,
+                                  ParameterBinding, ParameterMapping, ParameterSet)
+    from orchestrator.structure import _bound
+
+    speed = Parameter("speed", "Real", 36.0, "km/h", "p.ssv, line 3")
+    gear = Parameter("gear", "Integer", 2, None, "p.ssv, line 4")
+    mode = Parameter("mode", "Enumeration", "fast", None, "p.ssv, line 5")
+    on = Parameter("on", "Boolean", True, None, "p.ssv, line 6")
+    mapping = ParameterMapping((
+        MappingEntry("speed", "v", LinearTransformation(2.0, -1.0)),                       # 2 * 36 - 1, still km/h
+        MappingEntry("speed", "v_raw", None, suppress_unit_conversion=True),               # the number, no unit
+        MappingEntry("gear", "g", MappingTransformation("Integer", ((1, 10), (2, 20)))),
+        MappingEntry("mode", "m", MappingTransformation("Enumeration", (("fast", "slow"),))),
+        MappingEntry("on", "off", MappingTransformation("Boolean", ((True, False),))),
+        MappingEntry("nothing", "x"),                                                      # names no parameter
+        MappingEntry("gear", "g_same"),
+    ), "m.ssm")
+    pairs, unmatched = _bound(ParameterBinding(ParameterSet("p", (speed, gear, mode, on)), "p.ssv", "C.", mapping))
+    assert pairs == [
+        (Parameter("speed", "Real", 71.0, "km/h"), "C.v"), (Parameter("speed", "Real", 36.0, None), "C.v_raw"),
+        (Parameter("gear", "Integer", 20, None), "C.g"), (Parameter("mode", "Enumeration", "slow"), "C.m"),
+        (Parameter("on", "Boolean", False), "C.off"), (gear, "C.g_same")]
+    assert [p.where for p, _ in pairs] == [speed.where, speed.where, gear.where, mode.where, on.where, gear.where]
+    assert unmatched == [mapping.entries[5]]
+    # without a mapping every parameter applies, under the prefix
+    assert _bound(ParameterBinding(ParameterSet("p", (speed, gear)), None, "Sub.")) == (
+        [(speed, "Sub.speed"), (gear, "Sub.gear")], [])
+
+
+def test_a_linear_transformation_of_a_parameter_that_is_not_real_is_refused_naming_the_mapping():
+    from orchestrator.ssp import (LinearTransformation, MappingEntry, Parameter, ParameterBinding, ParameterMapping,
+                                  ParameterSet)
+    from orchestrator.structure import _bound
+
+    binding = ParameterBinding(ParameterSet("p", (Parameter("gear", "Integer", 2),)), None, "",
+                               ParameterMapping((MappingEntry("gear", "g", LinearTransformation(2.0)),), "m.ssm"))
+    with pytest.raises(OrchestratorError) as refused:
+        _bound(binding)
+    assert str(refused.value) == "m.ssm: mapping entry 'gear': a LinearTransformation needs a Real parameter"
