@@ -1,0 +1,119 @@
+"""Result files by themselves (``orchestrator.results``): the cross-check CSV layout written and read back, the
+result file that a run writes as it goes, and the ``.opt`` files, each against the text written out by hand.
+"""
+import numpy as np
+import pytest
+
+from orchestrator import OrchestratorError
+from orchestrator.results import ResultFile, partial_path, read_csv, read_options, write_csv, write_options
+
+
+@pytest.mark.parametrize("name, partial", [("run.csv", "run.partial.csv"), ("run.txt", "run.txt.partial.csv"),
+                                           ("run", "run.partial.csv"), ("a.csv.csv", "a.csv.partial.csv")])
+def test_a_run_is_written_to_its_partial_file_until_it_ends(tmp_path, name, partial):
+    assert partial_path(tmp_path / name) == tmp_path / partial
+
+
+def recorded():
+    result = np.zeros(2, dtype=[("time", "f8"), ("x", "f8"), ("on", "?"), ("n", "i8"), ("text", "O")])
+    result["time"], result["x"], result["on"], result["n"] = [0.0, 0.1], [1 / 3, -2e-300], [True, False], [7, -1]
+    result["text"] = ['say "hi", then go', ""]
+    return result
+
+
+CSV = ('"time","x","on","n","text"\n'
+       '0.0,0.3333333333333333,1,7,"say ""hi"", then go"\n'
+       '0.1,-2e-300,0,-1,""\n')
+
+
+def test_a_result_is_written_in_the_cross_check_layout_and_reads_back_to_the_same_doubles(tmp_path):
+    path = write_csv(tmp_path / "deep" / "r.csv", recorded())
+    assert path.read_text() == CSV
+    back = read_csv(path)
+    assert back.dtype.names == ("time", "x", "on", "n", "text")
+    assert back["x"].tolist() == [1 / 3, -2e-300] and back["on"].tolist() == [1.0, 0.0]
+    assert back["n"].tolist() == [7.0, -1.0] and back["text"].tolist() == ['say "hi", then go', ""]
+    assert back.dtype["text"] == object and back.dtype["n"] == np.float64
+    assert write_csv(tmp_path / "some.csv", recorded(), ["n", "time", "x"]).read_text() == (
+        '"time","n","x"\n0.0,7,0.3333333333333333\n0.1,-1,-2e-300\n')
+
+
+def test_other_tools_booleans_and_spacing_are_read(tmp_path):
+    path = tmp_path / "other.csv"
+    path.write_text('time, flag ,y\n0, true,1.5\n1,FALSE , 2\n')
+    back = read_csv(path)
+    assert back.dtype.names == ("time", "flag", "y")
+    assert back["flag"].tolist() == [1.0, 0.0] and back["y"].tolist() == [1.5, 2.0]
+
+
+@pytest.mark.parametrize("text, message", [
+    ("", "{path}: empty file, expected a header line"),
+    ("\n1,2\n", "{path}: empty file, expected a header line"),
+    ("t,y\n0,1\n", "{path}: the first column must be 'time', not 't'"),
+    ("time,y,y\n0,1,2\n", "{path}: a column name is given twice"),
+    ("time,,y\n0,1,2\n", "{path}: column 2 of the header has no name"),
+    ("time,y\n0,1\n1\n", "{path}, line 3: 1 values for 2 columns"),
+    ("time,y\n0,1\nsoon,2\n", "{path}, line 3: time 'soon' is not a number"),
+    ("time,y\n0,1\n-1,2\n", "{path}: time must be finite and must not decrease"),
+    ("time,y\n0,1\ninf,2\n", "{path}: time must be finite and must not decrease"),
+], ids=["empty", "no header", "not time", "twice", "unnamed", "short row", "time text", "decreasing", "infinite"])
+def test_a_file_that_is_not_a_result_is_named_with_its_line(tmp_path, text, message):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(ValueError) as refused:
+        read_csv(path)
+    assert str(refused.value) == message.format(path=path)
+
+
+def test_a_missing_result_is_named(tmp_path):
+    with pytest.raises(ValueError, match=f"^{tmp_path / 'none.csv'}: No such file or directory$"):
+        read_csv(tmp_path / "none.csv")
+
+
+def test_a_result_file_holds_its_rows_in_the_partial_file_until_the_run_is_complete(tmp_path):
+    path = tmp_path / "runs" / "r.csv"
+    path.parent.mkdir()
+    path.write_text("an earlier run")
+    file = ResultFile(path, ["time", "x", "on"], flush_seconds=3600.0)
+    assert not path.exists()                     # an earlier run's result does not look like this one's
+    partial = tmp_path / "runs" / "r.partial.csv"
+    assert partial.read_text() == '"time","x","on"\n'
+    file.write([0.0, 0.5, True])
+    assert not file.due() and file.handed == 1 and file.rows == 0
+    assert partial.read_text() == '"time","x","on"\n'   # kept, not yet due
+    file.write_columns([np.array([0.1, 0.2]), np.array([1.5, 2.5]), np.array([False, True])])
+    assert file.rows == 3 and file.handed == 3
+    assert partial.read_text() == '"time","x","on"\n0.0,0.5,1\n0.1,1.5,0\n0.2,2.5,1\n'
+    assert file.complete() == path and not partial.exists()
+    assert path.read_text() == '"time","x","on"\n0.0,0.5,1\n0.1,1.5,0\n0.2,2.5,1\n'
+
+
+def test_rows_are_written_when_due_and_an_abandoned_run_keeps_them_in_its_partial_file(tmp_path):
+    file = ResultFile(tmp_path / "a" / "b" / "r.csv", ["time", "n"], flush_seconds=0.0)
+    file.write([0.0, np.int64(3)])
+    assert file.rows == 1                          # due at once
+    many = ResultFile(tmp_path / "many.csv", ["time"], flush_seconds=3600.0)
+    for k in range(600):                           # three chunks of at most 256 rows
+        many.write([float(k)])
+    many.flush()
+    assert many.rows == 600 and many.handed == 600
+    assert many.abandon() == tmp_path / "many.partial.csv" and not (tmp_path / "many.csv").exists()
+    assert read_csv(tmp_path / "many.partial.csv")["time"].tolist() == [float(k) for k in range(600)]
+    file.write([1.0, 4])
+    assert file.abandon().read_text() == '"time","n"\n0.0,3\n1.0,4\n'
+
+
+def test_a_result_file_that_cannot_be_made_is_named(tmp_path):
+    (tmp_path / "plain").write_text("a file, not a folder")
+    with pytest.raises(OrchestratorError, match=f"^{tmp_path / 'plain' / 'r.partial.csv'}: cannot be written "):
+        ResultFile(tmp_path / "plain" / "r.csv", ["time"])
+
+
+def test_the_options_of_a_reference_result_are_written_and_read_back(tmp_path):
+    path = write_options(tmp_path / "M_ref.opt", 0.0, 2.5, 0.01)
+    assert path.read_text() == "StartTime, 0.0\nStopTime, 2.5\nStepSize, 0.01\nRelTol, 0.0001\n"
+    assert read_options(path) == {"StartTime": 0.0, "StopTime": 2.5, "StepSize": 0.01, "RelTol": 1e-4}
+    path.write_text("StartTime, 0\n\nStopTime: 2\n")
+    with pytest.raises(ValueError) as refused:
+        read_options(path)
+    assert str(refused.value) == f"{path}, line 3: expected 'Key, number', got 'StopTime: 2'"
