@@ -760,3 +760,96 @@ def test_a_linear_transformation_of_a_parameter_that_is_not_real_is_refused_nami
     with pytest.raises(OrchestratorError) as refused:
         _bound(binding)
     assert str(refused.value) == "m.ssm: mapping entry 'gear': a LinearTransformation needs a Real parameter"
+
+
+# -- connections either way round, and what they cannot join ------------------------------------------------------
+
+def test_a_connection_written_from_the_input_to_the_output_feeds_the_input(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("C", "Clock")}{component("G", "Gain")}</ssd:Elements>
+      <ssd:Connections>{connection("G.u", "C.y")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    assert list(run(path, step=0.5)["G.y"]) == [0.0, 0.5, 1.0]
+
+
+@pytest.mark.parametrize("start, end, message", [
+    ("C.y", "G.y", "connection C.y -> G.y: connects two sources of data (output and output)"),
+    ("G.u", "H.u", "connection G.u -> H.u: connects two destinations of data (input and input)"),
+])
+def test_a_connection_between_two_sources_or_two_destinations_is_refused(folder, start, end, message):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("C", "Clock")}{component("G", "Gain")}{component("H", "Gain")}</ssd:Elements>
+      <ssd:Connections>{connection(start, end)}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    with pytest.raises(OrchestratorError, match=rf"^{re.escape(str(path))}, line \d+: {re.escape(message)}$"):
+        run(path, step=0.5)
+
+
+# -- which binding gives a value: bindings at every level, in order -------------------------------------------
+
+def gain_with(folder, own_bindings: str, system_bindings: str = ""):
+    return ssd(folder, f'''
+    <ssd:System name="Root">{system_bindings}
+      <ssd:Elements>{component("C", "Clock")}{component("G", "Gain", bindings=own_bindings)}</ssd:Elements>
+      <ssd:Connections>{connection("C.y", "G.u")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+
+
+def parameter_set(*pairs, prefix=""):
+    items = "".join(f'<ssv:Parameter name="{n}"><ssv:Real value="{v}"/></ssv:Parameter>' for n, v in pairs)
+    return (f'<ssd:ParameterBinding prefix="{prefix}"><ssd:ParameterValues><ssv:ParameterSet version="1.0" name="p">'
+            f'<ssv:Parameters>{items}</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding>')
+
+
+@pytest.mark.parametrize("own, system, gain", [
+    ([("k", 3)], [], 3.0),
+    ([("k", 3)], [("G.k", 6)], 6.0),                       # the enclosing system's binding over the component's own
+    ([("k", 2), ("k", 5)], [], 5.0),                       # of one level, the later binding
+    ([], [("G.k", 4), ("G.k", 7)], 7.0),
+], ids=["own", "system over own", "later own", "later system"])
+def test_the_binding_of_the_outermost_level_and_then_the_later_one_gives_the_value(folder, own, system, gain):
+    own_bindings = ("<ssd:ParameterBindings>" + "".join(parameter_set(p) for p in own) + "</ssd:ParameterBindings>"
+                    if own else "")
+    system_bindings = ("<ssd:ParameterBindings>" + "".join(parameter_set(p) for p in system) +
+                       "</ssd:ParameterBindings>" if system else "")
+    result = run(gain_with(folder, own_bindings, system_bindings), step=0.5)
+    assert result["G.y"][-1] == pytest.approx(gain * 1.0)
+    assert run(gain_with(folder, own_bindings, system_bindings), step=0.5, values={"G.k": 10})["G.y"][-1] == 10.0
+
+
+@pytest.mark.parametrize("item, gear", [("fast", 2), ("slow", 1), ("2", 2)])
+def test_an_enumeration_is_set_by_the_name_or_the_number_of_its_item(folder, item, gear):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("G", "Gear", bindings=values(("mode", "Enumeration", item, "")))}</ssd:Elements>
+    </ssd:System>{EXPERIMENT}''')
+    assert list(run(path, step=0.5)["G.gear"]) == [gear] * 3
+
+
+def test_an_enumeration_item_that_the_type_does_not_have_is_refused_naming_its_items(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Elements>{component("G", "Gear", bindings=values(("mode", "Enumeration", "medium", "")))}</ssd:Elements>
+    </ssd:System>{EXPERIMENT}''')
+    with pytest.raises(OrchestratorError, match=r"line \d+: parameter 'mode': 'medium' is not an item of Mode "
+                                                r"\(slow, fast\)$"):
+        run(path, step=0.5)
+
+
+def test_a_system_parameter_has_the_value_of_its_binding(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Connectors><ssd:Connector name="gain" kind="parameter"><ssc:Real/></ssd:Connector></ssd:Connectors>
+      <ssd:ParameterBindings>{parameter_set(("gain", 1.5))}{parameter_set(("gain", 2.5))}</ssd:ParameterBindings>
+      <ssd:Elements>{component("C", "Clock")}{component("G", "Gain")}</ssd:Elements>
+      <ssd:Connections>{connection("C.y", "G.u")}{connection("gain", "G.k")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    with read_system(path) as system:
+        execution = Execution(system, RunConfig(step=0.5))
+        try:
+            assert execution.flat.system_parameters() == {"gain": 2.5}
+        finally:
+            execution.close()
+    assert run(path, step=0.5)["G.y"][-1] == pytest.approx(2.5)
