@@ -341,8 +341,8 @@ def test_a_time_of_the_default_experiment_that_is_no_number_is_named_with_its_pl
                                                                                      message):
     path = write(tmp_path, experiment, version)
     lines = path.read_text().splitlines()
-    element = "FixedStepAlgorithm" if "baseStepSize" in message else "DefaultExperiment"
-    line = next(i for i, text in enumerate(lines, 1) if f"<{'osp' if element.startswith('Fixed') else 'ssd'}:{element}" in text)
+    tag = "<osp:FixedStepAlgorithm" if "baseStepSize" in message else "<ssd:DefaultExperiment"
+    line = next(i for i, text in enumerate(lines, 1) if tag in text)
     with pytest.raises(OrchestratorError) as refused:
         read_system(path)
     assert str(refused.value) == f"{path}, line {line}: {message}"
