@@ -853,3 +853,39 @@ def test_a_system_parameter_has_the_value_of_its_binding(folder):
         finally:
             execution.close()
     assert run(path, step=0.5)["G.y"][-1] == pytest.approx(2.5)
+
+
+def test_mapping_entries_that_name_no_parameter_are_said_or_with_strict_refused(folder):
+    (folder / "p.ssv").write_text(
+        '<?xml version="1.0"?><ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
+        ' version="1.0" name="p"><ssv:Parameters><ssv:Parameter name="k"><ssv:Real value="3"/></ssv:Parameter>'
+        '</ssv:Parameters></ssv:ParameterSet>')
+    (folder / "m.ssm").write_text(
+        '<?xml version="1.0"?><ssm:ParameterMapping xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameter'
+        'Mapping" version="1.0"><ssm:MappingEntry source="k" target="k"/><ssm:MappingEntry source="gain" target="k"/>'
+        '<ssm:MappingEntry source="bias" target="c"/></ssm:ParameterMapping>')
+    bindings = ('<ssd:ParameterBindings><ssd:ParameterBinding source="p.ssv"><ssd:ParameterMapping source="m.ssm"/>'
+                '</ssd:ParameterBinding></ssd:ParameterBindings>')
+    path = gain_with(folder, bindings)
+    problem = (f"{folder / 'm.ssm'}: 2 mapping entries name no parameter of {folder / 'p.ssv'} (first: 'gain' -> 'k')")
+    with read_system(path) as system:
+        execution = Execution(system, RunConfig(step=0.5))
+        try:
+            assert f"{problem}; ignored" in execution.flat.notes
+        finally:
+            execution.close()
+    assert run(path, step=0.5)["G.y"][-1] == pytest.approx(3.0)
+    with pytest.raises(OrchestratorError) as refused:
+        run(path, step=0.5, strict=True)
+    assert str(refused.value) == problem
+
+
+@pytest.mark.parametrize("name, message", [
+    ("G.gain", "value G.gain = 2: component 'G' (Gain.fmu) has no variable 'gain'"),
+    ("Nobody.k", "value Nobody.k = 2: no component or system connector 'Nobody.k' in {path}"),
+])
+def test_a_run_value_for_a_name_that_is_nowhere_is_refused_naming_it(folder, name, message):
+    path = gain_with(folder, "")
+    with pytest.raises(OrchestratorError) as refused:
+        run(path, step=0.5, values={name: 2})
+    assert str(refused.value) == message.format(path=path)
