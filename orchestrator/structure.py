@@ -232,9 +232,8 @@ class FlatSystem:
             targets = [(name, IDENTITY, None, best.where)] if node.component is not None else []
             targets += self._parameter_flows.get(name, [])
             for target, affine, mapping, _ in targets:
-                previous = chosen.get(target)
-                if previous is None or (best.level, -best.order) < (previous[0].level, -previous[0].order) or \
-                        (best.level == previous[0].level and target != name and previous[3].name == target):
+                previous = chosen.get(target)   # given directly, or through a connection: the rule is the same
+                if previous is None or (best.level, -best.order) < (previous[0].level, -previous[0].order):
                     chosen[target] = (best, affine, mapping, node)
         values: dict[str, dict[str, object]] = {c: {} for c in self.components}
         for target, (assignment, affine, mapping, origin) in chosen.items():

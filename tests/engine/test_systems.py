@@ -889,3 +889,35 @@ def test_a_run_value_for_a_name_that_is_nowhere_is_refused_naming_it(folder, nam
     with pytest.raises(OrchestratorError) as refused:
         run(path, step=0.5, values={name: 2})
     assert str(refused.value) == message.format(path=path)
+
+
+@pytest.mark.parametrize("bound, transformation, gain", [
+    (["gain", "G.k=4"], "", 4.0),                   # the later binding of one level, whichever way it reaches G.k
+    (["G.k=4", "gain"], "", 2.5),
+    (["G.k=4", "gain", "G.k=5"], "", 5.0),          # an earlier one through a connection did win here
+    (["G.k=4", "gain"], '<ssc:LinearTransformation factor="2" offset="0.5"/>', 5.5),
+], ids=["connector first", "target first", "target last", "transformed"])
+def test_a_parameter_given_directly_and_through_a_system_parameter_takes_the_later_binding_of_a_level(
+        folder, bound, transformation, gain):
+    sets = {"gain": parameter_set(("gain", 2.5)), "G.k=4": parameter_set(("k", 4.0), prefix="G."),
+            "G.k=5": parameter_set(("k", 5.0), prefix="G.")}
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Connectors><ssd:Connector name="gain" kind="parameter"><ssc:Real/></ssd:Connector></ssd:Connectors>
+      <ssd:ParameterBindings>{"".join(sets[b] for b in bound)}</ssd:ParameterBindings>
+      <ssd:Elements>{component("C", "Clock")}{component("G", "Gain")}</ssd:Elements>
+      <ssd:Connections>{connection("C.y", "G.u")}{connection("gain", "G.k", transformation)}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    assert run(path, step=0.5)["G.y"][-1] == pytest.approx(gain)
+    # the caller's value is over every binding
+    assert run(path, step=0.5, values={"gain": 1.0, "G.k": 3.0})["G.y"][-1] == pytest.approx(3.0)
+
+
+def test_an_inout_connector_of_a_system_passes_a_signal_either_way(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      <ssd:Connectors><ssd:Connector name="bus" kind="inout"><ssc:Real/></ssd:Connector></ssd:Connectors>
+      <ssd:Elements>{component("C", "Clock")}{component("G", "Gain")}</ssd:Elements>
+      <ssd:Connections>{connection("C.y", "bus")}{connection("bus", "G.u")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    assert list(run(path, step=0.5)["G.y"]) == [0.0, 0.5, 1.0]
