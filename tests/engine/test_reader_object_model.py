@@ -20,7 +20,7 @@ from ssd_text import HEAD, TAIL
 OSP = 'xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"'
 OMS = 'xmlns:oms="https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"'
 
-SSV = f'''<?xml version="1.0" encoding="UTF-8"?>
+SSV = '''<?xml version="1.0" encoding="UTF-8"?>
 <ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
     xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="tyres">
   <ssv:Parameters>
