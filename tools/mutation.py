@@ -71,8 +71,7 @@ GROUPS = {
                    "orchestrator/results.py"],
                   [f"tests/engine/{name}.py" for name in ("test_systems", "test_reader_object_model", "test_experiment",
                                                            "test_results", "test_recorder", "test_an_execution",
-                                                           "test_algorithm",
-                                                           "test_values_and_units",
+                                                           "test_algorithm", "test_values_and_units",
                                                            "test_engine_reader_properties", "test_fmi3", "test_checks")]),
 }
 
