@@ -17,8 +17,8 @@ Groups (each module mutated against the tests of its own layer):
   children, which mutmut does not see;
 - ``structure``: the flattening of a system (``orchestrator/structure.py``), its experiment
   (``experiment.py``), the recording observers (``observer.py``) and the result files
-  (``results.py``) against the same kind of in-process tests, with those of the algorithms,
-  of FMI 3.0 and of the compliance checks.
+  (``results.py``) against the same kind of in-process tests, those of each of the last three
+  by itself, and those of the algorithms, of FMI 3.0 and of the compliance checks.
 
 The tracked files are copied into a scratch folder with a ``[tool.mutmut]`` section for the
 group (mutmut reads its configuration from the folder it runs in), mutmut runs there, and
