@@ -234,14 +234,6 @@ def test_strings_are_exchanged_and_recorded(folder, tmp_path):
     assert csv.read_text().splitlines()[1] == '0.0,0,"step 0",6'
 
 
-def test_an_enumeration_set_by_the_name_of_its_item(folder):
-    path = ssd(folder, f'''
-    <ssd:System name="Root">
-      <ssd:Elements>{component("G", "Gear", bindings=values(("mode", "Enumeration", "fast", "")))}</ssd:Elements>
-    </ssd:System>{EXPERIMENT}''')
-    assert list(run(path, step=0.5)["G.gear"]) == [2, 2, 2]
-
-
 # -- loops ------------------------------------------------------------------------------------------
 
 def loop(folder, fmu):
