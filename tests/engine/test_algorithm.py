@@ -4,7 +4,7 @@ import pytest
 
 from orchestrator import OrchestratorError
 from orchestrator.algorithm import (DelayedJacobi, GaussSeidel, Jacobi, Link, LoopError, LoopSettings, Wiring,
-                                    strongly_connected, time_grid)
+                                    strongly_connected, time_grid, topological_order)
 
 
 class Integrator:
@@ -329,3 +329,55 @@ def test_a_link_through_a_mapping_table_maps_the_value():
     wiring = Wiring([source, gain], [Link(0, 0, 1, 0, mapping=table.__getitem__)], lambda dst, slot: True)
     Jacobi().initialize(wiring, 0.0)
     assert gain.in_values[0] == 20.0 and gain.out_values[0] == 20.0
+
+
+# -- the time grid and the order of the FMUs, each rule by itself ---------------------------------------------
+
+def test_the_time_grid_holds_start_plus_k_steps_computed_when_asked_for():
+    n, grid = time_grid(1.0, 2.0, 0.25)
+    assert n == 4 and len(grid) == 5 and grid[0] == 1.0 and grid[4] == 2.0 and grid[3] == 1.75
+    values = np.asarray(grid)
+    assert values.dtype == np.float64 and values.tolist() == [1.0, 1.25, 1.5, 1.75, 2.0]
+    for beyond in (-1, 5):
+        with pytest.raises(IndexError):
+            grid[beyond]
+    assert time_grid(0.0, 1e-3, 1e-4)[0] == 10   # a stop that is 10 steps to rounding
+    assert time_grid(0.0, 100.0, 1.0 + 1e-12)[0] == 100   # off by 1e-10 s: within 1e-9 of the stop time
+
+
+@pytest.mark.parametrize("start, stop, step, message", [
+    (0.0, 1.0, 0.0, "step 0: the macro step must be positive"),
+    (1.0, 1.0, 0.1, "stop time 1 s: must be after the start time 1 s"),
+    (2.0, 1.0, 0.1, "stop time 1 s: must be after the start time 2 s"),
+    (0.0, 1.0, 0.3, "stop time 1 s is not a whole number of steps of 0.3 s from 0 s"),
+    (0.0, 2.0, 1.0 + 1e-8, "stop time 2 s is not a whole number of steps of 1 s from 0 s"),
+    (0.0, 1.0, 0.1 * (1 + 1.5e-9), "stop time 1 s is not a whole number of steps of 0.1 s from 0 s"),   # 1.5e-9 s
+    (0.0, 1e9, 0.05, "stop time 1e+09 s at a step of 0.05 s would be 2e+10 steps (at most 1e+10)"),
+])
+def test_a_time_grid_that_cannot_be_is_refused_saying_why(start, stop, step, message):
+    with pytest.raises(OrchestratorError) as refused:
+        time_grid(start, stop, step)
+    assert str(refused.value) == message
+
+
+def test_a_grid_of_exactly_the_most_steps_is_taken():
+    assert time_grid(0.0, 1e10, 1.0)[0] == 10**10
+
+
+@pytest.mark.parametrize("edges, order", [
+    ({(2, 0), (0, 1)}, [2, 0, 1]),
+    ({(1, 0), (2, 0)}, [1, 2, 0]),            # ties by index
+    ({(0, 1), (0, 1), (1, 1)}, [0, 1]),       # an edge to itself orders nothing
+    (set(), [0, 1, 2]),
+])
+def test_the_fmus_are_ordered_sources_first_ties_by_index(edges, order):
+    n = max(order) + 1
+    assert topological_order(n, edges, [f"F{i}" for i in range(n)]) == order
+
+
+def test_a_cycle_is_cut_at_its_lowest_index_or_named_as_an_algebraic_loop():
+    edges = {(0, 1), (1, 2), (2, 1), (3, 0)}
+    assert topological_order(4, edges, ["A", "B", "C", "D"], cycles_allowed=True) == [3, 0, 1, 2]
+    with pytest.raises(OrchestratorError) as refused:
+        topological_order(4, edges, ["A", "B", "C", "D"])
+    assert str(refused.value) == "algebraic loop: the outputs of B, C depend on each other at once"
