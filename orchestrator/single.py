@@ -23,7 +23,7 @@ from .messages import MessageLog
 from .results import ResultFile
 from .values import convert_value, settable_problem
 
-__all__ = ["SingleRun", "simulate_single", "convert_start_values"]
+__all__ = ["SingleRun", "simulate_single", "convert_start_values", "recorded_outputs"]
 
 _DTYPES = {"Real": np.float64, "Float64": np.float64, "Float32": np.float32, "Integer": np.int32, "Int8": np.int8,
            "UInt8": np.uint8, "Int16": np.int16, "UInt16": np.uint16, "Int32": np.int32, "UInt32": np.uint32,
@@ -38,7 +38,7 @@ class _Recorder(fmpy.simulation.Recorder):
         md = modelDescription
         fmi3 = md.fmiVersion.startswith("3")
         variables = {v.name: v for v in md.modelVariables}
-        names = variableNames or [v.name for v in md.modelVariables if v.causality == "output"]
+        names = recorded_outputs(md, None, "") if variableNames is None else variableNames
         self.order = [variables[n] for n in names if n != "time"]
         self.cols = [("time", np.float64)] + [
             (v.name, _DTYPES.get("Int64" if fmi3 and v.type == "Enumeration" else
@@ -112,6 +112,20 @@ def convert_start_values(md: ModelDescription, values: dict[str, str], where: st
     return converted
 
 
+def recorded_outputs(md: ModelDescription, asked: tuple[str, ...] | None, where: str) -> list[str]:
+    """The variables a single run records: those ``asked`` for, or every output that has a value (a clock
+    has none: it ticks)."""
+    variables = {v.name: v for v in md.modelVariables}
+    if not asked:
+        return [v.name for v in md.modelVariables if v.causality == "output" and v.type != "Clock"]
+    for name in asked:
+        if name not in variables:
+            raise OrchestratorError(f"{where}: no variable '{name}' to record")
+        if variables[name].type == "Clock":
+            raise OrchestratorError(f"{where}: '{name}' is a clock: it ticks and has no value to record")
+    return list(asked)
+
+
 def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None = None) -> np.ndarray:
     """Simulate ``fmu`` as ``run`` says; results as a structured array, one row per step.
 
@@ -140,15 +154,14 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
                 result_file.write(row)
         return True
 
+    outputs = recorded_outputs(md, run.outputs, str(fmu))
     try:
         if csv_path is not None:
-            outputs = list(run.outputs) if run.outputs else [v.name for v in md.modelVariables if v.causality == "output"]
             result_file = ResultFile(csv_path, ["time", *outputs])
         with _Recording():
             result = fmpy.simulate_fmu(model.unzip_dir, start_time=start, stop_time=stop, step_size=step,
                                        output_interval=step, start_values=start_values, input=run.inputs, logger=log,
-                                       debug_logging=True, output=list(run.outputs) if run.outputs else None,
-                                       step_finished=stream)
+                                       debug_logging=True, output=outputs, step_finished=stream)
         if result_file is not None:
             if seen["recorder"] is not None:
                 stream(None, seen["recorder"])

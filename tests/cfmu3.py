@@ -2,9 +2,11 @@
 :mod:`cfmu` (same :class:`~cfmu.CModel` and :class:`~cfmu.Var`, with ``fmi_version=3``).
 
 Variables take the FMI 3.0 types (Float64, Float32, Int8 ... UInt64, Boolean, String, Binary,
-Enumeration) and may be arrays (``Var.dimensions``). In the C fragments ``V(name)`` is a scalar,
+Enumeration, Clock) and may be arrays (``Var.dimensions``). In the C fragments ``V(name)`` is a scalar,
 ``A(name)`` the first element of an array (a ``double*``, ``long long*`` or ``int*``), a String a
-``char[256]``; a Binary is ``V(name)`` (the bytes) with its length ``L(name)``. A time variable
+``char[256]``; a Binary is ``V(name)`` (the bytes) with its length ``L(name)``; a Clock (of constant
+interval 0.5 s) is only declared: fmi3GetClock and fmi3SetClock return fmi3Error, as an FMU without
+event mode may. A time variable
 (causality independent) is added, as FMI 3.0 asks. The step fragment ends the simulation by
 setting ``m->v.terminated = 1`` (returned as fmi3DoStep's terminateSimulation). Every fmi3
 function is exported (fmpy binds them all): those a co-simulation FMU of this kind does not use
@@ -21,8 +23,9 @@ __all__ = ["source", "description", "FLOATS", "INTEGERS"]
 
 FLOATS = ("Float64", "Float32")
 INTEGERS = ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64", "Enumeration")
-_CODES = {t: k for k, t in enumerate(FLOATS + INTEGERS + ("Boolean", "String", "Binary", "Time"))}
-_STORAGE = {**{t: "r" for t in FLOATS}, **{t: "i" for t in INTEGERS}, "Boolean": "b", "String": "s", "Binary": "s"}
+_CODES = {t: k for k, t in enumerate(FLOATS + INTEGERS + ("Boolean", "String", "Binary", "Clock", "Time"))}
+_STORAGE = {**{t: "r" for t in FLOATS}, **{t: "i" for t in INTEGERS}, "Boolean": "b", "String": "s", "Binary": "s",
+            "Clock": "b"}
 _C_TYPES = {"Float64": "double", "Float32": "float", "Int8": "signed char", "UInt8": "unsigned char", "Int16": "short",
             "UInt16": "unsigned short", "Int32": "int", "UInt32": "unsigned int", "Int64": "long long",
             "UInt64": "unsigned long long", "Boolean": "bool"}
@@ -358,6 +361,9 @@ def description(model, guid: str) -> bytes:
             attrs["unit"] = v.unit
         if v.declared_type:
             attrs["declaredType"] = v.declared_type
+        if v.type == "Clock":
+            attrs.update(variability="discrete", intervalVariability="constant", intervalDecimal="0.5")
+            attrs.pop("initial", None)
         node = SubElement(variables, v.type, attrs)
         if v.type in ("String", "Binary") and "start" not in attrs and (v.causality in ("input", "parameter")
                                                                        or initial in ("exact", "approx")):

@@ -184,3 +184,61 @@ def test_arrays_and_binaries_are_not_exchanged_in_a_system(tmp_path):
                 execution.run([Recorder([name])])
             finally:
                 execution.close()
+
+
+# -- clocks: declared by FMI 3.0 co-simulation FMUs, ticking without a value ------------------------------------
+
+# n counts the steps; tick is a clock of constant interval (its value cannot be read: fmi3GetClock fails)
+TICKING = CModel("Ticking", [Var("tick", "Clock", causality="output"),
+                             Var("n", "Int32", causality="output", initial="exact", start=0)],
+                 step="V(n) += 1;", dependencies={"tick": [], "n": []}, stop_time=0.3, step_size=STEP, fmi_version=3)
+
+
+@pytest.fixture(scope="module")
+def ticking(tmp_path_factory):
+    return build(TICKING, tmp_path_factory.mktemp("clock"))
+
+
+def test_a_single_run_records_every_output_but_a_clock(ticking, tmp_path):
+    result = simulate_single(ticking, SingleRun(), tmp_path / "r.csv")
+    assert result.dtype.names == ("time", "n") and list(result["n"]) == [0, 1, 2, 3]
+    assert read_csv(tmp_path / "r.csv").dtype.names == ("time", "n")
+
+
+@pytest.mark.parametrize("asked, message", [
+    (("n", "tick"), "'tick' is a clock: it ticks and has no value to record"),
+    (("n", "nothing"), "no variable 'nothing' to record"),
+])
+def test_a_single_run_asked_to_record_what_has_no_value_says_so_before_it_starts(ticking, tmp_path, asked, message):
+    with pytest.raises(OrchestratorError) as refused:
+        simulate_single(ticking, SingleRun(outputs=asked), tmp_path / "r.csv")
+    assert str(refused.value) == f"{ticking}: {message}"
+    assert list(tmp_path.iterdir()) == []   # nothing written, not even a partial file
+
+
+def test_a_system_records_every_output_but_a_clock_and_says_which_it_left(ticking):
+    path = ssd(ticking.parent, '''\
+        <ssd:System name="Root">
+          <ssd:Elements><ssd:Component name="T" source="Ticking.fmu"/></ssd:Elements>
+        </ssd:System>''', name="ticking")
+    recorder = Recorder()
+    with read_system(path) as system:
+        execution = Execution(system, RunConfig())
+        try:
+            assert execution.output_variables() == ["T.n"] and execution.unrecorded_outputs() == ["T.tick (Clock)"]
+            execution.run([recorder])
+        finally:
+            execution.close()
+    assert list(recorder.result.dtype.names) == ["time", "T.n"] and list(recorder.result["T.n"]) == [0, 1, 2, 3]
+
+
+def test_check_passes_an_fmu_with_a_clock_against_its_reference_without_the_clock(ticking, tmp_path):
+    reference = np.zeros(4, dtype=[("time", "f8"), ("n", "f8")])
+    reference["time"], reference["n"] = np.arange(4) * STEP, np.arange(4)
+    write_csv(tmp_path / "Ticking_out.csv", reference)
+    findings = check_fmu(ticking, tmp_path, strict=True)
+    assert [f for f in findings if f.severity != "info"] == []
+    reference["n"][2] = 7
+    write_csv(tmp_path / "Ticking_out.csv", reference)
+    errors = [f.message for f in check_fmu(ticking, tmp_path) if f.severity == "error"]
+    assert len(errors) == 1 and "'n'" in errors[0]
