@@ -104,7 +104,7 @@ class Execution:
         self._check_unconnected_inputs()
 
     # -- preparation -----------------------------------------------------------------
-    def _experiment(self, require: bool = True):
+    def _experiment(self, require: bool):
         d = self.system.default_experiment
         asked = Times(self.config.start_time, self.config.stop_time, self.config.step)
         experiment = resolve_experiment(asked, Times(d.start_time, d.stop_time, d.step_size),

@@ -1,15 +1,14 @@
 """Small FMI 2.0 (and, with tests/cfmu3.py, 3.0) co-simulation FMUs written in C, generated and compiled in
 the tests.
 
-The engine is generic, so its tests need FMUs that nobody here wrapped with the
-project's glue: native ones, of the kind tools export. A :class:`CModel` is a list of
-variables and two C fragments: ``outputs`` computes the outputs (and other calculated
-variables) from inputs, parameters and states, before every get; ``step`` advances the
-states over [t, t + h] and may return another status (``return fmi2Discard;``). In the
-fragments ``V(name)`` is a variable (a ``char[256]`` for Strings), ``t`` and ``h`` the
-step, ``m`` the instance. :func:`build` writes the C file (the FMI 2.0 API implemented
-here, with state checks, FMU state and serialization), compiles it with the system C
-compiler (once per process for the same C text: many test modules build the same models) and
+The engine is generic, so its tests need FMUs that nobody here wrapped with the project's glue: native ones,
+of the kind tools export. A :class:`CModel` is a list of variables and two C fragments: ``outputs`` computes
+the outputs (and other calculated variables) from inputs, parameters and states, before every get; ``step``
+advances the states over [t, t + h] and may return another status (``return fmi2Discard;``). In the
+fragments ``V(name)`` is a variable (a ``char[256]`` for Strings), ``t`` and ``h`` the step, ``m`` the
+instance (``m->v.stop`` the stop time the importer gave, NAN when it gave none). :func:`build` writes the C
+file (the FMI 2.0 API implemented here, with state checks, FMU state and serialization), compiles it with
+the system C compiler (once per process for the same C text: many test modules build the same models) and
 zips it with its model description.
 
 ``defects`` break an FMU on purpose, one way each, for the compliance checks: see
@@ -237,6 +236,7 @@ typedef struct {
     int b[NB + 1];
     char s[NS + 1][256];
     double time;
+    double stop;   /* the stop time the importer gave; NAN when it gave none */
     int phase;
     int terminated;
 } Values;
@@ -289,6 +289,7 @@ EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, f
     Model* m = c;
     if (!allowed(m, 1 << INSTANTIATED, "fmi2SetupExperiment")) return fmi2Error;
     m->v.time = start;
+    m->v.stop = stopDefined ? stop : NAN;
     return fmi2OK;
 }
 

@@ -52,6 +52,7 @@ typedef struct {
     char s[NS + 1][256];
     size_t len[NS + 1];
     double time;
+    double stop;   /* the stop time the importer gave; NAN when it gave none */
     int phase;
     int terminated;
 } Values;
@@ -109,6 +110,7 @@ EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance c, bool tolDefined, d
     Model* m = c;
     if (!allowed(m, 1 << INSTANTIATED, "fmi3EnterInitializationMode")) return fmi3Error;
     m->v.time = start;
+    m->v.stop = stopDefined ? stop : NAN;
     m->v.phase = INITIALIZING;
     return fmi3OK;
 }

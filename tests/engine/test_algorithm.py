@@ -211,9 +211,14 @@ def test_jacobi_sets_again_the_inputs_fed_by_a_later_slave():
     assert history[-1][1][1] == pytest.approx(0.25 * (2.0 + 3.0 + 4.0 + 5.0), abs=1e-12)   # 3.5, not 2.25
 
 
-def test_strongly_connected_groups_come_in_the_order_of_the_data():
-    # 0 -> (1 <-> 2) -> 3, and 4 alone
-    assert strongly_connected(5, {(0, 1), (1, 2), (2, 1), (2, 3)}) == [[0], [1, 2], [3], [4]]
+@pytest.mark.parametrize("n, edges, groups", [
+    (5, {(0, 1), (1, 2), (2, 1), (2, 3)}, [[0], [1, 2], [3], [4]]),   # 0 -> (1 <-> 2) -> 3, and 4 alone
+    (3, {(0, 1), (0, 2), (2, 1)}, [[0], [2], [1]]),       # 2 -> 1 reaches a group already closed: no loop
+    (4, {(0, 1), (1, 0), (2, 3), (3, 2), (1, 2)}, [[0, 1], [2, 3]]),
+    (3, {(2, 0), (0, 2), (1, 1)}, [[0, 2], [1]]),          # an edge to itself is a group of one
+])
+def test_strongly_connected_groups_come_in_the_order_of_the_data(n, edges, groups):
+    assert strongly_connected(n, edges) == groups
 
 
 def test_time_is_counted_in_steps():
@@ -320,7 +325,7 @@ def test_a_system_without_loops_solves_none():
     slaves, links = chain()
     wiring = wire(slaves, links)
     run(Jacobi(), slaves, links, 3, 1.0, wiring)
-    assert wiring.cycles == [] and (wiring.loop_solves, wiring.loop_iterations) == (0, 0)
+    assert wiring.cycles == [] and (wiring.loop_solves, wiring.loop_iterations, wiring.loop_max_iterations) == (0, 0, 0)
 
 
 def test_a_link_through_a_mapping_table_maps_the_value():
@@ -339,8 +344,11 @@ def test_the_time_grid_holds_start_plus_k_steps_computed_when_asked_for():
     values = np.asarray(grid)
     assert values.dtype == np.float64 and values.tolist() == [1.0, 1.25, 1.5, 1.75, 2.0]
     for beyond in (-1, 5):
-        with pytest.raises(IndexError):
+        with pytest.raises(IndexError) as refused:
             grid[beyond]
+        assert refused.value.args == (beyond,)
+    assert np.asarray(time_grid(0, 2, 1)[1]).tolist() == [0.0, 1.0, 2.0]   # times are doubles, also from integers
+    assert np.asarray(time_grid(0, 2, 1)[1]).dtype == np.float64
     assert time_grid(0.0, 1e-3, 1e-4)[0] == 10   # a stop that is 10 steps to rounding
     assert time_grid(0.0, 100.0, 1.0 + 1e-12)[0] == 100   # off by 1e-10 s: within 1e-9 of the stop time
 

@@ -4,8 +4,10 @@ non-finite outputs, loop settings, and what an execution says before it ran.
 Each expectation is worked out by hand from the C of the FMUs below.
 """
 import math
+import re
 import shutil
 import warnings
+import zipfile
 
 import numpy as np
 import pytest
@@ -47,7 +49,12 @@ SPEAKER = CModel("Speaker", [Var("u", causality="input", start=0.0), Var("word",
                  outputs='snprintf(V(word), 256, "%g", V(u));', dependencies={"word": ["u"]})
 LISTENER = CModel("Listener", [Var("heard", "String", "input", start=""), Var("count", causality="output")],
                   outputs="V(count) = 2.0;", dependencies={"count": []})
-MODELS = (CAREFUL, SPEAKER, LISTENER, CLOCK, AFFINE, INTEGRATOR, NAN_LATER, NAN_AT_ONCE, HUGE, ENDING, COUNTER, INT_COPY, TIMELESS)
+# y = k u + c once initialized, y = c in initialization mode: a loop of two converges there and may diverge after
+PHASED = CModel("Phased", AFFINE.variables, outputs="V(y) = (m->v.phase == STEPPING ? V(k) : 0.0) * V(u) + V(c);",
+                dependencies={"y": ["u"]})
+# the stop time the importer gave at setup (NAN if none)
+STOP_SEEN = CModel("StopSeen", [Var("stop", causality="output")], outputs="V(stop) = m->v.stop;", dependencies={})
+MODELS = (PHASED, STOP_SEEN, CAREFUL, SPEAKER, LISTENER, CLOCK, AFFINE, INTEGRATOR, NAN_LATER, NAN_AT_ONCE, HUGE, ENDING, COUNTER, INT_COPY, TIMELESS)
 
 
 @pytest.fixture(scope="module")
@@ -374,3 +381,75 @@ def test_a_string_connection_feeds_at_once_whatever_the_fmu_declares(folder, pre
     recorder = Recorder(["Speaker.word", "Listener.count"])
     execution.run([recorder])
     assert list(recorder.result["Speaker.word"]) == ["2", "2", "2"]
+
+
+# -- what an execution gives the FMUs, and what it asks of them ---------------------------------------------
+
+def test_the_times_of_the_ssd_go_over_those_of_the_fmus(folder, prepared):
+    # the FMU says 0 to 1 s at 0.1 s; the SSD 0.2 to 0.6 s at 0.2 s (the step in OSP's annotation)
+    experiment = '''<ssd:DefaultExperiment startTime="0.2" stopTime="0.6"><ssd:Annotations>
+        <ssc:Annotation type="com.opensimulationplatform"><osp:Algorithm
+          xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"><osp:FixedStepAlgorithm baseStepSize="0.2"/>
+        </osp:Algorithm></ssc:Annotation></ssd:Annotations></ssd:DefaultExperiment>'''
+    execution = prepared(system(folder, component("Clock", "Clock"), experiment=experiment))
+    assert (execution.start_time, execution.stop_time, execution.step, execution.n_steps) == (0.2, 0.6, 0.2, 2)
+
+
+def test_every_fmu_is_given_the_stop_time_of_the_run(folder, prepared):
+    recorder = Recorder()
+    prepared(system(folder, component("S", "StopSeen")), stop_time=0.6, step=0.2).run([recorder])
+    assert list(recorder.result["S.stop"]) == [0.6] * 4
+
+
+def without_start(fmu, variable, into):
+    """A copy of ``fmu`` whose model description gives ``variable`` no start value (as a careless exporter might)."""
+    copy = into / f"{fmu.stem}NoStart.fmu"
+    with zipfile.ZipFile(fmu) as original, zipfile.ZipFile(copy, "w") as z:
+        for member in original.namelist():
+            data = original.read(member)
+            if member == "modelDescription.xml":
+                text = data.decode()
+                at = text.index(f'name="{variable}"')
+                end = text.index("</ScalarVariable>", at)
+                data = (text[:at] + re.sub(r' start="[^"]*"', "", text[at:end]) + text[end:]).encode()
+            z.writestr(member, data)
+    return copy
+
+
+@pytest.mark.parametrize("bindings, outcome", [
+    ("", "input 'A.u' is not connected and has no start value"),
+    (values(("u", "Real", 3, "")), 3.0),   # y = k u + c = 3
+])
+def test_an_input_without_start_must_be_connected_or_given_a_value(folder, prepared, bindings, outcome):
+    without_start(folder / "Affine.fmu", "u", folder)
+    path = system(folder, component("A", "AffineNoStart", bindings=bindings))
+    if isinstance(outcome, str):
+        with pytest.raises(OrchestratorError) as refused:
+            prepared(path, step=0.5)
+        assert str(refused.value) == f"{path}: {outcome}"
+    else:
+        recorder = Recorder(["A.y"])
+        prepared(path, step=0.5).run([recorder])
+        assert list(recorder.result["A.y"]) == [outcome] * 3
+
+
+def test_a_loop_that_diverges_once_initialized_fails_the_initialization_at_the_start_time(folder, prepared):
+    # in initialization mode y_A = 1, y_B = 0 at once; after it k_a k_b = 3: the exchange before the first step diverges
+    path = system(folder, component("A", "Phased", bindings=values(("k", "Real", 2, ""), ("c", "Real", 1, ""))) +
+                  component("B", "Phased", bindings=values(("k", "Real", 1.5, ""))),
+                  connection("A.y", "B.u") + connection("B.y", "A.u"))
+    log = Log()
+    with pytest.raises(OrchestratorError, match=r"did not converge at t = 0\.5 s: after \d+ iterations A\.u, B\.u"):
+        prepared(path, start_time=0.5, stop_time=1.0, step=0.25).run([log])
+    assert log.points == []
+
+
+def test_an_fmu_that_is_not_one_is_named_as_the_archive_member_it_came_from(folder, tmp_path, prepared):
+    path = system(folder, component("C", "resources/Clock") + component("B", "resources/Broken"))
+    archive = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(archive, "w") as z:
+        z.write(path, "SystemStructure.ssd")
+        z.write(folder / "Clock.fmu", "resources/Clock.fmu")
+        z.writestr("resources/Broken.fmu", "not a zip archive")
+    with pytest.raises(OrchestratorError, match=rf"^{re.escape(str(archive))}:resources/Broken\.fmu: not a readable FMU"):
+        prepared(archive, step=0.5)
