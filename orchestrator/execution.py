@@ -84,10 +84,8 @@ class Execution:
             self.close()
             raise
 
-    def _load(self, path: Path, where: str) -> FmuModel:
+    def _load(self, path: Path) -> FmuModel:
         if path not in self.models:
-            if not path.is_file():
-                raise OrchestratorError(f"{where}: FMU '{self.system.display(path)}' not found")
             self.models[path] = FmuModel(path, self.system.display(path))
         return self.models[path]
 

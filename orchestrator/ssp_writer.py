@@ -262,7 +262,7 @@ def write_flat_ssd(structure: SystemStructure, path: str | os.PathLike) -> Path:
 
     models = []
 
-    def load(p, where):
+    def load(p):
         model = FmuModel(p, structure.display(p))
         models.append(model)
         return model

@@ -12,8 +12,9 @@ the standard says about the way is applied here, once:
   connectors at any level.
 - Along every connection values are converted from the unit of its start to that of its
   end (unless ``suppressUnitConversion``), then its transformation is applied; a connector
-  without a unit takes its FMU variable's. Incompatible units are an error naming both
-  ends.
+  without a unit takes its FMU variable's, an FMU variable without one its connector's (where
+  both are given and differ, the FMU's is used, with a warning). Incompatible units are an
+  error naming both ends.
 - Parameter bindings apply at every level, names resolved hierarchically (``Sub.C.p`` in a
   binding of the root system, ``C.p`` in one of ``Sub``, ``p`` in one of ``C``), with
   prefixes and parameter mappings; bindings of a higher level win over lower ones, later
@@ -36,7 +37,7 @@ from . import OrchestratorError
 from .ssp import (Component, Connection, Connector, LinearTransformation, MappingTransformation, Parameter,
                   ParameterBinding, System, SystemStructure)
 from .units import IDENTITY, Affine, UnitTable, fmu_units, fmu_variable_unit
-from .values import convert_value, settable_problem
+from .values import convert_value, settable_problem, with_article
 
 __all__ = ["Route", "FlatComponent", "FlatSystem", "flatten", "fmu_type"]
 
@@ -100,7 +101,6 @@ class _Node:
     kind: str
     component: str | None = None        # an FMU variable: its component and variable
     variable: object = None
-    declared: Connector | None = None   # the SSD's declaration, if any
     inbound: list = field(default_factory=list)    # (source node name, connection, system prefix)
     outbound: list = field(default_factory=list)
     enumeration: object = None          # the FMU's declared enumeration type, for values by name
@@ -164,7 +164,7 @@ class FlatSystem:
         """The map of one connection, from the value's current unit; returns (affine, mapping, new unit)."""
         affine, mapping = IDENTITY, None
         if not _compatible(src.type, dst.type):
-            raise OrchestratorError(f"{where}: connects a {src.type} to a {dst.type}")
+            raise OrchestratorError(f"{where}: connects {with_article(src.type)} to {with_article(dst.type)}")
         target_unit = dst.unit if dst.unit else unit
         if src.type == "Real" and not connection.suppress_unit_conversion:
             affine = self._units.conversion(unit, target_unit, where)
@@ -175,7 +175,8 @@ class FlatSystem:
             affine = affine.then(Affine(t.factor, t.offset))
         elif isinstance(t, MappingTransformation):
             if not _compatible(t.kind, src.type):
-                raise OrchestratorError(f"{where}: a {t.kind}MappingTransformation on a {src.type} connection")
+                raise OrchestratorError(f"{where}: {with_article(t.kind + 'MappingTransformation')} on "
+                                        f"{with_article(src.type)} connection")
             mapping = t
         return affine, mapping, target_unit
 
@@ -261,10 +262,10 @@ class FlatSystem:
             except ValueError:
                 raise OrchestratorError(f"{where}: '{value}' is not an item of {target.enumeration.name} "
                                         f"({', '.join(items)})") from None
-        value = convert_value("Integer" if kind == "Enumeration" else kind, value, where)
-        if kind == "Real" and assignment.unit:
-            units = UnitTable(assignment.units, self._units) if assignment.units else self._units
-            value = units.conversion(assignment.unit, origin.unit or fmu_unit(target), where)(value)
+        value = convert_value(kind, value, where)   # an Enumeration by its number, as an Integer
+        if kind == "Real" and assignment.unit:   # into the unit of the node it was given to, else of the target's
+            value = UnitTable(assignment.units, self._units).conversion(assignment.unit, origin.unit or target.unit,
+                                                                         where)(value)
         return value
 
     # -- what info shows ----------------------------------------------------------------
@@ -282,10 +283,6 @@ class FlatSystem:
             if node.component is None:
                 out[name] = min(candidates, key=lambda a: (a.level, -a.order)).value
         return out
-
-
-def fmu_unit(node: _Node) -> str | None:
-    return fmu_variable_unit(node.variable) if node.variable is not None else node.unit
 
 
 # -- building the graph -------------------------------------------------------------------------
@@ -309,7 +306,7 @@ def _check_declared(connector: Connector, variable, component: str, path: Path) 
     where = connector.where
     if not _compatible(connector.type, fmu_type(variable)):
         raise OrchestratorError(f"{where}: connector '{component}.{connector.name}' is declared {connector.type}, "
-                                f"but the FMU ({path.name}) has a {variable.type}")
+                                f"but the FMU ({path.name}) has {with_article(variable.type)}")
     allowed = _KIND_MATCH.get(connector.kind)
     if allowed is None:
         raise OrchestratorError(f"{where}: connector '{component}.{connector.name}': unknown kind '{connector.kind}'")
@@ -319,27 +316,29 @@ def _check_declared(connector: Connector, variable, component: str, path: Path) 
                                 f"but the FMU ({path.name}) has it as {variable.causality}")
 
 
-def flatten(structure: SystemStructure, load: Callable[[Path, str], object], strict: bool = False) -> FlatSystem:
-    """The flat system of ``structure``; ``load(path, where)`` gives the FmuModel of an FMU file.
+def flatten(structure: SystemStructure, load: Callable[[Path], object], strict: bool = False) -> FlatSystem:
+    """The flat system of ``structure``; ``load(path)`` gives the FmuModel of an FMU file that exists.
 
     With ``strict``, a binding's name that matches nothing is an error instead of a warning.
     """
     components: dict[str, FlatComponent] = {}
     nodes: dict[str, _Node] = {}
     systems: list[tuple[System, str, int]] = []
+    notes: list[str] = []
+    loose = None if strict else notes
     for element, prefix, depth in _walk(structure.system):
         if isinstance(element, System):
             own = prefix + element.name + "." if depth > 0 else ""
             systems.append((element, own, depth))
             for k in element.connectors:
-                nodes[own + k.name] = _Node(own + k.name, k.type, k.unit, k.kind, declared=k)
+                nodes[own + k.name] = _Node(own + k.name, k.type, k.unit, k.kind)
             continue
         qualified = prefix + element.name
         path = structure.resolve_component(element)
         if not path.is_file():
             raise OrchestratorError(f"{element.where or structure.where()}: component '{qualified}': FMU "
                                     f"'{element.source}' not found ({structure.display(path)})")
-        model = load(path, f"{element.where}: component '{qualified}'")
+        model = load(path)
         components[qualified] = FlatComponent(qualified, model, element)
         for v in model.description.modelVariables:
             nodes[f"{qualified}.{v.name}"] = _Node(f"{qualified}.{v.name}", fmu_type(v), fmu_variable_unit(v),
@@ -351,16 +350,25 @@ def flatten(structure: SystemStructure, load: Callable[[Path, str], object], str
                 raise OrchestratorError(f"{k.where}: component '{qualified}' ({path.name}) has no variable "
                                         f"'{k.name}' for its connector")
             _check_declared(k, node.variable, qualified, path)
-            node.declared = k
-            if node.unit is None and k.unit:
+            if node.unit is None:
                 node.unit = k.unit
-    notes: list[str] = []
-    units = _unit_table(structure, components.values(), None if strict else notes)
+            elif k.unit and k.unit != node.unit:
+                _loose(loose, f"{k.where}: connector '{qualified}.{k.name}' declares unit '{k.unit}', but the FMU "
+                              f"({path.name}) has the variable in '{node.unit}'", "the FMU's unit is used")
+    units = _unit_table(structure, components.values(), loose)
     for system, own, _ in systems:
         for connection in system.connections:
             _connect(system, own, connection, nodes, components)
-    assignments = _assignments(structure, systems, components, nodes, None if strict else notes)
+    assignments = _assignments(structure, systems, components, nodes, loose)
     return FlatSystem(structure, components, nodes, units, assignments, notes)
+
+
+def _loose(notes: list[str] | None, problem: str, consequence: str) -> None:
+    """A problem SSP lets a run go on with: a warning in ``notes``, saying what follows from it, or an error when
+    ``notes`` is None (strict)."""
+    if notes is None:
+        raise OrchestratorError(problem)
+    notes.append(f"{problem}; {consequence}")
 
 
 def _unit_table(structure: SystemStructure, components, notes: list[str] | None) -> UnitTable:
@@ -448,17 +456,12 @@ def _assignments(structure: SystemStructure, systems, components, nodes,
             problem = (f"{binding.mapping.source}: {len(unmatched)} mapping entr{'y' if len(unmatched) == 1 else 'ies'} "
                        f"name no parameter of {binding.parameter_set.source or binding.parameter_set.name} (first: "
                        f"'{unmatched[0].source}' -> '{unmatched[0].target}')")
-            if notes is None:
-                raise OrchestratorError(problem)
-            notes.append(f"{problem}; ignored")
+            _loose(notes, problem, "ignored")
         for parameter, name in pairs:
             where = f"{parameter.where or binding.parameter_set.source or structure.where()}: parameter '{name}'"
             matches = targets(name)
             if not matches:
-                problem = f"{where}: {owner} has no {what} '{name}'"
-                if notes is None:
-                    raise OrchestratorError(problem)
-                notes.append(f"{problem}; ignored (SSP 5.6.1)")
+                _loose(notes, f"{where}: {owner} has no {what} '{name}'", "ignored (SSP 5.6.1)")
             for match in matches:
                 put(match, parameter, level, where, binding.parameter_set.units)
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from . import OrchestratorError
 
-__all__ = ["convert_value", "initial_of", "settable_problem"]
+__all__ = ["convert_value", "initial_of", "settable_problem", "with_article"]
 
 # FMI 2.0, 2.2.7: the default of ``initial`` by causality (and variability, for outputs and locals)
 _DEFAULT_INITIAL = {"parameter": "exact", "calculatedParameter": "calculated", "input": None, "independent": None}
@@ -29,7 +29,7 @@ def settable_problem(variable) -> str | None:
     initial = initial_of(variable)
     if variable.variability != "constant" and initial in ("exact", "approx"):
         return None
-    what = "a constant" if variable.variability == "constant" else _a(variable.causality)
+    what = "a constant" if variable.variability == "constant" else with_article(variable.causality)
     return (f"is {what} with initial {initial or 'unset'}; only inputs and variables with initial exact or approx "
             f"can be set")
 
@@ -81,7 +81,8 @@ def _convert(kind: str, value, where: str):
         return value
     if kind == "Boolean" and isinstance(value, bool):
         return value
-    raise OrchestratorError(f"{where}: {_a(type(value).__name__)} value cannot set {_a(kind)} variable")
+    raise OrchestratorError(f"{where}: {with_article(type(value).__name__)} value cannot set {with_article(kind)} "
+                            f"variable")
 
 
 def _is_integer(kind: str) -> bool:
@@ -89,6 +90,6 @@ def _is_integer(kind: str) -> bool:
     return kind == "Enumeration" or kind.startswith(("Int", "UInt"))
 
 
-def _a(word: str) -> str:
+def with_article(word: str) -> str:
     """``word`` after its indefinite article: "an input", "a parameter", "an Integer", "a UInt8"."""
     return f"{'an' if word[:1].lower() in 'aeio' else 'a'} {word}"   # not u: "a UInt8", and no causality starts with u

@@ -1,0 +1,226 @@
+"""The flattening of a system, each rule by itself: which end of a connection is the source (by the kinds of
+its connectors, whatever the order it is written in), the units along a way and of the values given, the
+types of values, and what a loose file gives (a warning, or with ``strict`` an error).
+
+Each system is an SSD written out in full around small native FMUs (``cfmu``); each expectation is worked
+out by hand.
+"""
+import shutil
+
+import pytest
+
+from cfmu import CModel, Var, build
+from orchestrator import OrchestratorError
+from orchestrator.instance import FmuModel
+from orchestrator.ssp import read_system
+from orchestrator.structure import flatten
+from ssd_text import EXPERIMENT, component, connection, connectors, ssd, values
+
+CLOCK = CModel("Clock", [Var("y", causality="output")], outputs="V(y) = t;", dependencies={})
+GAIN = CModel("Gain", [Var("u", causality="input", start=0.0), Var("k", causality="parameter", start=1.0),
+                       Var("y", causality="output")], outputs="V(y) = V(k) * V(u);", dependencies={"y": ["u"]})
+# a speed in km/h; a plant whose parameter and input are in m/s
+SPEEDO = CModel("Speedo", [Var("v", causality="output", unit="km/h")], outputs="V(v) = 36.0;", dependencies={},
+                units={"km/h": {"m": 1, "s": -1, "factor": 1 / 3.6}})
+PLANT = CModel("Plant", [Var("speed", causality="parameter", start=1.0, unit="m/s"),
+                         Var("vin", causality="input", start=0.0, unit="m/s"), Var("seen", causality="output")],
+               outputs="V(seen) = V(speed) + V(vin);", dependencies={"seen": ["vin"]}, units={"m/s": {"m": 1, "s": -1}})
+COUNT = CModel("Count", [Var("i", "Integer", "input", start=0), Var("y", causality="output")], outputs="V(y) = V(i);",
+               dependencies={"y": ["i"]})
+GEAR = CModel("Gear", [Var("mode", "Enumeration", "parameter", start=1, declared_type="Mode"),
+                       Var("gear", "Enumeration", "output", declared_type="Mode")],
+              outputs="V(gear) = V(mode);", dependencies={"gear": []}, types={"Mode": {"slow": 1, "fast": 2}})
+TICKING = CModel("Ticking", [Var("tick", "Clock", causality="output")], dependencies={"tick": []}, fmi_version=3)
+UNITS = ('<ssd:Units><ssc:Unit name="km/h"><ssc:BaseUnit m="1" s="-1" factor="0.2777777777777778"/></ssc:Unit>'
+         '<ssc:Unit name="m/s"><ssc:BaseUnit m="1" s="-1"/></ssc:Unit></ssd:Units>')
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fmus")
+    return [build(m, folder) for m in (CLOCK, GAIN, SPEEDO, PLANT, COUNT, GEAR, TICKING)]
+
+
+@pytest.fixture
+def folder(tmp_path, fmus):
+    for path in fmus:
+        shutil.copy(path, tmp_path / path.name)
+    return tmp_path
+
+
+def flat_of(folder, body, strict=False):
+    """The flat system of an SSD of ``body`` (the root system and what follows it)."""
+    return flatten(read_system(ssd(folder, body)), FmuModel, strict)
+
+
+def root(elements, connections, own="", bindings="", after=""):
+    return f'''
+    <ssd:System name="Root">{own}{bindings}
+      <ssd:Elements>{elements}</ssd:Elements>
+      {f"<ssd:Connections>{connections}</ssd:Connections>" if connections else ""}
+    </ssd:System>{after}{EXPERIMENT}'''
+
+
+def sub(name, elements, inside):
+    """A sub-system with one inout connector ``io``."""
+    return (f'<ssd:System name="{name}">{connectors(("io", "inout", "Real", ""))}<ssd:Elements>{elements}'
+            f'</ssd:Elements><ssd:Connections>{inside}</ssd:Connections></ssd:System>')
+
+
+def routes(flat):
+    return [(r.start, r.end) for r in flat.routes]
+
+
+# -- which end is the source -------------------------------------------------------------------------------
+
+C, G = component("C", "Clock"), component("G", "Gain")
+OWN = connectors(("in", "input", "Real", ""), ("par", "parameter", "Real", ""), ("out", "output", "Real", ""),
+                 ("calc", "calculatedParameter", "Real", ""))
+FED_BY_C = sub("S", C, connection("C.y", "io"))      # S.io gives S.C.y
+FEEDS_G = sub("S", G, connection("io", "G.u"))       # S.io feeds S.G.u
+
+
+@pytest.mark.parametrize("elements, start, end, outcome", [
+    (C + G, "C.y", "G.u", ("routes", [("C.y", "G.u")])),
+    (C + G, "G.u", "C.y", ("routes", [("C.y", "G.u")])),                 # written from the input to the output
+    (C + G, "in", "G.u", ("value of in", 3.0)),                          # the system's input flows in
+    (C + G, "G.u", "in", ("value of in", 3.0)),
+    (C + G, "G.y", "out", ("output", ("G", "y"))),                       # into the system's output
+    (C + G, "out", "G.y", ("output", ("G", "y"))),
+    (C + G, "in", "par", ("error", "connects two sources of data (input and parameter)")),
+    (C + G, "out", "calc", ("error", "connects two destinations of data (output and calculatedParameter)")),
+    (C + G, "C.y", "G.y", ("error", "connects two sources of data (output and output)")),
+    (C + G, "G.u", "G.k", ("error", "connects two destinations of data (input and parameter)")),
+    # an inout connector of a sub-system is whichever end the other is not
+    (FED_BY_C.replace('"S"', '"S1"') + FEEDS_G.replace('"S"', '"S2"'), "S1.io", "S2.io", ("routes", [("S1.C.y", "S2.G.u")])),
+    (FED_BY_C + G, "G.u", "S.io", ("routes", [("S.C.y", "G.u")])),
+    (FEEDS_G + C, "S.io", "C.y", ("routes", [("C.y", "S.G.u")])),
+    (FED_BY_C, "out", "S.io", ("output", ("S.C", "y"))),
+])
+def test_the_source_of_a_connection_is_told_by_the_kinds_of_its_ends(folder, elements, start, end, outcome):
+    body = root(elements, connection(start, end), own=OWN)
+    what, expected = outcome
+    if what == "error":
+        with pytest.raises(OrchestratorError) as refused:
+            flat_of(folder, body)
+        assert str(refused.value).endswith(f": connection {start} -> {end}: {expected}")
+        return
+    flat = flat_of(folder, body)
+    if what == "routes":
+        assert routes(flat) == expected and flat.outputs == {}
+    elif what == "output":
+        assert routes(flat) == [] and flat.outputs["out"][:2] == expected
+    else:
+        assert routes(flat) == [] and flat.start_values({"in": 3.0})["G"] == {"u": expected}
+
+
+def test_a_clock_connected_to_a_real_is_refused_naming_both_types(folder):
+    with pytest.raises(OrchestratorError, match=r"connection T\.tick -> G\.u: connects a Clock to a Real$"):
+        flat_of(folder, root(component("T", "Ticking") + G, connection("T.tick", "G.u")))
+
+
+@pytest.mark.parametrize("source, message", [
+    ("C.y", "connects a Real to an Integer"),
+])
+def test_numbers_of_different_kinds_are_not_connected(folder, source, message):
+    with pytest.raises(OrchestratorError, match=rf"connection {source} -> N\.i: {message}$"):
+        flat_of(folder, root(C + component("N", "Count"), connection(source, "N.i")))
+
+
+# -- units along the way, and of the values given ---------------------------------------------------------
+
+def test_a_way_through_a_connector_without_a_unit_converts_from_its_start_to_its_end(folder):
+    # Speedo.v (km/h) -> S.x (no unit) -> S.P.vin (m/s)
+    inner = (f'<ssd:System name="S">{connectors(("x", "input", "Real", ""))}<ssd:Elements>'
+             f'{component("P", "Plant")}</ssd:Elements><ssd:Connections>{connection("x", "P.vin")}'
+             f'</ssd:Connections></ssd:System>')
+    flat = flat_of(folder, root(component("V", "Speedo") + inner, connection("V.v", "S.x"), after=UNITS))
+    assert routes(flat) == [("V.v", "S.P.vin")]
+    assert flat.routes[0].affine.factor == pytest.approx(1 / 3.6, rel=1e-15) and flat.routes[0].affine.offset == 0.0
+
+
+@pytest.mark.parametrize("binding, speed", [
+    ("", 10.0),                                          # 36 km/h given by the run, 10 m/s at the FMU
+    (values(("speed", "Real", "10", ' unit="m/s"')), 10.0),   # 10 m/s is 36 km/h at the connector, 10 m/s again
+    (values(("speed", "Real", "36", "")), 10.0),          # a value without a unit is in the connector's
+])
+def test_a_value_reaches_the_fmu_in_its_unit_through_a_connector_with_another(folder, binding, speed):
+    own = connectors(("speed", "parameter", "Real", ' unit="km/h"'))
+    flat = flat_of(folder, root(component("P", "Plant"), connection("speed", "P.speed"), own=own, bindings=binding,
+                                after=UNITS))
+    run_values = {} if binding else {"speed": 36.0}
+    assert flat.start_values(run_values)["P"]["speed"] == pytest.approx(speed, rel=1e-15)
+
+
+def test_a_value_with_a_unit_for_a_connector_without_one_is_converted_to_the_unit_of_what_it_feeds(folder):
+    own = connectors(("speed", "parameter", "Real", ""))
+    flat = flat_of(folder, root(component("P", "Plant"), connection("speed", "P.speed"), own=own,
+                                bindings=values(("speed", "Real", "36", ' unit="km/h"')), after=UNITS))
+    assert flat.start_values()["P"]["speed"] == pytest.approx(10.0, rel=1e-15)
+
+
+def test_a_value_with_a_unit_for_a_variable_without_one_is_taken_as_it_is(folder):
+    flat = flat_of(folder, root(component("G", "Gain", bindings=values(("k", "Real", "36", ' unit="km/h"'))), "",
+                                after=UNITS))
+    assert flat.start_values()["G"] == {"k": 36.0}
+
+
+def test_a_connector_gives_its_unit_to_an_fmu_variable_without_one(folder):
+    # Speedo.v in km/h -> G.u, which has no unit in the FMU and m/s in its connector
+    gain = component("G", "Gain", connectors=connectors(("u", "input", "Real", ' unit="m/s"')))
+    flat = flat_of(folder, root(component("V", "Speedo") + gain, connection("V.v", "G.u"), after=UNITS))
+    assert flat.routes[0].affine.factor == pytest.approx(1 / 3.6, rel=1e-15) and flat.notes == []
+
+
+def test_a_connector_unit_unlike_the_fmus_is_a_warning_and_the_fmus_is_used_or_with_strict_an_error(folder):
+    # Speedo.v in km/h -> P.vin, in m/s in the FMU, declared km/h in the SSD: converted to the FMU's m/s
+    plant = component("P", "Plant", connectors=connectors(("vin", "input", "Real", ' unit="km/h"')))
+    body = root(component("V", "Speedo") + plant, connection("V.v", "P.vin"), after=UNITS)
+    flat = flat_of(folder, body)
+    assert flat.routes[0].affine.factor == pytest.approx(1 / 3.6, rel=1e-15)
+    message = ("connector 'P.vin' declares unit 'km/h', but the FMU (Plant.fmu) has the variable in 'm/s'")
+    assert len(flat.notes) == 1 and flat.notes[0].endswith(f"{message}; the FMU's unit is used")
+    with pytest.raises(OrchestratorError) as refused:
+        flat_of(folder, body, strict=True)
+    assert str(refused.value).endswith(message)
+
+
+@pytest.mark.parametrize("strict", [False, True])
+def test_a_conversion_between_units_without_definitions_passes_the_value_or_with_strict_is_an_error(folder, strict):
+    # Speedo.v in km/h (defined by the FMU) -> P.vin in "mph", which nothing defines
+    plant = component("P", "Plant", connectors=connectors(("vin", "input", "Real", "")))
+    gain = component("G", "Gain", connectors=connectors(("u", "input", "Real", ' unit="mph"')))
+    body = root(component("V", "Speedo") + plant + gain, connection("V.v", "G.u"))
+    message = "units 'km/h' and 'mph' differ and 'mph' has no definition to convert by"
+    if strict:
+        with pytest.raises(OrchestratorError, match=f"{message}$"):
+            flat_of(folder, body, strict=True)
+    else:
+        flat = flat_of(folder, body)
+        assert flat.routes[0].affine.factor == 1.0
+        assert len(flat.notes) == 1 and flat.notes[0].endswith(f"{message}; the value is passed unconverted")
+
+
+# -- the types of the values given ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("binding, mode", [
+    (values(("mode", "Enumeration", "fast", "")), 2),      # by the name of its item
+    (values(("mode", "Integer", "2", "")), 2),             # by its number
+    (values(("mode", "Enumeration", "1", "")), 1),         # a name that is a number
+])
+def test_an_enumeration_is_given_by_the_name_or_the_number_of_its_item(folder, binding, mode):
+    flat = flat_of(folder, root(component("E", "Gear", bindings=binding), ""))
+    value = flat.start_values()["E"]["mode"]
+    assert value == mode and type(value) is int
+
+
+@pytest.mark.parametrize("given, message", [
+    ("gear", "'gear' is not an item of Mode (slow, fast)"),
+    (2.0, "a float value cannot set an Enumeration variable"),
+    (1 << 31, "2147483648 is outside the range of an FMI Enumeration (-2147483648 to 2147483647)"),
+])
+def test_an_enumeration_value_that_is_no_item_is_refused_naming_it(folder, given, message):
+    flat = flat_of(folder, root(component("E", "Gear"), ""))
+    with pytest.raises(OrchestratorError) as refused:
+        flat.start_values({"E.mode": given})
+    assert str(refused.value) == f"value E.mode = {given}: {message}"
