@@ -102,7 +102,6 @@ class _Node:
     component: str | None = None        # an FMU variable: its component and variable
     variable: object = None
     inbound: list = field(default_factory=list)    # (source node name, connection, system prefix)
-    outbound: list = field(default_factory=list)
     enumeration: object = None          # the FMU's declared enumeration type, for values by name
 
 
@@ -181,7 +180,8 @@ class FlatSystem:
         return affine, mapping, target_unit
 
     def _trace(self, node: _Node):
-        """Follow the data flow upstream from ``node`` to where it starts: (source node, affine, mapping, where)."""
+        """Follow the data flow upstream from ``node`` (one that is fed) to where it starts: (source node, affine,
+        mapping, where)."""
         path = []
         current = node
         seen = {node.name}
@@ -198,8 +198,7 @@ class FlatSystem:
             a, m, unit = self._edge_map(src, dst, connection, unit, where)
             affine = affine.then(a)
             mapping = m or mapping
-        where = path[-1][2].where if path else ""
-        return current, affine, mapping, where
+        return current, affine, mapping, path[-1][2].where   # where the way leaves its source
 
     def _trace_all(self) -> None:
         for node in self._nodes.values():
@@ -423,7 +422,6 @@ def _connect(system: System, own: str, connection: Connection, nodes, components
     if dst.inbound:
         raise OrchestratorError(f"{where}: '{dst.name}' is fed twice (also by '{dst.inbound[0][0]}')")
     dst.inbound.append((src.name, connection, own))
-    src.outbound.append(dst.name)
 
 
 def _assignments(structure: SystemStructure, systems, components, nodes,

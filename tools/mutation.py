@@ -69,7 +69,7 @@ GROUPS = {
                                                      "test_engine_reader_properties", "test_an_execution", "test_fmi3")]),
     "structure": (["orchestrator/structure.py", "orchestrator/experiment.py", "orchestrator/observer.py",
                    "orchestrator/results.py"],
-                  [f"tests/engine/{name}.py" for name in ("test_systems", "test_reader_object_model", "test_experiment",
+                  [f"tests/engine/{name}.py" for name in ("test_systems", "test_flattening", "test_reader_object_model", "test_experiment",
                                                            "test_results", "test_recorder", "test_an_execution",
                                                            "test_algorithm", "test_values_and_units",
                                                            "test_engine_reader_properties", "test_fmi3", "test_checks")]),

@@ -30,6 +30,10 @@ COUNT = CModel("Count", [Var("i", "Integer", "input", start=0), Var("y", causali
 GEAR = CModel("Gear", [Var("mode", "Enumeration", "parameter", start=1, declared_type="Mode"),
                        Var("gear", "Enumeration", "output", declared_type="Mode")],
               outputs="V(gear) = V(mode);", dependencies={"gear": []}, types={"Mode": {"slow": 1, "fast": 2}})
+# a local variable with a start value, which FMI 2.0 lets be set before the run
+TUNABLE = CModel("Tunable", [Var("u", causality="input", start=0.0), Var("w", causality="local", initial="exact",
+                                                                         start=2.0), Var("y", causality="output")],
+                 outputs="V(y) = V(w) * V(u);", dependencies={"y": ["u"]})
 TICKING = CModel("Ticking", [Var("tick", "Clock", causality="output")], dependencies={"tick": []}, fmi_version=3)
 UNITS = ('<ssd:Units><ssc:Unit name="km/h"><ssc:BaseUnit m="1" s="-1" factor="0.2777777777777778"/></ssc:Unit>'
          '<ssc:Unit name="m/s"><ssc:BaseUnit m="1" s="-1"/></ssc:Unit></ssd:Units>')
@@ -38,7 +42,7 @@ UNITS = ('<ssd:Units><ssc:Unit name="km/h"><ssc:BaseUnit m="1" s="-1" factor="0.
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
     folder = tmp_path_factory.mktemp("fmus")
-    return [build(m, folder) for m in (CLOCK, GAIN, SPEEDO, PLANT, COUNT, GEAR, TICKING)]
+    return [build(m, folder) for m in (CLOCK, GAIN, SPEEDO, PLANT, COUNT, GEAR, TUNABLE, TICKING)]
 
 
 @pytest.fixture
@@ -96,6 +100,8 @@ FEEDS_G = sub("S", G, connection("io", "G.u"))       # S.io feeds S.G.u
     (FED_BY_C + G, "G.u", "S.io", ("routes", [("S.C.y", "G.u")])),
     (FEEDS_G + C, "S.io", "C.y", ("routes", [("C.y", "S.G.u")])),
     (FED_BY_C, "out", "S.io", ("output", ("S.C", "y"))),
+    (C + G, "G.y", "calc", ("output", ("G", "y"))),                      # a calculated parameter is one too
+    (C + G, "in", "out", ("outputs", {})),                               # the system's input to its output: no FMU
 ])
 def test_the_source_of_a_connection_is_told_by_the_kinds_of_its_ends(folder, elements, start, end, outcome):
     body = root(elements, connection(start, end), own=OWN)
@@ -109,7 +115,9 @@ def test_the_source_of_a_connection_is_told_by_the_kinds_of_its_ends(folder, ele
     if what == "routes":
         assert routes(flat) == expected and flat.outputs == {}
     elif what == "output":
-        assert routes(flat) == [] and flat.outputs["out"][:2] == expected
+        assert routes(flat) == [] and {k: v[:2] for k, v in flat.outputs.items()} == {end if start == "G.y" else start: expected}
+    elif what == "outputs":
+        assert routes(flat) == [] and flat.outputs == expected
     else:
         assert routes(flat) == [] and flat.start_values({"in": 3.0})["G"] == {"u": expected}
 
@@ -224,3 +232,99 @@ def test_an_enumeration_value_that_is_no_item_is_refused_naming_it(folder, given
     with pytest.raises(OrchestratorError) as refused:
         flat.start_values({"E.mode": given})
     assert str(refused.value) == f"value E.mode = {given}: {message}"
+
+
+@pytest.mark.parametrize("fmu, declared, refused", [
+    ("Gain", ("k", "input", "Real", ""), None),               # a parameter may be declared an input
+    ("Gain", ("u", "parameter", "Real", ""), None),           # and an input a parameter
+    ("Gain", ("y", "calculatedParameter", "Real", ""), None),
+    ("Gain", ("u", "inout", "Real", ""), None),
+    ("Gain", ("y", "inout", "Real", ""), None),
+    ("Tunable", ("w", "parameter", "Real", ""), None),        # a local variable FMI 2.0 lets be set
+    ("Tunable", ("w", "input", "Real", ""), None),
+    ("Gain", ("y", "input", "Real", ""), "connector 'X.y' is declared input, but the FMU (Gain.fmu) has it as output"),
+    ("Gain", ("y", "parameter", "Real", ""), "connector 'X.y' is declared parameter, but the FMU (Gain.fmu) has it as "
+                                             "output"),
+    ("Tunable", ("w", "output", "Real", ""), "connector 'X.w' is declared output, but the FMU (Tunable.fmu) has it as "
+                                             "local"),
+    ("Count", ("i", "input", "Real", ""), "connector 'X.i' is declared Real, but the FMU (Count.fmu) has an Integer"),
+])
+def test_a_connector_of_a_component_is_declared_as_its_fmu_variable_allows(folder, fmu, declared, refused):
+    path = ssd(folder, root(component("X", fmu, connectors=connectors(declared)), ""))
+    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1) if "<ssd:Connector " in text)
+    if refused is None:
+        assert flatten(read_system(path), FmuModel).notes == []
+    else:
+        with pytest.raises(OrchestratorError) as error:
+            flatten(read_system(path), FmuModel)
+        assert str(error.value) == f"{path}, line {line}: {refused}"
+
+
+# -- where a value comes from ---------------------------------------------------------------------------
+
+def test_of_the_bindings_of_one_level_the_last_wins(folder):
+    three = values(("k", "Real", "1", ""), ("k", "Real", "2", ""), ("k", "Real", "3", ""))
+    assert flat_of(folder, root(component("G", "Gain", bindings=three), "")).start_values()["G"] == {"k": 3.0}
+
+
+def test_a_system_parameter_flows_through_the_mapping_of_its_connection(folder):
+    own = connectors(("n", "parameter", "Integer", ""))
+    mapping = ('<ssc:IntegerMappingTransformation><ssc:MapEntry source="1" target="10"/><ssc:MapEntry source="2" '
+               'target="20"/></ssc:IntegerMappingTransformation>')
+    flat = flat_of(folder, root(component("N", "Count"), connection("n", "N.i", mapping), own=own,
+                                bindings=values(("n", "Integer", "2", ""))))
+    assert flat.start_values()["N"] == {"i": 20} and flat.start_values({"n": 1})["N"] == {"i": 10}
+
+
+FROM_C = 'startElement="C"'
+
+
+def line_of(path, text):
+    """The line of the first connection holding ``text``."""
+    return next(i for i, line in enumerate(path.read_text().splitlines(), 1) if text in line)
+
+
+def test_a_route_is_placed_at_the_connection_that_leaves_its_source(folder):
+    # C.y -> S.x at the root, S.x -> S.G.u inside S
+    inner = (f'<ssd:System name="S">{connectors(("x", "input", "Real", ""))}<ssd:Elements>{G}</ssd:Elements>'
+             f'<ssd:Connections>\n{connection("x", "G.u")}\n</ssd:Connections></ssd:System>')
+    path = ssd(folder, root(C + inner, "\n" + connection("C.y", "S.x") + "\n"))
+    flat = flatten(read_system(path), FmuModel)
+    assert routes(flat) == [("C.y", "S.G.u")]
+    assert flat.routes[0].where == f"{path}, line {line_of(path, FROM_C)}"
+
+
+def test_an_fmu_parameter_fed_by_an_output_during_the_run_is_refused_at_its_connection(folder):
+    path = ssd(folder, root(C + G, "\n" + connection("C.y", "G.k") + "\n"))
+    with pytest.raises(OrchestratorError) as refused:
+        flatten(read_system(path), FmuModel)
+    assert str(refused.value) == (f"{path}, line {line_of(path, FROM_C)}: 'G.k' is an FMU parameter; "
+                                  f"only inputs can be fed by 'C.y' during the run")
+
+
+@pytest.mark.parametrize("elements, fed", [
+    ("S", ""),
+    ("G S", connection("S.y", "G.u")),   # G.u, traced first, is fed from the cycle without being part of it
+])
+def test_connections_through_connectors_that_form_a_cycle_are_refused(folder, elements, fed):
+    # inside S its input x feeds its output y; at the root S.y feeds S.x
+    inner = (f'<ssd:System name="S">{connectors(("x", "input", "Real", ""), ("y", "output", "Real", ""))}'
+             f'<ssd:Elements>{component("H", "Gain")}</ssd:Elements><ssd:Connections>{connection("x", "y")}'
+             f'</ssd:Connections></ssd:System>')
+    body = root("".join({"G": G, "S": inner}[e] for e in elements.split()), connection("S.y", "S.x") + fed)
+    with pytest.raises(OrchestratorError, match=r"the connections through 'S\.[xy]' form a cycle$"):
+        flat_of(folder, body)
+
+
+def test_only_the_root_systems_outputs_are_the_systems_outputs(folder):
+    inner = (f'<ssd:System name="S">{connectors(("y", "output", "Real", ""))}<ssd:Elements>{G}</ssd:Elements>'
+             f'<ssd:Connections>{connection("G.y", "y")}</ssd:Connections></ssd:System>')
+    flat = flat_of(folder, root(inner, connection("S.y", "out"), own=OWN))
+    assert {k: v[:2] for k, v in flat.outputs.items()} == {"out": ("S.G", "y")}
+
+
+def test_a_connection_without_an_element_names_a_connector_of_its_own_system_not_an_fmu_variable(folder):
+    # startConnector="C.y" without a startElement is a connector of Root named "C.y", which it has not
+    body = root(C + G, '<ssd:Connection startConnector="C.y" endElement="G" endConnector="u"/>')
+    with pytest.raises(OrchestratorError, match=r"connection C\.y -> G\.u: system 'Root' has no connector 'C\.y'$"):
+        flat_of(folder, body)
