@@ -56,7 +56,9 @@ def test_each_time_comes_from_the_first_that_gives_it(asked, system, fmus, expec
 ], ids=["nothing", "disagreeing FMUs", "stop at start", "stop before start", "zero step", "negative step",
         "infinite step", "nan step", "infinite stop", "infinite start", "all nan"])
 def test_what_cannot_be_had_is_said_in_one_line_each(asked, fmus, step_noun, problems):
-    experiment = resolve_experiment(asked, Times(), fmus, "S", step_noun)
+    # a system's step is its macro step unless the caller names it otherwise
+    experiment = (resolve_experiment(asked, Times(), fmus, "S") if step_noun == "macro step" else
+                  resolve_experiment(asked, Times(), fmus, "S", step_noun))
     assert list(experiment.problems) == problems
     with pytest.raises(OrchestratorError) as first:
         experiment.require()

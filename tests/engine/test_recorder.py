@@ -85,3 +85,16 @@ def test_recording_more_than_memory_allows_is_refused_before_the_run(monkeypatch
         Recorder().prepare(StandIn())
     assert str(refused.value) == ("recording 4 variables over 2 steps would keep 15 values in memory (at most 14); "
                                   "record fewer variables, or run a shorter or coarser experiment")
+
+
+@pytest.mark.parametrize("error", [None, RuntimeError("stopped")])
+def test_rows_written_as_the_run_goes_are_in_the_file_once_each(tmp_path, monkeypatch, error):
+    # every point is due to be written at once: the file is written at every step, and again at the end
+    monkeypatch.setattr(observer.ResultFile, "due", lambda self: True)
+    recorder = run(Recorder(["A.n", "A.s"], tmp_path / "r.csv"), StandIn(), error=error)
+    assert recorder.written.read_text() == '"time","A.n","A.s"\n0.0,3,"first"\n0.5,0,"a ""quoted"", text"\n1.0,7,""\n'
+
+
+def test_a_recorder_without_a_file_writes_none():
+    recorder = run(Recorder(["A.x"]), StandIn())
+    assert recorder.file is None and recorder.written is None and recorder.result["A.x"].tolist() == [2.0, 3.0, -2.0]

@@ -4,7 +4,7 @@ result file that a run writes as it goes, and the ``.opt`` files, each against t
 import numpy as np
 import pytest
 
-from orchestrator import OrchestratorError
+from orchestrator import OrchestratorError, RunFailed, results
 from orchestrator.results import ResultFile, partial_path, read_csv, read_options, write_csv, write_options
 
 
@@ -117,3 +117,91 @@ def test_the_options_of_a_reference_result_are_written_and_read_back(tmp_path):
     with pytest.raises(ValueError) as refused:
         read_options(path)
     assert str(refused.value) == f"{path}, line 3: expected 'Key, number', got 'StopTime: 2'"
+
+
+def test_a_result_is_written_into_folders_made_for_it_and_a_time_given_twice_is_read(tmp_path):
+    # a reference result of another tool may give one time twice (an event: the values before and after it)
+    result = np.array([(0.0, 1.0), (0.5, 1.0), (0.5, 2.0)], dtype=[("time", "f8"), ("y", "f8")])
+    path = write_csv(tmp_path / "a" / "b" / "r.csv", result)
+    assert path.read_bytes() == b'"time","y"\n0.0,1.0\n0.5,1.0\n0.5,2.0\n'
+    assert read_csv(path).tolist() == result.tolist()
+
+
+def test_a_file_that_is_not_text_is_named_with_what_cannot_be_read(tmp_path):
+    path = tmp_path / "binary.csv"
+    path.write_bytes(b"\xff\xfetime,y\n")
+    with pytest.raises(ValueError) as refused:
+        read_csv(path)
+    assert str(refused.value) == f"{path}: 'utf-8' codec can't decode byte 0xff in position 0: invalid start byte"
+
+
+def test_an_option_with_more_than_one_value_is_refused(tmp_path):
+    path = tmp_path / "M_ref.opt"
+    path.write_text("StartTime, 0\nStepSize, 1e-3, 5\n")
+    with pytest.raises(ValueError) as refused:
+        read_options(path)
+    assert str(refused.value) == f"{path}, line 2: expected 'Key, number', got 'StepSize, 1e-3, 5'"
+
+
+class FillingUp:
+    """The raw file of a ResultFile that takes ``room`` more bytes and then raises ``error`` (a full disk, or an
+    interruption), after writing what fitted of the last write."""
+
+    def __init__(self, raw, room, error):
+        self.raw, self.room, self.error = raw, room, error
+
+    def write(self, data):
+        if self.room <= 0:
+            raise self.error
+        written = self.raw.write(data[:self.room])
+        self.room -= written
+        return written
+
+    def __getattr__(self, name):
+        return getattr(self.raw, name)
+
+
+HEADER, ROW_0, ROW_1 = '"time","x"\n', "0.0,1.5\n", "0.5,2.5\n"
+
+
+@pytest.mark.parametrize("rows_before", [0, 1, 2])
+def test_a_full_disk_midway_through_a_row_leaves_the_whole_rows_and_names_how_many(tmp_path, rows_before):
+    file = ResultFile(tmp_path / "r.csv", ["time", "x"], flush_seconds=3600.0)
+    for k in range(rows_before):   # each flushed by itself
+        file.write([0.5 * k, 1.5 + k])
+        file.flush()
+    file._file = FillingUp(file._file, 3, OSError(28, "No space left on device"))   # "1.0" of the next row fits
+    file.write([0.5 * rows_before, 9.0])
+    with pytest.raises(RunFailed) as failed:
+        file.flush()
+    whole = HEADER + (ROW_0 + ROW_1)[:len(ROW_0) * rows_before]
+    assert str(failed.value) == f"{file.partial}: No space left on device after {rows_before} rows; those are kept"
+    assert file.partial.read_text() == whole and file.rows == rows_before
+    assert file.abandon() == file.partial and file.partial.read_text() == whole
+
+
+def test_an_interruption_midway_through_a_row_leaves_the_whole_rows_and_the_rest_is_written_once(tmp_path):
+    file = ResultFile(tmp_path / "r.csv", ["time", "x"], flush_seconds=3600.0)
+    file.write([0.0, 1.5])
+    file.flush()
+    raw = file._file
+    file._file = FillingUp(raw, 3, KeyboardInterrupt())
+    file.write([0.5, 2.5])
+    with pytest.raises(KeyboardInterrupt):
+        file.flush()
+    assert file.partial.read_text() == HEADER + ROW_0 and file.rows == 1 and file.handed == 2
+    file._file = raw
+    assert file.abandon().read_text() == HEADER + ROW_0 + ROW_1
+
+
+def test_rows_kept_are_due_to_be_written_a_second_after_the_last_write(tmp_path, monkeypatch):
+    now = [100.0]
+    monkeypatch.setattr(results.time, "monotonic", lambda: now[0])
+    file = ResultFile(tmp_path / "r.csv", ["time"])
+    now[0] = 100.999
+    assert not file.due()
+    now[0] = 101.0
+    assert file.due()
+    file.flush()
+    now[0] = 101.5
+    assert not file.due()
