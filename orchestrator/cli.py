@@ -60,6 +60,10 @@ class Command:
     run: Callable[[argparse.Namespace], int]
 
 
+STRICT_HELP = ("what SSP lets a run go on with is an error (default: a warning): a name in a parameter binding that "
+               "matches nothing, a unit without a definition, a connector's unit unlike its FMU variable's")
+
+
 # -- the syntax of values on the command line ---------------------------------------------
 
 def parse_assignments(assignments: Sequence[str], option: str = "--set") -> dict[str, str]:
@@ -98,8 +102,7 @@ def add_run_arguments(p: argparse.ArgumentParser, ssp_required: bool = True) -> 
     p.add_argument("--record", action="append", metavar="NAME", help="a variable to record (repeatable; default: "
                                                                      "every output)")
     p.add_argument("--out", default="out", help="output folder (default out)")
-    p.add_argument("--strict", action="store_true",
-                   help="a name in a parameter binding that matches nothing is an error (default: a warning)")
+    p.add_argument("--strict", action="store_true", help=STRICT_HELP)
 
 
 def add_time_arguments(p: argparse.ArgumentParser) -> None:
@@ -323,6 +326,7 @@ def _cmd_simulate(args) -> int:
 def _flatten_arguments(p):
     p.add_argument("ssp", metavar="SSP", help=".ssd or .ssp file")
     p.add_argument("--out", required=True, metavar="FILE.ssd", help="the flat SSD to write")
+    p.add_argument("--strict", action="store_true", help=STRICT_HELP)
 
 
 def _cmd_flatten(args) -> int:
@@ -331,7 +335,9 @@ def _cmd_flatten(args) -> int:
     with read_system(args.ssp) as system:
         if system.archive is not None:
             raise OrchestratorError(f"{args.ssp}: flatten an .ssd (the flat SSD refers to the FMUs where they are)")
-        path = write_flat_ssd(system, args.out)
+        notes = []
+        path = write_flat_ssd(system, args.out, args.strict, notes)
+    print_warnings([("", note) for note in notes])
     print(path)
     return 0
 
@@ -370,8 +376,7 @@ def add_sweep_arguments(p: argparse.ArgumentParser, seed_variable: str | None = 
                         + (f" (default {metrics})" if metrics else ""))
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a value for every run (repeatable)")
     add_time_arguments(p)
-    p.add_argument("--strict", action="store_true",
-                   help="a name in a parameter binding that matches nothing is an error (default: a warning)")
+    p.add_argument("--strict", action="store_true", help=STRICT_HELP)
     add_parallel_arguments(p)
 
 

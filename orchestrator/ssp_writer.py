@@ -253,10 +253,14 @@ def pack_ssp(ssd: str | os.PathLike, target: str | os.PathLike) -> Path:
     return target
 
 
-def write_flat_ssd(structure: SystemStructure, path: str | os.PathLike) -> Path:
+def write_flat_ssd(structure: SystemStructure, path: str | os.PathLike, strict: bool = False,
+                   notes: list[str] | None = None) -> Path:
     """Write ``structure`` flattened: its FMUs (named by their qualified names) in one system, connected
     FMU to FMU with the conversions of the way folded into a LinearTransformation, and every start value
-    (bindings of every level, system parameters) in one inline binding per component, in the FMUs' units."""
+    (bindings of every level, system parameters) in one inline binding per component, in the FMUs' units.
+
+    What the flattening leaves out as SSP lets it (a binding's name that matches nothing, a unit without a
+    definition) is appended to ``notes``; with ``strict`` it is an error instead."""
     from .instance import FmuModel
     from .structure import flatten
 
@@ -269,7 +273,9 @@ def write_flat_ssd(structure: SystemStructure, path: str | os.PathLike) -> Path:
 
     target = Path(path).resolve()
     try:
-        flat = flatten(structure, load)
+        flat = flatten(structure, load, strict)
+        if notes is not None:
+            notes.extend(flat.notes)
         values = flat.start_values()
         used: dict[str, dict[str, tuple[str, str]]] = {c: {} for c in flat.components}
         for r in flat.routes:

@@ -451,8 +451,9 @@ def _assignments(structure: SystemStructure, systems, components, nodes,
     def apply(binding: ParameterBinding, level: int, targets: Callable[[str], list[str]], owner: str, what: str):
         pairs, unmatched = _bound(binding)
         if unmatched:
-            problem = (f"{binding.mapping.source}: {len(unmatched)} mapping entr{'y' if len(unmatched) == 1 else 'ies'} "
-                       f"name no parameter of {binding.parameter_set.source or binding.parameter_set.name} (first: "
+            entries = "1 mapping entry names" if len(unmatched) == 1 else f"{len(unmatched)} mapping entries name"
+            problem = (f"{binding.mapping.source}: {entries} no parameter of "
+                       f"{binding.parameter_set.source or binding.parameter_set.name} (first: "
                        f"'{unmatched[0].source}' -> '{unmatched[0].target}')")
             _loose(notes, problem, "ignored")
         for parameter, name in pairs:

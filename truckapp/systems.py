@@ -226,7 +226,7 @@ def pack_systems(out_dir: Path = SSP_OUT, fmi: int = 2) -> dict[str, Path]:
     build_fmus()
     for name in SCENARIOS:
         archives[name] = pack_ssp(SSP_MODELS / f"{name}.ssd", out / f"{name}.ssp")
-        flat = write_flat_ssd(read_system(SSP_MODELS / f"{name}.ssd"), out / "flat" / f"{name}.ssd")
+        flat = write_flat_ssd(read_system(SSP_MODELS / f"{name}.ssd"), out / "flat" / f"{name}.ssd", strict=True)
         archives[f"{name}.flat"] = pack_ssp(flat, out / f"{name}.flat.ssp")
     return archives
 

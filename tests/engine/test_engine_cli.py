@@ -164,3 +164,20 @@ def test_a_worker_count_below_one_is_a_usage_error(chain, tmp_path, workers, mes
     result = engine("sweep", str(chain), "--workers", workers, "--out", str(tmp_path))
     assert result.returncode == 2 and result.stderr.endswith(f"error: argument --workers: {message}\n")
     assert not list(tmp_path.iterdir())
+
+
+def test_flatten_warns_of_what_it_left_out_and_with_strict_refuses(chain, tmp_path):
+    loose = chain.parent / "loose.ssd"
+    binding = ('<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet '
+               'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="p">'
+               '<ssv:Parameters><ssv:Parameter name="nothing"><ssv:Real value="1"/></ssv:Parameter></ssv:Parameters>'
+               '</ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>')
+    text = chain.read_text()
+    at = text.index("</ssd:Connectors>", text.index('name="gain"')) + len("</ssd:Connectors>")
+    loose.write_text(text[:at] + binding + text[at:])
+    result = engine("flatten", str(loose), "--out", str(tmp_path / "flat.ssd"))
+    assert result.returncode == 0 and result.stdout == f"{tmp_path / 'flat.ssd'}\n"
+    assert result.stderr.startswith("orchestrator: warning: ") and "has no variable 'nothing'; ignored" in result.stderr
+    strict = engine("flatten", str(loose), "--out", str(tmp_path / "strict.ssd"), "--strict")
+    assert strict.returncode == 2 and strict.stderr.count("\n") == 1 and "has no variable 'nothing'" in strict.stderr
+    assert not (tmp_path / "strict.ssd").exists()

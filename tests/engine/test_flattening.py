@@ -13,6 +13,7 @@ from cfmu import CModel, Var, build
 from orchestrator import OrchestratorError
 from orchestrator.instance import FmuModel
 from orchestrator.ssp import read_system
+from orchestrator.ssp_writer import write_flat_ssd
 from orchestrator.structure import flatten
 from ssd_text import EXPERIMENT, component, connection, connectors, ssd, values
 
@@ -328,3 +329,26 @@ def test_a_connection_without_an_element_names_a_connector_of_its_own_system_not
     body = root(C + G, '<ssd:Connection startConnector="C.y" endElement="G" endConnector="u"/>')
     with pytest.raises(OrchestratorError, match=r"connection C\.y -> G\.u: system 'Root' has no connector 'C\.y'$"):
         flat_of(folder, body)
+
+
+# -- what is loose: a warning, or with strict an error ----------------------------------------------------
+
+def test_a_component_binding_naming_no_variable_is_a_warning_or_with_strict_an_error(folder):
+    path = ssd(folder, root(component("G", "Gain", bindings=values(("kk", "Real", "2", ""))), ""))
+    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1) if 'name="kk"' in text)
+    problem = f"{path}, line {line}: parameter 'kk': component 'G' (Gain.fmu) has no variable 'kk'"
+    assert flatten(read_system(path), FmuModel).notes == [f"{problem}; ignored (SSP 5.6.1)"]
+    with pytest.raises(OrchestratorError) as refused:
+        flatten(read_system(path), FmuModel, strict=True)
+    assert str(refused.value) == problem
+
+
+def test_the_flat_ssd_written_says_what_it_left_out_or_with_strict_refuses_it(folder, tmp_path):
+    path = ssd(folder, root(component("G", "Gain", bindings=values(("k", "Real", "2", ""), ("kk", "Real", "3", ""))),
+                            ""))
+    notes = []
+    flat_path = write_flat_ssd(read_system(path), tmp_path / "flat.ssd", notes=notes)
+    assert len(notes) == 1 and "component 'G' (Gain.fmu) has no variable 'kk'; ignored" in notes[0]
+    assert flatten(read_system(flat_path), FmuModel).start_values()["G"] == {"k": 2.0}
+    with pytest.raises(OrchestratorError, match="has no variable 'kk'$"):
+        write_flat_ssd(read_system(path), tmp_path / "strict.ssd", strict=True)

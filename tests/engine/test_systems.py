@@ -847,19 +847,24 @@ def test_a_system_parameter_has_the_value_of_its_binding(folder):
     assert run(path, step=0.5)["G.y"][-1] == pytest.approx(2.5)
 
 
-def test_mapping_entries_that_name_no_parameter_are_said_or_with_strict_refused(folder):
+@pytest.mark.parametrize("entries, said", [
+    ('<ssm:MappingEntry source="gain" target="k"/><ssm:MappingEntry source="bias" target="c"/>',
+     "2 mapping entries name no parameter"),
+    ('<ssm:MappingEntry source="bias" target="c"/>', "1 mapping entry names no parameter"),
+])
+def test_mapping_entries_that_name_no_parameter_are_said_or_with_strict_refused(folder, entries, said):
     (folder / "p.ssv").write_text(
         '<?xml version="1.0"?><ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
         ' version="1.0" name="p"><ssv:Parameters><ssv:Parameter name="k"><ssv:Real value="3"/></ssv:Parameter>'
         '</ssv:Parameters></ssv:ParameterSet>')
     (folder / "m.ssm").write_text(
         '<?xml version="1.0"?><ssm:ParameterMapping xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameter'
-        'Mapping" version="1.0"><ssm:MappingEntry source="k" target="k"/><ssm:MappingEntry source="gain" target="k"/>'
-        '<ssm:MappingEntry source="bias" target="c"/></ssm:ParameterMapping>')
+        f'Mapping" version="1.0"><ssm:MappingEntry source="k" target="k"/>{entries}</ssm:ParameterMapping>')
     bindings = ('<ssd:ParameterBindings><ssd:ParameterBinding source="p.ssv"><ssd:ParameterMapping source="m.ssm"/>'
                 '</ssd:ParameterBinding></ssd:ParameterBindings>')
     path = gain_with(folder, bindings)
-    problem = (f"{folder / 'm.ssm'}: 2 mapping entries name no parameter of {folder / 'p.ssv'} (first: 'gain' -> 'k')")
+    first = re.search(r'source="(\w+)" target="(\w+)"', entries).groups()
+    problem = f"{folder / 'm.ssm'}: {said} of {folder / 'p.ssv'} (first: '{first[0]}' -> '{first[1]}')"
     with read_system(path) as system:
         execution = Execution(system, RunConfig(step=0.5))
         try:
