@@ -102,7 +102,7 @@ class _Node:
     component: str | None = None        # an FMU variable: its component and variable
     variable: object = None
     inbound: list = field(default_factory=list)    # (source node name, connection, system prefix)
-    enumeration: object = None          # the FMU's declared enumeration type, for values by name
+    declared_type: object = None        # the FMU variable's (an enumeration's gives values by name)
 
 
 @dataclass(frozen=True)
@@ -254,12 +254,13 @@ class FlatSystem:
         """An assigned value as the target's type, in the unit of the node it was assigned to."""
         value = assignment.value
         kind = target.type
-        if kind == "Enumeration" and isinstance(value, str) and target.enumeration is not None:
-            items = {item.name: int(item.value) for item in target.enumeration.items}
+        enumeration = target.declared_type
+        if kind == "Enumeration" and isinstance(value, str) and enumeration is not None:
+            items = {item.name: int(item.value) for item in enumeration.items}
             try:
                 return items[value] if value in items else int(value)
             except ValueError:
-                raise OrchestratorError(f"{where}: '{value}' is not an item of {target.enumeration.name} "
+                raise OrchestratorError(f"{where}: '{value}' is not an item of {enumeration.name} "
                                         f"({', '.join(items)})") from None
         value = convert_value(kind, value, where)   # an Enumeration by its number, as an Integer
         if kind == "Real" and assignment.unit:   # into the unit of the node it was given to, else of the target's
@@ -341,8 +342,7 @@ def flatten(structure: SystemStructure, load: Callable[[Path], object], strict: 
         components[qualified] = FlatComponent(qualified, model, element)
         for v in model.description.modelVariables:
             nodes[f"{qualified}.{v.name}"] = _Node(f"{qualified}.{v.name}", fmu_type(v), fmu_variable_unit(v),
-                                                   v.causality, qualified, v, enumeration=v.declaredType
-                                                   if v.type == "Enumeration" else None)
+                                                   v.causality, qualified, v, declared_type=v.declaredType)
         for k in element.connectors:
             node = nodes.get(f"{qualified}.{k.name}")
             if node is None:

@@ -352,3 +352,44 @@ def test_the_flat_ssd_written_says_what_it_left_out_or_with_strict_refuses_it(fo
     assert flatten(read_system(flat_path), FmuModel).start_values()["G"] == {"k": 2.0}
     with pytest.raises(OrchestratorError, match="has no variable 'kk'$"):
         write_flat_ssd(read_system(path), tmp_path / "strict.ssd", strict=True)
+
+
+# -- what the flat system is made of, and what it refuses ---------------------------------------------------
+
+def test_each_component_is_named_by_its_qualified_name_with_its_element(folder):
+    inner = f'<ssd:System name="S"><ssd:Elements>{G}</ssd:Elements></ssd:System>'
+    flat = flat_of(folder, root(C + inner, ""))
+    assert list(flat.components) == ["C", "S.G"]
+    c, g = flat.components["C"], flat.components["S.G"]
+    assert (c.name, c.element.name, c.element.source, c.model.path.name) == ("C", "C", "Clock.fmu", "Clock.fmu")
+    assert (g.name, g.element.name, g.element.source, g.model.path.name) == ("S.G", "G", "Gain.fmu", "Gain.fmu")
+
+
+def test_a_component_whose_fmu_is_missing_is_named_with_its_line(folder):
+    path = ssd(folder, root(component("M", "Missing"), ""))
+    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1) if 'name="M"' in text)
+    with pytest.raises(OrchestratorError) as refused:
+        flatten(read_system(path), FmuModel)
+    assert str(refused.value) == f"{path}, line {line}: component 'M': FMU 'Missing.fmu' not found ({folder / 'Missing.fmu'})"
+
+
+BOOLEAN_MAP = '<ssc:BooleanMappingTransformation><ssc:MapEntry source="true" target="false"/></ssc:BooleanMappingTransformation>'
+INTEGER_MAP = '<ssc:IntegerMappingTransformation><ssc:MapEntry source="1" target="2"/></ssc:IntegerMappingTransformation>'
+
+
+@pytest.mark.parametrize("start, end, inner, message", [
+    ("C.missing", "G.u", "", "component 'C' (Clock.fmu) has no variable 'missing'"),
+    ("C.y", "G.missing", "", "component 'G' (Gain.fmu) has no variable 'missing'"),
+    ("C.y", "Nobody.u", "", "connection to unknown element 'Nobody'"),
+    ("C.y", "G.u", BOOLEAN_MAP, "a BooleanMappingTransformation on a Real connection"),
+    ("C.y", "G.u", INTEGER_MAP, "an IntegerMappingTransformation on a Real connection"),
+    ("C.y", "G.u", '<ssc:LinearTransformation factor="2"/>', None),
+])
+def test_a_connection_is_refused_naming_what_it_cannot_be(folder, start, end, inner, message):
+    body = root(C + G, connection(start, end, inner))
+    if message is None:
+        assert flat_of(folder, body).routes[0].affine.factor == 2.0
+        return
+    with pytest.raises(OrchestratorError) as refused:
+        flat_of(folder, body)
+    assert str(refused.value).endswith(f": connection {start} -> {end}: {message}")

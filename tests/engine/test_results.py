@@ -176,7 +176,7 @@ def test_a_full_disk_midway_through_a_row_leaves_the_whole_rows_and_names_how_ma
         file.flush()
     whole = HEADER + (ROW_0 + ROW_1)[:len(ROW_0) * rows_before]
     assert str(failed.value) == f"{file.partial}: No space left on device after {rows_before} rows; those are kept"
-    assert file.partial.read_text() == whole and file.rows == rows_before
+    assert file.partial.read_text() == whole and file.rows == file.handed == rows_before   # the rest is dropped
     assert file.abandon() == file.partial and file.partial.read_text() == whole
 
 
