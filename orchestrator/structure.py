@@ -25,7 +25,8 @@ the standard says about the way is applied here, once:
 - A connector declared unlike its FMU variable (missing, another type, another kind), a
   variable that cannot be set, or an input connected twice is an error naming the file and
   line. A name in a parameter binding that matches nothing is ignored, as SSP says (5.6.1),
-  with a warning in :attr:`FlatSystem.notes`; with ``strict`` it is an error.
+  with a warning in :attr:`FlatSystem.notes`, as are a unit without a definition and a
+  connector's unit unlike its FMU variable's; with ``strict`` each is an error.
 """
 from __future__ import annotations
 
@@ -319,7 +320,8 @@ def _check_declared(connector: Connector, variable, component: str, path: Path) 
 def flatten(structure: SystemStructure, load: Callable[[Path], object], strict: bool = False) -> FlatSystem:
     """The flat system of ``structure``; ``load(path)`` gives the FmuModel of an FMU file that exists.
 
-    With ``strict``, a binding's name that matches nothing is an error instead of a warning.
+    With ``strict``, what SSP lets a run go on with (a binding's name that matches nothing, a unit without a
+    definition or unlike its FMU variable's) is an error instead of a warning in :attr:`FlatSystem.notes`.
     """
     components: dict[str, FlatComponent] = {}
     nodes: dict[str, _Node] = {}
