@@ -72,6 +72,11 @@ def sub(name, elements, inside):
             f'</ssd:Elements><ssd:Connections>{inside}</ssd:Connections></ssd:System>')
 
 
+def line_of(path, text):
+    """The number of the first line of ``path`` that holds ``text``."""
+    return next(i for i, line in enumerate(path.read_text().splitlines(), 1) if text in line)
+
+
 def routes(flat):
     return [(r.start, r.end) for r in flat.routes]
 
@@ -252,7 +257,7 @@ def test_an_enumeration_value_that_is_no_item_is_refused_naming_it(folder, given
 ])
 def test_a_connector_of_a_component_is_declared_as_its_fmu_variable_allows(folder, fmu, declared, refused):
     path = ssd(folder, root(component("X", fmu, connectors=connectors(declared)), ""))
-    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1) if "<ssd:Connector " in text)
+    line = line_of(path, "<ssd:Connector ")
     if refused is None:
         assert flatten(read_system(path), FmuModel).notes == []
     else:
@@ -278,11 +283,6 @@ def test_a_system_parameter_flows_through_the_mapping_of_its_connection(folder):
 
 
 FROM_C = 'startElement="C"'
-
-
-def line_of(path, text):
-    """The line of the first connection holding ``text``."""
-    return next(i for i, line in enumerate(path.read_text().splitlines(), 1) if text in line)
 
 
 def test_a_route_is_placed_at_the_connection_that_leaves_its_source(folder):
@@ -335,7 +335,7 @@ def test_a_connection_without_an_element_names_a_connector_of_its_own_system_not
 
 def test_a_component_binding_naming_no_variable_is_a_warning_or_with_strict_an_error(folder):
     path = ssd(folder, root(component("G", "Gain", bindings=values(("kk", "Real", "2", ""))), ""))
-    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1) if 'name="kk"' in text)
+    line = line_of(path, 'name="kk"')
     problem = f"{path}, line {line}: parameter 'kk': component 'G' (Gain.fmu) has no variable 'kk'"
     assert flatten(read_system(path), FmuModel).notes == [f"{problem}; ignored (SSP 5.6.1)"]
     with pytest.raises(OrchestratorError) as refused:
@@ -367,7 +367,7 @@ def test_each_component_is_named_by_its_qualified_name_with_its_element(folder):
 
 def test_a_component_whose_fmu_is_missing_is_named_with_its_line(folder):
     path = ssd(folder, root(component("M", "Missing"), ""))
-    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1) if 'name="M"' in text)
+    line = line_of(path, 'name="M"')
     with pytest.raises(OrchestratorError) as refused:
         flatten(read_system(path), FmuModel)
     assert str(refused.value) == f"{path}, line {line}: component 'M': FMU 'Missing.fmu' not found ({folder / 'Missing.fmu'})"
