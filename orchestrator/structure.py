@@ -104,6 +104,7 @@ class _Node:
     variable: object = None
     inbound: list = field(default_factory=list)    # (source node name, connection, system prefix)
     declared_type: object = None        # the FMU variable's (an enumeration's gives values by name)
+    value_type: str | None = None       # the FMI type its values are set as (UInt8, ...; an FMI 3.0 enumeration: Int64)
 
 
 @dataclass(frozen=True)
@@ -258,12 +259,14 @@ class FlatSystem:
         enumeration = target.declared_type
         if kind == "Enumeration" and isinstance(value, str) and enumeration is not None:
             items = {item.name: int(item.value) for item in enumeration.items}
+            if value in items:
+                return items[value]
             try:
-                return items[value] if value in items else int(value)
+                int(value)
             except ValueError:
                 raise OrchestratorError(f"{where}: '{value}' is not an item of {enumeration.name} "
                                         f"({', '.join(items)})") from None
-        value = convert_value(kind, value, where)   # an Enumeration by its number, as an Integer
+        value = convert_value(target.value_type, value, where)   # in the range of the FMU's own type
         if kind == "Real" and assignment.unit:   # into the unit of the node it was given to, else of the target's
             value = UnitTable(assignment.units, self._units).conversion(assignment.unit, origin.unit or target.unit,
                                                                          where)(value)
@@ -342,9 +345,11 @@ def flatten(structure: SystemStructure, load: Callable[[Path], object], strict: 
                                     f"'{element.source}' not found ({structure.display(path)})")
         model = load(path)
         components[qualified] = FlatComponent(qualified, model, element)
+        fmi3 = model.description.fmiVersion.startswith("3")
         for v in model.description.modelVariables:
             nodes[f"{qualified}.{v.name}"] = _Node(f"{qualified}.{v.name}", fmu_type(v), fmu_variable_unit(v),
-                                                   v.causality, qualified, v, declared_type=v.declaredType)
+                                                   v.causality, qualified, v, declared_type=v.declaredType,
+                                                   value_type=_value_type(v, fmi3))
         for k in element.connectors:
             node = nodes.get(f"{qualified}.{k.name}")
             if node is None:
@@ -362,6 +367,12 @@ def flatten(structure: SystemStructure, load: Callable[[Path], object], strict: 
             _connect(system, own, connection, nodes, components)
     assignments = _assignments(structure, systems, components, nodes, loose)
     return FlatSystem(structure, components, nodes, units, assignments, notes)
+
+
+def _value_type(variable, fmi3: bool) -> str:
+    """The FMI type a variable's values are set as: its own (FMI 3.0's Int8 ... UInt64 each with its range), and
+    an FMI 3.0 enumeration as an Int64 (FMI 2.0's are 32-bit)."""
+    return "Int64" if fmi3 and variable.type == "Enumeration" else variable.type
 
 
 def _loose(notes: list[str] | None, problem: str, consequence: str) -> None:

@@ -35,6 +35,13 @@ GEAR = CModel("Gear", [Var("mode", "Enumeration", "parameter", start=1, declared
 TUNABLE = CModel("Tunable", [Var("u", causality="input", start=0.0), Var("w", causality="local", initial="exact",
                                                                          start=2.0), Var("y", causality="output")],
                  outputs="V(y) = V(w) * V(u);", dependencies={"y": ["u"]})
+# FMI 3.0 integers of three widths and an enumeration (64-bit in FMI 3.0)
+WIDE = CModel("Wide", [Var("big", "Int64", "parameter", start=0), Var("small", "Int8", "parameter", start=0),
+                       Var("byte", "UInt8", "parameter", start=0),
+                       Var("mode", "Enumeration", "parameter", start=1, declared_type="Mode"),
+                       Var("y", "Float64", causality="output")],
+              outputs="V(y) = (double)V(big);", dependencies={"y": []}, types={"Mode": {"slow": 1, "fast": 2}},
+              fmi_version=3)
 TICKING = CModel("Ticking", [Var("tick", "Clock", causality="output")], dependencies={"tick": []}, fmi_version=3)
 UNITS = ('<ssd:Units><ssc:Unit name="km/h"><ssc:BaseUnit m="1" s="-1" factor="0.2777777777777778"/></ssc:Unit>'
          '<ssc:Unit name="m/s"><ssc:BaseUnit m="1" s="-1"/></ssc:Unit></ssd:Units>')
@@ -43,7 +50,7 @@ UNITS = ('<ssd:Units><ssc:Unit name="km/h"><ssc:BaseUnit m="1" s="-1" factor="0.
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
     folder = tmp_path_factory.mktemp("fmus")
-    return [build(m, folder) for m in (CLOCK, GAIN, SPEEDO, PLANT, COUNT, GEAR, TUNABLE, TICKING)]
+    return [build(m, folder) for m in (CLOCK, GAIN, SPEEDO, PLANT, COUNT, GEAR, TUNABLE, WIDE, TICKING)]
 
 
 @pytest.fixture
@@ -393,3 +400,25 @@ def test_a_connection_is_refused_naming_what_it_cannot_be(folder, start, end, in
     with pytest.raises(OrchestratorError) as refused:
         flat_of(folder, body)
     assert str(refused.value).endswith(f": connection {start} -> {end}: {message}")
+
+
+@pytest.mark.parametrize("name, given, outcome", [
+    ("big", str(1 << 40), 1 << 40),                     # beyond 32 bits: an FMI 3.0 Int64 takes it
+    ("big", str(1 << 63), "9223372036854775808 is outside the range of an FMI Int64 (-9223372036854775808 to "
+                          "9223372036854775807)"),
+    ("small", "-128", -128),
+    ("small", "128", "128 is outside the range of an FMI Int8 (-128 to 127)"),
+    ("byte", "255", 255),
+    ("byte", "300", "300 is outside the range of an FMI UInt8 (0 to 255)"),   # not wrapped to 44
+    ("byte", "-1", "-1 is outside the range of an FMI UInt8 (0 to 255)"),
+    ("mode", "fast", 2),
+    ("mode", str(1 << 40), 1 << 40),                    # an FMI 3.0 enumeration is 64-bit
+])
+def test_a_value_is_in_the_range_of_the_fmi_type_of_its_variable(folder, name, given, outcome):
+    flat = flat_of(folder, root(component("W", "Wide"), ""))
+    if isinstance(outcome, str):
+        with pytest.raises(OrchestratorError) as refused:
+            flat.start_values({f"W.{name}": given})
+        assert str(refused.value) == f"value W.{name} = {given}: {outcome}"
+    else:
+        assert flat.start_values({f"W.{name}": given})["W"] == {name: outcome}
