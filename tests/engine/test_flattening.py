@@ -32,9 +32,12 @@ GEAR = CModel("Gear", [Var("mode", "Enumeration", "parameter", start=1, declared
                        Var("gear", "Enumeration", "output", declared_type="Mode")],
               outputs="V(gear) = V(mode);", dependencies={"gear": []}, types={"Mode": {"slow": 1, "fast": 2}})
 # a local variable with a start value, which FMI 2.0 lets be set before the run
+# (and a parameter of a declared Real type)
 TUNABLE = CModel("Tunable", [Var("u", causality="input", start=0.0), Var("w", causality="local", initial="exact",
-                                                                         start=2.0), Var("y", causality="output")],
-                 outputs="V(y) = V(w) * V(u);", dependencies={"y": ["u"]})
+                                                                         start=2.0), Var("y", causality="output"),
+                             Var("gap", causality="parameter", start=0.0, declared_type="Length")],
+                 outputs="V(y) = V(w) * V(u) + V(gap);", dependencies={"y": ["u"]}, units={"m": {"m": 1}},
+                 types={"Length": {"unit": "m"}})
 # FMI 3.0 integers of three widths and an enumeration (64-bit in FMI 3.0)
 WIDE = CModel("Wide", [Var("big", "Int64", "parameter", start=0), Var("small", "Int8", "parameter", start=0),
                        Var("byte", "UInt8", "parameter", start=0),
@@ -400,6 +403,11 @@ def test_a_connection_is_refused_naming_what_it_cannot_be(folder, start, end, in
     with pytest.raises(OrchestratorError) as refused:
         flat_of(folder, body)
     assert str(refused.value).endswith(f": connection {start} -> {end}: {message}")
+
+
+def test_a_value_for_a_variable_of_a_declared_real_type_is_a_real(folder):
+    flat = flat_of(folder, root(component("T", "Tunable"), ""))
+    assert flat.start_values({"T.gap": "2.5"})["T"] == {"gap": 2.5}
 
 
 @pytest.mark.parametrize("name, given, outcome", [
