@@ -451,5 +451,6 @@ def test_an_fmu_that_is_not_one_is_named_as_the_archive_member_it_came_from(fold
         z.write(path, "SystemStructure.ssd")
         z.write(folder / "Clock.fmu", "resources/Clock.fmu")
         z.writestr("resources/Broken.fmu", "not a zip archive")
-    with pytest.raises(OrchestratorError, match=rf"^{re.escape(str(archive))}:resources/Broken\.fmu: not a readable FMU"):
+    member = re.escape(f"{archive}:resources/Broken.fmu")
+    with pytest.raises(OrchestratorError, match=rf"^{member}: not a readable FMU"):
         prepared(archive, step=0.5)

@@ -105,18 +105,19 @@ FEEDS_G = sub("S", G, connection("io", "G.u"))       # S.io feeds S.G.u
     (C + G, "G.u", "C.y", ("routes", [("C.y", "G.u")])),                 # written from the input to the output
     (C + G, "in", "G.u", ("value of in", 3.0)),                          # the system's input flows in
     (C + G, "G.u", "in", ("value of in", 3.0)),
-    (C + G, "G.y", "out", ("output", ("G", "y"))),                       # into the system's output
-    (C + G, "out", "G.y", ("output", ("G", "y"))),
+    (C + G, "G.y", "out", ("output", ("out", "G", "y"))),                # into the system's output
+    (C + G, "out", "G.y", ("output", ("out", "G", "y"))),
     (C + G, "in", "par", ("error", "connects two sources of data (input and parameter)")),
     (C + G, "out", "calc", ("error", "connects two destinations of data (output and calculatedParameter)")),
     (C + G, "C.y", "G.y", ("error", "connects two sources of data (output and output)")),
     (C + G, "G.u", "G.k", ("error", "connects two destinations of data (input and parameter)")),
     # an inout connector of a sub-system is whichever end the other is not
-    (FED_BY_C.replace('"S"', '"S1"') + FEEDS_G.replace('"S"', '"S2"'), "S1.io", "S2.io", ("routes", [("S1.C.y", "S2.G.u")])),
+    (FED_BY_C.replace('"S"', '"S1"') + FEEDS_G.replace('"S"', '"S2"'), "S1.io", "S2.io",
+     ("routes", [("S1.C.y", "S2.G.u")])),
     (FED_BY_C + G, "G.u", "S.io", ("routes", [("S.C.y", "G.u")])),
     (FEEDS_G + C, "S.io", "C.y", ("routes", [("C.y", "S.G.u")])),
-    (FED_BY_C, "out", "S.io", ("output", ("S.C", "y"))),
-    (C + G, "G.y", "calc", ("output", ("G", "y"))),                      # a calculated parameter is one too
+    (FED_BY_C, "out", "S.io", ("output", ("out", "S.C", "y"))),
+    (C + G, "G.y", "calc", ("output", ("calc", "G", "y"))),              # a calculated parameter is one too
     (C + G, "in", "out", ("outputs", {})),                               # the system's input to its output: no FMU
 ])
 def test_the_source_of_a_connection_is_told_by_the_kinds_of_its_ends(folder, elements, start, end, outcome):
@@ -131,7 +132,8 @@ def test_the_source_of_a_connection_is_told_by_the_kinds_of_its_ends(folder, ele
     if what == "routes":
         assert routes(flat) == expected and flat.outputs == {}
     elif what == "output":
-        assert routes(flat) == [] and {k: v[:2] for k, v in flat.outputs.items()} == {end if start == "G.y" else start: expected}
+        name, component_name, variable = expected
+        assert routes(flat) == [] and {k: v[:2] for k, v in flat.outputs.items()} == {name: (component_name, variable)}
     elif what == "outputs":
         assert routes(flat) == [] and flat.outputs == expected
     else:
@@ -380,11 +382,14 @@ def test_a_component_whose_fmu_is_missing_is_named_with_its_line(folder):
     line = line_of(path, 'name="M"')
     with pytest.raises(OrchestratorError) as refused:
         flatten(read_system(path), FmuModel)
-    assert str(refused.value) == f"{path}, line {line}: component 'M': FMU 'Missing.fmu' not found ({folder / 'Missing.fmu'})"
+    missing = folder / "Missing.fmu"
+    assert str(refused.value) == f"{path}, line {line}: component 'M': FMU 'Missing.fmu' not found ({missing})"
 
 
-BOOLEAN_MAP = '<ssc:BooleanMappingTransformation><ssc:MapEntry source="true" target="false"/></ssc:BooleanMappingTransformation>'
-INTEGER_MAP = '<ssc:IntegerMappingTransformation><ssc:MapEntry source="1" target="2"/></ssc:IntegerMappingTransformation>'
+BOOLEAN_MAP = ('<ssc:BooleanMappingTransformation><ssc:MapEntry source="true" target="false"/>'
+               '</ssc:BooleanMappingTransformation>')
+INTEGER_MAP = ('<ssc:IntegerMappingTransformation><ssc:MapEntry source="1" target="2"/>'
+               '</ssc:IntegerMappingTransformation>')
 
 
 @pytest.mark.parametrize("start, end, inner, message", [
