@@ -13,8 +13,8 @@ the standard says about the way is applied here, once:
 - Along every connection values are converted from the unit of its start to that of its
   end (unless ``suppressUnitConversion``), then its transformation is applied; a connector
   without a unit takes its FMU variable's, an FMU variable without one its connector's (where
-  both are given and differ, the FMU's is used, with a warning). Incompatible units are an
-  error naming both ends.
+  both are given and are not one unit by their definitions, the FMU's is used, with a
+  warning). Incompatible units are an error naming both ends.
 - Parameter bindings apply at every level, names resolved hierarchically (``Sub.C.p`` in a
   binding of the root system, ``C.p`` in one of ``Sub``, ``p`` in one of ``C``), with
   prefixes and parameter mappings; bindings of a higher level win over lower ones, later
@@ -331,6 +331,7 @@ def flatten(structure: SystemStructure, load: Callable[[Path], object], strict: 
     systems: list[tuple[System, str, int]] = []
     notes: list[str] = []
     loose = None if strict else notes
+    other_units = []   # (connector, component, FMU file, the FMU's unit) where a connector declares another name
     for element, prefix, depth in _walk(structure.system):
         if isinstance(element, System):
             own = prefix + element.name + "." if depth > 0 else ""
@@ -359,9 +360,13 @@ def flatten(structure: SystemStructure, load: Callable[[Path], object], strict: 
             if node.unit is None:
                 node.unit = k.unit
             elif k.unit and k.unit != node.unit:
-                _loose(loose, f"{k.where}: connector '{qualified}.{k.name}' declares unit '{k.unit}', but the FMU "
-                              f"({path.name}) has the variable in '{node.unit}'", "the FMU's unit is used")
+                other_units.append((k, qualified, path, node.unit))
     units = _unit_table(structure, components.values(), loose)
+    for k, qualified, path, fmu_unit in other_units:   # by their definitions: "m/s" and "m.s-1" may be one unit
+        declared, fmus = units.get(k.unit), units.get(fmu_unit)
+        if declared is None or fmus is None or not declared.means_the_same_as(fmus):
+            _loose(loose, f"{k.where}: connector '{qualified}.{k.name}' declares unit '{k.unit}', but the FMU "
+                          f"({path.name}) has the variable in '{fmu_unit}'", "the FMU's unit is used")
     for system, own, _ in systems:
         for connection in system.connections:
             _connect(system, own, connection, nodes, components)

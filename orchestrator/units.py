@@ -34,6 +34,10 @@ class UnitDefinition:
         return cls(name, tuple(int(base.get(b, 0) or 0) for b in BASE_UNITS), float(base.get("factor", 1.0) or 1.0),
                    float(base.get("offset", 0.0) or 0.0))
 
+    def means_the_same_as(self, other: "UnitDefinition") -> bool:
+        """Whether both name one unit (by their exponents, factor and offset, whatever their names)."""
+        return (self.exponents, self.factor, self.offset) == (other.exponents, other.factor, other.offset)
+
     def base_text(self) -> str:
         parts = [f"{b}^{e}" if e != 1 else b for b, e in zip(BASE_UNITS, self.exponents) if e]
         return "*".join(parts) or "1"

@@ -211,6 +211,21 @@ def test_a_connector_unit_unlike_the_fmus_is_a_warning_and_the_fmus_is_used_or_w
     assert str(refused.value).endswith(message)
 
 
+@pytest.mark.parametrize("declared, warned", [
+    ("m.s-1", False),        # another name, defined as the same unit
+    ("km/h", True),
+    ("ft/s", True),          # defined nowhere
+])
+def test_a_connector_unit_of_another_name_is_warned_about_unless_it_is_the_same_unit(folder, declared, warned):
+    plant = component("P", "Plant", connectors=connectors(("vin", "input", "Real", f' unit="{declared}"')))
+    units = UNITS.replace("</ssd:Units>", '<ssc:Unit name="m.s-1"><ssc:BaseUnit m="1" s="-1"/></ssc:Unit></ssd:Units>')
+    flat = flat_of(folder, root(component("V", "Speedo") + plant, connection("V.v", "P.vin"), after=units))
+    assert flat.routes[0].affine.factor == pytest.approx(1 / 3.6, rel=1e-15)   # to the FMU's m/s
+    assert [n for n in flat.notes if "declares unit" in n] == ([
+        f"{flat.structure.path}, line {line_of(flat.structure.path, '<ssd:Connector ')}: connector 'P.vin' declares "
+        f"unit '{declared}', but the FMU (Plant.fmu) has the variable in 'm/s'; the FMU's unit is used"] if warned else [])
+
+
 @pytest.mark.parametrize("strict", [False, True])
 def test_a_conversion_between_units_without_definitions_passes_the_value_or_with_strict_is_an_error(folder, strict):
     # Speedo.v in km/h (defined by the FMU) -> P.vin in "mph", which nothing defines
