@@ -12,9 +12,9 @@ Groups (each module mutated against the tests of its own layer):
   test's own process, since mutmut sees which tests reach a function in that process only);
 - ``ssp``: the SSP reader (``orchestrator/ssp.py``) and the values and units it converts
   (``values.py``, ``units.py``) against the engine's tests that read systems in their own
-  process (the SSP features on small native FMUs, the object model read whole, values and
-  units, the reader's property tests, an execution, FMI 3.0); those through the CLI run
-  children, which mutmut does not see;
+  process (the SSP features on small native FMUs, the flattening's rules, the object model
+  read whole, values and units, the reader's property tests, an execution, FMI 3.0); those
+  through the CLI run children, which mutmut does not see;
 - ``structure``: the flattening of a system (``orchestrator/structure.py``), its experiment
   (``experiment.py``), the recording observers (``observer.py``) and the result files
   (``results.py``) against the same kind of in-process tests, those of each of the last three
@@ -65,14 +65,15 @@ GROUPS = {
     "engine": (["orchestrator/algorithm.py", "orchestrator/execution.py"], ["tests/engine"]),
     "sweep": (["orchestrator/sweep.py"], ["tests/engine/test_sweep_store_and_workers.py"]),
     "ssp": (["orchestrator/ssp.py", "orchestrator/values.py", "orchestrator/units.py"],
-            [f"tests/engine/{name}.py" for name in ("test_systems", "test_reader_object_model", "test_values_and_units",
-                                                     "test_engine_reader_properties", "test_an_execution", "test_fmi3")]),
+            [f"tests/engine/{name}.py" for name in (
+                "test_systems", "test_flattening", "test_reader_object_model", "test_values_and_units",
+                "test_engine_reader_properties", "test_an_execution", "test_fmi3")]),
     "structure": (["orchestrator/structure.py", "orchestrator/experiment.py", "orchestrator/observer.py",
                    "orchestrator/results.py"],
-                  [f"tests/engine/{name}.py" for name in ("test_systems", "test_flattening", "test_reader_object_model", "test_experiment",
-                                                           "test_results", "test_recorder", "test_an_execution",
-                                                           "test_algorithm", "test_values_and_units",
-                                                           "test_engine_reader_properties", "test_fmi3", "test_checks")]),
+                  [f"tests/engine/{name}.py" for name in (
+                      "test_systems", "test_flattening", "test_reader_object_model", "test_experiment", "test_results",
+                      "test_recorder", "test_an_execution", "test_algorithm", "test_values_and_units",
+                      "test_engine_reader_properties", "test_fmi3", "test_checks")]),
 }
 
 

@@ -55,6 +55,16 @@ def test_a_unit_is_read_from_its_base_unit_attributes(base, exponents, factor, o
     assert (unit.exponents, unit.factor, unit.offset) == (exponents, factor, offset)
 
 
+@pytest.mark.parametrize("other, same", [
+    (UnitDefinition("metre", (0, 1, 0, 0, 0, 0, 0, 0)), True),        # another name for the metre
+    (KM, False),                                                      # a factor
+    (UnitDefinition("m+", (0, 1, 0, 0, 0, 0, 0, 0), offset=1.0), False),   # an offset
+    (ACCELERATION, False),                                            # other exponents
+])
+def test_two_units_are_one_by_their_definitions_not_their_names(other, same):
+    assert M.means_the_same_as(other) is same and other.means_the_same_as(M) is same
+
+
 @pytest.mark.parametrize("unit, text", [(M, "m"), (ACCELERATION, "m*s^-2"), (DEG_C, "K"), (RATIO, "1"),
                                         (UnitDefinition("N", (1, 1, -2, 0, 0, 0, 0, 0)), "kg*m*s^-2")])
 def test_a_unit_is_written_by_its_base_units(unit, text):
