@@ -116,6 +116,11 @@ class _Assignment:
     where: str
     units: tuple = ()   # the unit definitions of the parameter set it comes from
 
+    @property
+    def precedence(self) -> tuple[int, int]:
+        """Lower wins: the outer level over the inner, then the later over the earlier."""
+        return self.level, -self.order
+
 
 class FlatSystem:
     """The flattened system; see the module docstring. Built by :func:`flatten`."""
@@ -229,13 +234,13 @@ class FlatSystem:
             assignments.setdefault(node.name, []).append(_Assignment(value, None, -1, order, f"value {name} = {value}"))
         chosen: dict[str, tuple[_Assignment, Affine, MappingTransformation | None, _Node]] = {}
         for name, candidates in assignments.items():
-            best = min(candidates, key=lambda a: (a.level, -a.order))
+            best = min(candidates, key=lambda a: a.precedence)
             node = self._nodes[name]
             targets = [(name, IDENTITY, None, best.where)] if node.component is not None else []
             targets += self._parameter_flows.get(name, [])
             for target, affine, mapping, _ in targets:
                 previous = chosen.get(target)   # given directly, or through a connection: the rule is the same
-                if previous is None or (best.level, -best.order) < (previous[0].level, -previous[0].order):
+                if previous is None or best.precedence < previous[0].precedence:
                     chosen[target] = (best, affine, mapping, node)
         values: dict[str, dict[str, object]] = {c: {} for c in self.components}
         for target, (assignment, affine, mapping, origin) in chosen.items():
@@ -285,7 +290,7 @@ class FlatSystem:
         for name, candidates in self._assignments.items():
             node = self._nodes[name]
             if node.component is None:
-                out[name] = min(candidates, key=lambda a: (a.level, -a.order)).value
+                out[name] = min(candidates, key=lambda a: a.precedence).value
         return out
 
 
