@@ -109,7 +109,8 @@ def change_of(diff: str) -> str:
 
 _PLACE = re.compile(r"\bself\._where\b|\bwhere\b|\bsystem\.where\(\)|(?<=\.variable\(qualified, )\"[^\"]*\"|"
                     r"f\"\{(where|at)\}[^\"]*\"")
-_MESSAGE = re.compile(r"\braise\b|Error\(|\.fail\(|problems\.append\(|notes\.append\(|\bwarn\w*\(|\bprint\(|\"\"\"")
+_MESSAGE = re.compile(r"\braise\b|Error\(|\.fail\(|\b_loose\(|problems\.append\(|notes\.append\(|\bwarn\w*\(|"
+                      r"\bprint\(|\"\"\"")
 
 
 def _in_a_message(diff: str) -> bool:
