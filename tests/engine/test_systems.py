@@ -301,14 +301,18 @@ def test_a_local_with_initial_exact_can_be_set(folder):
 
 # -- what a connection is -----------------------------------------------------------------------------
 
-def test_data_flows_by_the_connectors_kinds_not_by_start_and_end(folder):
-    # written from the input to the output
+@pytest.mark.parametrize("bindings, gained", [
+    ("", [0.0, 0.5, 1.0]),
+    (values(("k", "Real", "2.0", "")), [0.0, 1.0, 2.0]),
+])
+def test_data_flows_by_the_connectors_kinds_not_by_start_and_end(folder, bindings, gained):
+    # written from the input to the output: the input is fed
     path = ssd(folder, f'''
     <ssd:System name="Root">
-      <ssd:Elements>{component("Clock", "Clock")}{component("G", "Gain", bindings=values(("k", "Real", "2.0", "")))}</ssd:Elements>
+      <ssd:Elements>{component("Clock", "Clock")}{component("G", "Gain", bindings=bindings)}</ssd:Elements>
       <ssd:Connections>{connection("G.u", "Clock.y")}</ssd:Connections>
     </ssd:System>{EXPERIMENT}''')
-    assert list(run(path, step=0.5)["G.y"]) == [0.0, 1.0, 2.0]
+    assert list(run(path, step=0.5)["G.y"]) == gained
 
 
 @pytest.mark.parametrize("declared, message", [
@@ -754,16 +758,7 @@ def test_a_linear_transformation_of_a_parameter_that_is_not_real_is_refused_nami
     assert str(refused.value) == "m.ssm: mapping entry 'gear': a LinearTransformation needs a Real parameter"
 
 
-# -- connections either way round, and what they cannot join ------------------------------------------------------
-
-def test_a_connection_written_from_the_input_to_the_output_feeds_the_input(folder):
-    path = ssd(folder, f'''
-    <ssd:System name="Root">
-      <ssd:Elements>{component("C", "Clock")}{component("G", "Gain")}</ssd:Elements>
-      <ssd:Connections>{connection("G.u", "C.y")}</ssd:Connections>
-    </ssd:System>{EXPERIMENT}''')
-    assert list(run(path, step=0.5)["G.y"]) == [0.0, 0.5, 1.0]
-
+# -- what connections cannot join ---------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("start, end, message", [
     ("C.y", "G.y", "connection C.y -> G.y: connects two sources of data (output and output)"),
