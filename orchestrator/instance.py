@@ -71,9 +71,14 @@ class FmuModel:
             self.description = fmpy.read_model_description(str(self.path), validate=False)
         except Exception as e:  # fmpy raises plain exceptions for broken archives
             raise OrchestratorError(f"{self.shown}: not a readable FMU ({e})") from None
-        version = self.description.fmiVersion
-        if not version.startswith(("2.", "3.")) or self.description.coSimulation is None:
-            kind = "a model-exchange" if self.description.coSimulation is None else f"an FMI {version}"
+        md = self.description
+        version = md.fmiVersion
+        if not version.startswith(("2.", "3.")) or md.coSimulation is None:
+            interfaces = [name for name, interface in (("model-exchange", md.modelExchange),
+                                                       ("scheduled-execution", getattr(md, "scheduledExecution", None)))
+                          if interface is not None]
+            kind = (f"an FMI {version}" if md.coSimulation is not None else
+                    f"a {' and '.join(interfaces)}" if interfaces else "an interface-less")
             raise OrchestratorError(f"{self.shown}: {kind} FMU; only FMI 2.0 and 3.0 co-simulation FMUs are supported")
         self.version = version[0]   # "2" or "3"
         self._check_binary()

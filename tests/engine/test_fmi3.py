@@ -1,6 +1,7 @@
 """FMI 3.0 co-simulation FMUs (compiled in the tests, tests/cfmu3.py) in simulate, check and run, alone and beside
 FMI 2.0 ones in one system; every value worked out by hand."""
 import dataclasses
+import zipfile
 
 import numpy as np
 import pytest
@@ -242,3 +243,36 @@ def test_check_passes_an_fmu_with_a_clock_against_its_reference_without_the_cloc
     write_csv(tmp_path / "Ticking_out.csv", reference)
     errors = [f.message for f in check_fmu(ticking, tmp_path) if f.severity == "error"]
     assert len(errors) == 1 and "'n'" in errors[0]
+
+
+# -- FMUs without a co-simulation interface, named for what they have --------------------------------------
+
+def with_interfaces(fmu, interfaces, into):
+    """A copy of ``fmu`` whose model description offers ``interfaces`` (element names) instead of CoSimulation."""
+    copy = into / f"{fmu.stem}_{'_'.join(interfaces) or 'none'}.fmu"
+    with zipfile.ZipFile(fmu) as original, zipfile.ZipFile(copy, "w") as z:
+        for member in original.namelist():
+            data = original.read(member)
+            if member == "modelDescription.xml":
+                text = data.decode()
+                start = text.index("<CoSimulation ")
+                element = text[start:text.index("/>", start) + 2]
+                data = text.replace(element, "".join(element.replace("CoSimulation", i) for i in interfaces)).encode()
+            z.writestr(member, data)
+    return copy
+
+
+@pytest.mark.parametrize("fmi_version, interfaces, kind", [
+    (2, ["ModelExchange"], "a model-exchange"),
+    (3, ["ModelExchange"], "a model-exchange"),
+    (3, ["ScheduledExecution"], "a scheduled-execution"),   # like the Reference FMUs' Clocks
+    (3, ["ModelExchange", "ScheduledExecution"], "a model-exchange and scheduled-execution"),
+    (3, [], "an interface-less"),
+])
+def test_an_fmu_without_a_co_simulation_interface_is_named_for_what_it_has(tmp_path, fmi_version, interfaces, kind):
+    plain = CModel(f"Plain{fmi_version}", [Var("y", "Real" if fmi_version == 2 else "Float64", causality="output")],
+                   outputs="V(y) = 1.0;", dependencies={"y": []}, fmi_version=fmi_version)
+    fmu = with_interfaces(build(plain, tmp_path), interfaces, tmp_path)
+    with pytest.raises(OrchestratorError) as refused:
+        simulate_single(fmu, SingleRun(), tmp_path / "r.csv")
+    assert str(refused.value) == f"{fmu}: {kind} FMU; only FMI 2.0 and 3.0 co-simulation FMUs are supported"
