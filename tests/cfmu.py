@@ -26,10 +26,12 @@ import tempfile
 import uuid
 import zipfile
 from dataclasses import dataclass, field
+from typing import Callable
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, tostring
 
-__all__ = ["Var", "CModel", "build", "DEFECTS", "shared_c", "model_functions", "add_units_and_experiment"]
+__all__ = ["Var", "CModel", "build", "with_description", "DEFECTS", "shared_c", "model_functions",
+           "add_units_and_experiment"]
 
 DEFECTS = {
     "reset-keeps-state": "fmi2Reset does not restore the start values",
@@ -558,3 +560,13 @@ def build(model: CModel, folder: str | os.PathLike, extra_files: dict[str, str] 
         for name, text in (extra_files or {}).items():
             z.writestr(name, text)
     return fmu
+
+
+def with_description(fmu: Path, edit: Callable[[str], str], copy: Path) -> Path:
+    """A copy of ``fmu`` at ``copy`` whose modelDescription.xml is ``edit(text)``: an FMU as a careless exporter
+    might write it, its binary unchanged."""
+    with zipfile.ZipFile(fmu) as original, zipfile.ZipFile(copy, "w") as z:
+        for member in original.namelist():
+            data = original.read(member)
+            z.writestr(member, edit(data.decode()).encode() if member == "modelDescription.xml" else data)
+    return copy

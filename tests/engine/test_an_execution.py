@@ -12,7 +12,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from cfmu import CModel, Var, build
+from cfmu import CModel, Var, build, with_description
 from orchestrator import OrchestratorError
 from orchestrator.execution import Execution, RunConfig
 from orchestrator.observer import Observer, Recorder
@@ -403,17 +403,11 @@ def test_every_fmu_is_given_the_stop_time_of_the_run(folder, prepared):
 
 def without_start(fmu, variable, into):
     """A copy of ``fmu`` whose model description gives ``variable`` no start value (as a careless exporter might)."""
-    copy = into / f"{fmu.stem}NoStart.fmu"
-    with zipfile.ZipFile(fmu) as original, zipfile.ZipFile(copy, "w") as z:
-        for member in original.namelist():
-            data = original.read(member)
-            if member == "modelDescription.xml":
-                text = data.decode()
-                at = text.index(f'name="{variable}"')
-                end = text.index("</ScalarVariable>", at)
-                data = (text[:at] + re.sub(r' start="[^"]*"', "", text[at:end]) + text[end:]).encode()
-            z.writestr(member, data)
-    return copy
+    def edit(text):
+        at = text.index(f'name="{variable}"')
+        end = text.index("</ScalarVariable>", at)
+        return text[:at] + re.sub(r' start="[^"]*"', "", text[at:end]) + text[end:]
+    return with_description(fmu, edit, into / f"{fmu.stem}NoStart.fmu")
 
 
 @pytest.mark.parametrize("bindings, outcome", [

@@ -1,12 +1,11 @@
 """FMI 3.0 co-simulation FMUs (compiled in the tests, tests/cfmu3.py) in simulate, check and run, alone and beside
 FMI 2.0 ones in one system; every value worked out by hand."""
 import dataclasses
-import zipfile
 
 import numpy as np
 import pytest
 
-from cfmu import CModel, Var, build
+from cfmu import CModel, Var, build, with_description
 from orchestrator import OrchestratorError
 from orchestrator.compliance import check_fmu
 from orchestrator.execution import Execution, RunConfig
@@ -249,17 +248,11 @@ def test_check_passes_an_fmu_with_a_clock_against_its_reference_without_the_cloc
 
 def with_interfaces(fmu, interfaces, into):
     """A copy of ``fmu`` whose model description offers ``interfaces`` (element names) instead of CoSimulation."""
-    copy = into / f"{fmu.stem}_{'_'.join(interfaces) or 'none'}.fmu"
-    with zipfile.ZipFile(fmu) as original, zipfile.ZipFile(copy, "w") as z:
-        for member in original.namelist():
-            data = original.read(member)
-            if member == "modelDescription.xml":
-                text = data.decode()
-                start = text.index("<CoSimulation ")
-                element = text[start:text.index("/>", start) + 2]
-                data = text.replace(element, "".join(element.replace("CoSimulation", i) for i in interfaces)).encode()
-            z.writestr(member, data)
-    return copy
+    def edit(text):
+        start = text.index("<CoSimulation ")
+        element = text[start:text.index("/>", start) + 2]
+        return text.replace(element, "".join(element.replace("CoSimulation", i) for i in interfaces))
+    return with_description(fmu, edit, into / f"{fmu.stem}_{'_'.join(interfaces) or 'none'}.fmu")
 
 
 @pytest.mark.parametrize("fmi_version, interfaces, kind", [
