@@ -1,7 +1,7 @@
 """Mutation testing with mutmut: plant one-line bugs in the core and the engine, see which no test catches.
 
     python tools/mutation.py [core|engine|sweep|ssp|structure ...] [--workers N] [--keep DIR] [--report | --again
-        [--changed-only] [--timeouts]] [--markdown FILE]
+        [--changed-only] [--timeouts] [--logic-only]] [--markdown FILE]
 
 Groups (each module mutated against the tests of its own layer):
 
@@ -42,7 +42,8 @@ mutants of functions whose code changed are made and tested anew (mutmut keeps t
 of the others by each function's hash), and the mutants still alive run again against the
 current tests (with ``--timeouts`` also those that ran into mutmut's timeout), in minutes
 instead of the half hour of a whole group; ``--changed-only`` skips that second part (the
-core's 500 import-time and road-data survivors would take most of an hour).
+core's 500 import-time and road-data survivors would take most of an hour), and ``--logic-only``
+runs only the survivors counted as logic in it.
 """
 from __future__ import annotations
 
@@ -189,27 +190,30 @@ def kind(mutant: str, diff: str, explanations: list[dict] = ()) -> tuple[str, st
 
 
 def run_group(name: str, workers: int, keep: Path | None, how: str = "run", timeouts: bool = False,
-              changed_only: bool = False) -> dict:
+              changed_only: bool = False, logic_only: bool = False) -> dict:
     """Mutate and test a group (``how``: "run"), only report a kept run ("report"), or bring a kept run up to
-    date with the code and tests as they are now ("again"; ``timeouts``: its timeouts run again too)."""
+    date with the code and tests as they are now ("again"; ``timeouts``: its timeouts run again too;
+    ``logic_only``: of the survivors, only those counted as logic)."""
     only, tests = GROUPS[name]
     work = Path(keep) / name if keep else Path(tempfile.mkdtemp(prefix=f"mutation_{name}_"))
     mutmut = [sys.executable, "-m", "mutmut"]
     if how == "run":
         _run(work, only, tests, workers, mutmut)
     elif how == "again":
-        _again(work, only, tests, workers, mutmut, timeouts, changed_only)
+        _again(work, only, tests, workers, mutmut, timeouts, changed_only, logic_only)
     return _collect(work, mutmut, keep)
 
 
 def _again(work: Path, only, tests, workers: int, mutmut: list[str], timeouts: bool = False,
-           changed_only: bool = False) -> None:
+           changed_only: bool = False, logic_only: bool = False) -> None:
     """Bring a kept run up to date: the tracked files copied in as they are now; mutmut mutates the
     functions whose code changed again and tests their mutants (the others keep their outcome, mutmut
     compares each function's hash); then the mutants still alive run again against the current tests, and
     with ``timeouts`` those that ran into mutmut's timeout too (perhaps only because the machine was busy;
     a mutant that loops for ever costs the whole timeout again). ``changed_only``: the changed functions'
-    mutants alone (the others' survivors stay as they were, which can only overstate what is alive)."""
+    mutants alone (the others' survivors stay as they were, which can only overstate what is alive).
+    ``logic_only``: of the mutants still alive, those :func:`kind` counts as logic alone (the core's
+    import-time and road-data survivors, which no test can kill, take most of its hour)."""
     if not (work / "mutants").is_dir():
         raise SystemExit(f"{work}: no kept run of this group to bring up to date")
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
@@ -225,6 +229,9 @@ def _again(work: Path, only, tests, workers: int, mutmut: list[str], timeouts: b
             listing = subprocess.run([*mutmut, "results"], cwd=work, capture_output=True, text=True).stdout
             names = [line.strip().split(": ")[0] for line in listing.splitlines()
                      if line.strip().endswith((": survived", ": no tests") + ((": timeout",) if timeouts else ()))]
+            if logic_only:
+                explanations, diffs = load_explanations(), _diffs(work, names)
+                names = [n for n in names if kind(n, diffs[n], explanations)[0] == "logic"]
             if not names:
                 break
         done = subprocess.run([*mutmut, "run", "--max-children", str(workers), *names], cwd=work,
@@ -331,14 +338,16 @@ def main(argv=None) -> int:
                         help="with --again: only the mutants of functions whose code changed")
     parser.add_argument("--timeouts", action="store_true",
                         help="with --again: also the mutants that ran into mutmut's timeout")
+    parser.add_argument("--logic-only", action="store_true",
+                        help="with --again: of the survivors, run again only those counted as logic")
     parser.add_argument("--markdown", type=Path, help="also write the report to this file (docs/mutation.md)")
     args = parser.parse_args(argv)
     if (args.report or args.again) and not args.keep:
         parser.error("--report and --again need --keep DIR")
-    if (args.changed_only or args.timeouts) and not args.again:
-        parser.error("--changed-only and --timeouts go with --again")
+    if (args.changed_only or args.timeouts or args.logic_only) and not args.again:
+        parser.error("--changed-only, --timeouts and --logic-only go with --again")
     how = "report" if args.report else "again" if args.again else "run"
-    results = [run_group(group, args.workers, args.keep, how, args.timeouts, args.changed_only)
+    results = [run_group(group, args.workers, args.keep, how, args.timeouts, args.changed_only, args.logic_only)
                for group in args.groups]
     text = report(results, load_explanations())
     print(text, end="")
@@ -349,7 +358,7 @@ def main(argv=None) -> int:
 
 MARKDOWN_HEAD = """# Mutation testing: the mutants no test kills, and why they stay
 
-Written by `python tools/mutation.py core engine sweep ssp --markdown docs/mutation.md` (mutmut; see the
+Written by `python tools/mutation.py core engine sweep ssp structure --markdown docs/mutation.md` (mutmut; see the
 tool's docstring for the groups and kinds). Kinds: **text** changes only the wording of a message;
 **import time** is code that runs while the modules are imported, which mutmut never switches on;
 **road data** is the shape of a built-in road; **equivalent** is explained by hand in

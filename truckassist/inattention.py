@@ -92,22 +92,24 @@ class AreaProfile:
         z = (ring - eye) * complex(math.cos(reference), -math.sin(reference))   # the reference along +x
         angle = np.arctan2(z.imag, z.real)
         p, q = z[:-1], z[1:]
-        turn = p.conjugate() * q                 # its angle is the edge's sweep, its imaginary part p x q
-        cross = turn.imag
-        sweep = np.arctan2(cross, turn.real)
+        cross = (p.conjugate() * q).imag         # p x q
         edge = q - p
         length = np.maximum(np.abs(edge), 1e-150)   # a zero-length edge (cross = 0) adds nothing; its square stays > 0
         side = np.sign(cross)                    # the eye sees the edge turn left (+1) or right
         beta = np.arctan2(edge.imag, edge.real) - side * (0.5 * math.pi)   # the foot of the line
-        start = np.where(sweep >= 0.0, angle[:-1], angle[1:])
-        end = start + np.abs(sweep)
+        # an edge spans the bearings between its ends', which its neighbours share to the last bit; spans are
+        # half-open, ending one ulp short, so that at a vertex's bearing one edge adds to the density, not two
+        start, end = np.minimum(angle[:-1], angle[1:]), np.maximum(angle[:-1], angle[1:])
         orientation = 1.0 if cross.sum() >= 0.0 else -1.0
         half_d2 = 0.5 * orientation * cross * np.abs(cross) / (length * length)   # d^2 / 2, signed
-        if end.max() > math.pi:                  # split at +pi; the rest restarts at -pi
-            over = end > math.pi
-            start = np.concatenate([start, np.full(np.count_nonzero(over), -math.pi)])
-            end = np.concatenate([np.minimum(end, math.pi), end[over] - 2.0 * math.pi])
+        if np.subtract(end, start).max() > math.pi:   # seen across the bearing pi: from its end to pi, then on
+            over = end - start > math.pi                # from -pi to its start
+            start, end = (np.concatenate([np.where(over, end, start), np.full(np.count_nonzero(over), -math.pi)]),
+                          np.concatenate([np.where(over, math.pi, np.nextafter(end, -math.inf)),
+                                          np.nextafter(start[over], -math.inf)]))   # closed at pi: nothing beyond
             beta, half_d2 = np.concatenate([beta, beta[over] - 2.0 * math.pi]), np.concatenate([half_d2, half_d2[over]])
+        else:
+            end = np.nextafter(end, -math.inf)
         self._start, self._end, self._beta, self._signed_half_d2 = start, end, beta, half_d2
         self._in_range = float(np.abs(z).max()) <= radius
         if not self._in_range:

@@ -144,6 +144,8 @@ BUILTIN_TRACKS = {
 def load_track_csv(filename: str) -> Path:
     """A track from a CSV file of x,y points in metres, one point per line.
 
+    The two numbers are separated by a comma, or by a semicolon, as spreadsheets with a
+    decimal comma write them (``1,5;2,25``: their commas are then read as decimal points).
     A header line is allowed. The track is closed when its last point repeats the
     first (within 1 mm). Points are resampled at even spacing (their median spacing)
     because eq. 4 assumes evenly spaced points.
@@ -157,7 +159,7 @@ def load_track_csv(filename: str) -> Path:
         raise InputError(f"track file '{filename}': not a text file of x,y points") from None
     rows, numbers = [], []     # the points, and the lines of the file they are on
     for k, (number, line) in enumerate(lines):
-        fields = line.replace(";", ",").split(",")
+        fields = line.replace(",", ".").split(";") if ";" in line else line.split(",")
         try:
             x, y = float(fields[0]), float(fields[1])
         except (ValueError, IndexError):

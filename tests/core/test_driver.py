@@ -7,6 +7,8 @@ import pytest
 
 from truckassist.driver import GLANCE_TARGETS, Driver, DriverInputs, DriverParameters, glance
 
+from roads import hairpin_csv
+
 
 def test_schedule_is_reproducible_from_the_seed():
     p = DriverParameters(seed=7)
@@ -98,10 +100,10 @@ def test_replay_file_without_the_columns(tmp_path):
         Driver(DriverParameters(replay_file=str(trace)))
 
 
-@pytest.mark.parametrize("speed", [10.0, 25.0])
-def test_corrections_stay_within_the_lateral_acceleration_the_truck_holds(speed):
+@pytest.mark.parametrize("speed, cap", [(10.0, 3.5), (25.0, 3.5), (0.8, 0.05)])   # the last below 1 m/s
+def test_corrections_stay_within_the_lateral_acceleration_the_truck_holds(speed, cap):
     # eyes always on the road, truck held 3 m right of a straight road: the model keeps steering left
-    p = DriverParameters(track="straight", gap_min=1e4, gap_mean=1e4)
+    p = DriverParameters(track="straight", gap_min=1e4, gap_mean=1e4, max_lateral_acceleration=cap)
     inputs = DriverInputs(x_rear=0.0, y_rear=-3.0, theta=0.0, u=speed)
 
     def lateral_accelerations(params):
@@ -114,8 +116,8 @@ def test_corrections_stay_within_the_lateral_acceleration_the_truck_holds(speed)
         return np.array(out)
 
     capped = lateral_accelerations(p)
-    assert capped.max() == pytest.approx(3.5, rel=1e-12) and capped.min() >= 0.0
-    assert lateral_accelerations(dataclasses.replace(p, max_lateral_acceleration=100.0)).max() > 4.0
+    assert capped.max() == pytest.approx(cap, rel=1e-12) and capped.min() >= 0.0
+    assert lateral_accelerations(dataclasses.replace(p, max_lateral_acceleration=100.0)).max() > 1.1 * cap
 
 
 @pytest.mark.parametrize("reaction_time", [0.0, 0.3, 0.76])
@@ -263,6 +265,37 @@ def test_the_eyes_leave_and_return_on_the_glance_schedule():
     for start, end, _ in schedule:
         expected |= (times >= start - 1e-9) & (times < end - 1e-9)
     np.testing.assert_array_equal(off, expected)
+
+
+@pytest.mark.parametrize("eyes_on_road", [True, False])
+def test_a_glance_that_begins_or_ends_exactly_at_the_end_of_a_step_has_done_so_by_then(eyes_on_road):
+    driver = straight_driver()
+    state = dataclasses.replace(driver.initial_state(), eyes_on_road=eyes_on_road, phase_end=1.0)
+    inputs = DriverInputs(50.0, 0.0, 0.0, 20.0)
+    before = driver.step(state, inputs, 0.5, 0.25)   # ends at 0.75: the phase goes on
+    assert (before.eyes_on_road, before.glance_index, before.phase_end) == (eyes_on_road, 0, 1.0)
+    after = driver.step(before, inputs, 0.75, 0.25)   # ends at 1.0 exactly (0.75 + 0.25 in doubles too)
+    assert after.eyes_on_road is not eyes_on_road
+    assert after.glance_index == (1 if not eyes_on_road else 0)
+    g = driver.glance(after.glance_index)
+    assert after.phase_end == 1.0 + (g.gap if not eyes_on_road else g.duration)
+
+
+def test_the_driver_keeps_to_its_branch_of_a_road_that_passes_close_to_itself(tmp_path):
+    # a hairpin: out along y = 0, a half circle of 2 m radius, back along y = 4; the eye 2.5 m left of the
+    # way out is nearer the way back, where a search of the whole road would put it
+    track = hairpin_csv(tmp_path, radius=2.0, leg=100.0)
+    driver = Driver(DriverParameters(track=str(track), gap_min=1e4, gap_mean=1e4))
+    inputs = DriverInputs(50.0 - driver.params.eye_offset, 2.5, 0.0, 10.0)   # the eye at (50, 2.5)
+    assert driver.percept(inputs, None)[3] > 150.0   # on the way back
+    state = dataclasses.replace(driver.initial_state(), s=49.0)   # the last step's, on the way out
+    near, far, _, s_eye = driver.percept(inputs, state.s)
+    assert s_eye == pytest.approx(50.0, abs=0.1)
+    assert -0.5 * math.pi < near < far < 0.0   # ahead on the right, on the way out
+    for k in range(3):
+        state = driver.step(state, inputs, k * 0.02, 0.02)
+        assert state.s == pytest.approx(50.0, abs=0.1)
+        assert state.percepts[-1][1:] == pytest.approx((near, far))
 
 
 def test_more_than_one_percept_comes_due_in_a_long_step():

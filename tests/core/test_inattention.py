@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from truckassist.inattention import (AreaProfile, InattentionInputs, InattentionMonitor,
+from truckassist.inattention import (AreaProfile, GazeSearch, InattentionInputs, InattentionMonitor,
                                      InattentionParameters, polygon_ring, sector_area)
 from truckassist.tracks import BUILTIN_TRACKS
 from truckassist.vehicle import point_ahead
@@ -67,6 +67,23 @@ def test_area_slopes_are_the_derivative_of_the_areas(direction):
     h = 1e-6
     ahead, behind = (profile.sectors([direction + d], 0.6, slopes=False)[0] for d in (h, -h))
     assert slope[0] == pytest.approx((ahead - behind) / (2 * h), rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.parametrize("turn_deg", [0.0, 30.0, 7.0])   # a vertex right behind the eye; an edge across it
+def test_the_density_is_half_the_square_of_the_distance_to_the_edge_at_every_bearing_at_vertices_too(turn_deg):
+    # a hexagon around the eye, off its centre: r(phi) by intersecting each ray with the edges' lines
+    corners = np.radians(turn_deg + 60.0 * np.arange(6))
+    hexagon = np.column_stack([5.0 * np.cos(corners), 5.0 * np.sin(corners)]) + (0.7, -0.4)
+    normals = np.roll(hexagon, -1, axis=0) - hexagon
+    normals = np.column_stack([normals[:, 1], -normals[:, 0]])   # outward, for vertices turning left
+    offsets = np.einsum("ij,ij->i", normals, hexagon)
+    vertex_bearings = np.arctan2(hexagon[:, 1], hexagon[:, 0])
+    bearings = np.concatenate([np.linspace(-math.pi, math.pi, 181), vertex_bearings])
+    rays = np.column_stack([np.cos(bearings), np.sin(bearings)])
+    along = rays @ normals.T
+    r = np.where(along > 0.0, offsets / np.where(along > 0.0, along, 1.0), np.inf).min(axis=1)
+    density = AreaProfile(polygon_ring(hexagon), 0j, 100.0).density(bearings)
+    np.testing.assert_allclose(density, 0.5 * r * r, rtol=1e-9)
 
 
 def pose_on(monitor, s):
@@ -175,6 +192,8 @@ def gaze_search_shortfall(track, where, heading_off, visibility, half_angle=math
     fine = profile.sectors(np.radians(np.arange(-90.0, 90.0 + 1e-9, 0.01)), monitor.params.sector_half_angle,
                            slopes=False)
     assert profile.sectors([direction], monitor.params.sector_half_angle, slopes=False)[0] == pytest.approx(peak)
+    grid = profile.sectors(monitor.gaze_search.grid, monitor.params.sector_half_angle, slopes=False)
+    assert peak >= grid.max()   # a refinement that comes out lower is not taken
     return 1.0 - peak / fine.max(), direction
 
 
@@ -247,6 +266,21 @@ def test_the_density_of_one_evaluation_can_be_asked_for_again():
     step = 1e-6
     slope = (profile.cumulative(bearings + step) - profile.cumulative(bearings - step)) / (2.0 * step)
     np.testing.assert_allclose(first, slope, rtol=1e-5, atol=1e-6 * np.abs(slope).max())
+
+
+@pytest.mark.parametrize("peak_deg", [87.5, -87.5, 2.5, -42.5])
+def test_the_gaze_search_refines_between_any_two_grid_points_the_last_ones_too(peak_deg):
+    # a lobe of road about one bearing, symmetric about it: the sectors see most about that bearing, between
+    # two grid points (the last two, or the first two, at +-87.5 deg)
+    phi0 = math.radians(peak_deg)
+    phi = phi0 + np.radians(np.linspace(-40.0, 40.0, 161))
+    r = 20.0 + 60.0 * np.exp(-((phi - phi0) / math.radians(15.0)) ** 2)
+    ring = polygon_ring(np.vstack([[0.0, 0.0], np.column_stack([r * np.cos(phi), r * np.sin(phi)])]))
+    profile = AreaProfile(ring, 0j, 200.0)
+    search = GazeSearch(math.radians(30.0))
+    direction, a_max, _ = search(profile, 0.0)
+    assert math.degrees(direction) == pytest.approx(peak_deg, abs=0.02)
+    assert a_max == pytest.approx(profile.sectors([phi0], math.radians(30.0), slopes=False)[0], rel=1e-9)
 
 
 def test_the_gaze_search_grid_is_5_degrees_from_minus_to_plus_90():

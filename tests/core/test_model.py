@@ -25,6 +25,21 @@ def test_out_of_range_parameter_is_named(params, expected):
     assert validate_parameters(params) == [expected]
 
 
+def test_a_parameter_bounded_only_above_is_checked_against_that_bound():
+    from truckassist.model import quantity, record
+
+    @record
+    class Limits:
+        ceiling: float = quantity(1.0, "m", "bounded above only", high=10.0)
+        floor: float = quantity(1.0, "m", "bounded below only", low=0.0, low_open=True)
+
+    assert validate_parameters(Limits()) == []
+    assert validate_parameters(Limits(ceiling=-1e9)) == []
+    assert validate_parameters(Limits(ceiling=12.0, floor=0.0)) == [
+        "parameter 'ceiling' = 12 m is outside its valid range (-inf, 10]",
+        "parameter 'floor' = 0 m is outside its valid range (0, inf)"]
+
+
 def test_model_refuses_invalid_parameters():
     with pytest.raises(ValueError, match="'max_wheel_angle'"):
         Truck(TruckParameters(max_wheel_angle=2.0))

@@ -224,6 +224,15 @@ BAD = [
           '<geometry s="50" x="80" y="0" hdg="0" length="50"><line/></geometry>'), None,
      r"road '1', <geometry s='50'>: starts 30 m away"),
     (road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>'), "#speed=3", r"unknown option 'speed=3'"),
+    (road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>'), "#road=1&roads=1",
+     r"give road= or roads=, not both$"),
+    (road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>'), "#lane=left",
+     r"lane='left' is not a lane id$"),
+    # a lane missing from the first of two sections is named there, not followed into the second
+    (road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>',
+          lanes='<right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane></right></laneSection>'
+                '<laneSection s="50"><right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane></right>'),
+     "#lane=-3", r"road '1', laneSection s='0': no lane -3 \(lanes: -1; name another with &lane=N\)"),
     (road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>',
           lanes='<right><lane id="-1" type="driving"><border sOffset="0" a="3" b="0" c="0" d="0"/></lane></right>'),
      None, r"lane -1: lanes given by <border> are not supported"),
@@ -381,6 +390,62 @@ def test_a_road_linked_by_the_wrong_end_is_named_with_the_lane_and_the_gap(tmp_p
         load_track_xodr(xodr(tmp_path, wrong[wrong.index("<road "):wrong.rindex("</OpenDRIVE>")], "wrong.xodr"))
 
 
+@pytest.mark.parametrize("dx, dy", [(0.5, 0.0), (0.0, 0.5), (0.3, 0.4)])
+def test_a_lane_that_starts_away_from_the_end_of_the_one_before_is_named_with_the_distance(tmp_path, dx, dy):
+    # road 2's lane -1 starts (dx, dy) from where road 1's ends, 0.5 m away in all three cases; road 1 heads
+    # 0.1 rad to the right, road 2 0.2 rad to the left
+    h1, h2 = -0.1, 0.2
+    end = (100.0 * math.cos(h1) + 1.75 * math.sin(h1), 100.0 * math.sin(h1) - 1.75 * math.cos(h1))
+    x0, y0 = end[0] + dx - 1.75 * math.sin(h2), end[1] + dy + 1.75 * math.cos(h2)
+    first = road(f'<geometry s="0" x="0" y="0" hdg="{h1}" length="100"><line/></geometry>',
+                 link='<link><successor elementType="road" elementId="2" contactPoint="start"/></link>')
+    second = road(f'<geometry s="0" x="{x0!r}" y="{y0!r}" hdg="{h2}" length="100"><line/></geometry>',
+                  road_id="2")
+    with pytest.raises(InputError, match=r"road '2': its lane -1 starts 0.5 m away from where the road before it ends"):
+        load_track_xodr(xodr(tmp_path, first + second))
+
+
+def test_the_lane_named_at_a_gap_on_a_road_driven_backwards_is_the_one_at_its_end(tmp_path):
+    # road 2 drawn from (200.5, 0): driven backwards it starts 0.5 m beyond road 1's end, in its lane 1 there
+    # (lane 2 at its own start)
+    moved = Path(three_roads(tmp_path)).read_text().replace(f'x="200" y="0" hdg="{math.pi}"',
+                                                            f'x="200.5" y="0" hdg="{math.pi}"')
+    with pytest.raises(InputError, match=r"road '2': its lane 1 starts 0.5 m away"):
+        load_track_xodr(xodr(tmp_path, moved[moved.index("<road "):moved.rindex("</OpenDRIVE>")], "moved.xodr"))
+
+
+def test_without_lane_links_each_road_of_a_chain_keeps_the_lane_on_the_truck_s_side_by_its_own_direction(tmp_path):
+    # road 1 forwards, road 2 (drawn from (200, 0) to (100, 0)) backwards, road 3 forwards: lane -1, 1, -1
+    both = f'<left>{lane(1)}</left><right>{lane(-1)}</right>'
+    first = road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>', lanes=both,
+                 link='<link><successor elementType="road" elementId="2" contactPoint="end"/></link>')
+    second = road(f'<geometry s="0" x="200" y="0" hdg="{math.pi}" length="100"><line/></geometry>', road_id="2",
+                  lanes=both, link='<link><predecessor elementType="road" elementId="3" contactPoint="start"/></link>')
+    third = road('<geometry s="0" x="200" y="0" hdg="0" length="100"><line/></geometry>', road_id="3", lanes=both)
+    track = load_track_xodr(xodr(tmp_path, first + second + third))
+    assert track.roads == ("1", "2", "3")
+    np.testing.assert_allclose(track.path.points[:, 1], -1.75, atol=1e-9)
+    assert track.path.points[-1, 0] == pytest.approx(300.0)
+
+
+def test_the_lane_link_that_leads_on_is_the_one_of_the_last_section_of_a_road_driven_forwards(tmp_path):
+    # road 1's lane -1 has no link in its first section and leads to road 2's lane -2 in its second
+    lanes = (f'<right>{lane(-1)}{lane(-2)}</right></laneSection><laneSection s="50">'
+             f'<right>{lane(-1, successor=-2)}{lane(-2)}</right>')
+    first = road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>', lanes=lanes,
+                 link='<link><successor elementType="road" elementId="2" contactPoint="start"/></link>')
+    second = road('<geometry s="0" x="100" y="3.5" hdg="0" length="100"><line/></geometry>', road_id="2",
+                  lanes=f'<right>{lane(-1)}{lane(-2)}</right>')
+    x, y = load_track_xodr(xodr(tmp_path, first + second)).path.points.T
+    np.testing.assert_allclose(y, -1.75, atol=1e-9)   # road 2's lane -2 is where road 1's lane -1 is
+    assert x[-1] == pytest.approx(200.0)
+
+
+def test_a_road_id_with_a_hash_sign_names_the_track_after_the_whole_spec(tmp_path):
+    path = xodr(tmp_path, road('<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry>', road_id="a#b"))
+    assert load_track_xodr(path + "#road=a#b").path.name == "road.xodr#road=a#b"
+
+
 def test_without_lane_links_two_roads_driven_forwards_keep_the_lane_of_the_same_number(tmp_path):
     both = f'<left>{lane(1)}</left><right>{lane(-1)}</right>'
     first = road('<geometry s="0" x="0" y="0" hdg="0" length="50"><line/></geometry>', lanes=both, length=50,
@@ -493,6 +558,15 @@ def test_two_roads_linked_in_a_loop_are_one_closed_track_followed_once(tmp_path)
     assert track.path.length == pytest.approx(2 * math.pi * 101.75, rel=1e-4)
     steps = np.hypot(*np.diff(np.vstack([track.path.points, track.path.points[:1]]), axis=0).T)
     assert np.ptp(steps) < 1e-3 * steps.mean()   # evenly spaced, the closing segment too
+
+
+def test_a_normalized_paramPoly3_read_from_a_file_ends_at_p_1_whatever_length_the_file_gives(tmp_path):
+    # a straight 100 m long, given as 60 m: normalized, it still ends at u(1) = 100
+    curve = ('<geometry s="0" x="0" y="0" hdg="0" length="60"><paramPoly3 aU="0" bU="100" cU="0" dU="0" '
+             'aV="0" bV="0" cV="0" dV="0"{p_range}/></geometry>')
+    for p_range, end in (("", 100.0), (' pRange="normalized"', 100.0), (' pRange="arcLength"', 60.0)):
+        path = xodr(tmp_path, road(curve.format(p_range=p_range), length=60.0))
+        assert load_track_xodr(path).path.points[-1] == pytest.approx((end, -1.75)), p_range
 
 
 def test_a_paramPoly3_without_pRange_is_normalized_and_options_are_split_at_their_first_equals_sign(tmp_path):

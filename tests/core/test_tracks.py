@@ -146,3 +146,33 @@ def test_a_csv_track_is_read_again_when_the_file_changes(tmp_path):
     np.savetxt(track, [[0, 0], [1, 0], [2, 0], [3, 0], [4, 0], [5, 0]], delimiter=",")
     os.utime(track, ns=(os.stat(track).st_atime_ns, os.stat(track).st_mtime_ns + 10**9))   # a later time for sure
     assert resolve_track(str(track)).length == pytest.approx(5.0)
+
+
+@pytest.mark.parametrize("text", [
+    "x,y\n0,0\n1.5,0.25\n3,0.5\n4.5,0.75\n",
+    "x;y\n0;0\n1,5;0,25\n3;0,5\n4,5;0,75\n",       # a spreadsheet's decimal comma
+    "x;y\n0;0\n1.5;0.25\n3;0.5\n4.5;0.75\n",
+])
+def test_a_csv_track_separated_by_commas_or_by_semicolons_with_decimal_commas_is_the_same(tmp_path, text):
+    track = tmp_path / "t.csv"
+    track.write_text(text)
+    path = resolve_track(str(track))
+    assert path.points[[0, -1]] == pytest.approx(np.array([[0.0, 0.0], [4.5, 0.75]]))
+    assert path.length == pytest.approx(math.hypot(4.5, 0.75))
+
+
+def test_a_csv_track_in_utf_8_is_read_the_same_where_the_locale_is_not_utf_8(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    track = tmp_path / "t.csv"
+    track.write_text("x (m),y (m) \u2013 Stra\u00dfe\n0,0\n1,0\n2,0\n", encoding="utf-8")
+    # the C locale without Python's UTF-8 mode: ASCII, as Windows' cp1252 would not read the header either
+    env = {**os.environ, "LC_ALL": "C", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0"}
+    done = subprocess.run([sys.executable, "-c", "import locale, sys; from truckassist.tracks import load_track_csv; "
+                           "print(locale.getpreferredencoding(False), load_track_csv(sys.argv[1]).length)", str(track)],
+                          env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    encoding, length = done.stdout.split()
+    assert "utf" not in encoding.lower() and length == "2.0"
