@@ -400,7 +400,8 @@ def test_a_lane_that_starts_away_from_the_end_of_the_one_before_is_named_with_th
     first = road(f'<geometry s="0" x="0" y="0" hdg="{h1}" length="100"><line/></geometry>',
                  link='<link><successor elementType="road" elementId="2" contactPoint="start"/></link>')
     second = road(f'<geometry s="0" x="{x0!r}" y="{y0!r}" hdg="{h2}" length="100"><line/></geometry>',
-                  road_id="2")
+                  road_id="2", lanes=f'<right>{lane(-1, successor=-2)}</right></laneSection><laneSection s="50">'
+                                     f'<right>{lane(-1, width=0.0)}{lane(-2)}</right>')   # lane -2 from s = 50
     with pytest.raises(InputError, match=r"road '2': its lane -1 starts 0.5 m away from where the road before it ends"):
         load_track_xodr(xodr(tmp_path, first + second))
 
@@ -567,6 +568,15 @@ def test_a_normalized_paramPoly3_read_from_a_file_ends_at_p_1_whatever_length_th
     for p_range, end in (("", 100.0), (' pRange="normalized"', 100.0), (' pRange="arcLength"', 60.0)):
         path = xodr(tmp_path, road(curve.format(p_range=p_range), length=60.0))
         assert load_track_xodr(path).path.points[-1] == pytest.approx((end, -1.75)), p_range
+
+
+def test_an_arc_of_no_curvature_is_a_line(tmp_path):
+    straight = load_track_xodr(xodr(tmp_path, road('<geometry s="0" x="3" y="4" hdg="0.5" length="100"><line/>'
+                                                   '</geometry>'), "line.xodr"))
+    arc = load_track_xodr(xodr(tmp_path, road('<geometry s="0" x="3" y="4" hdg="0.5" length="100">'
+                                              '<arc curvature="0"/></geometry>'), "arc.xodr"))
+    np.testing.assert_allclose(arc.path.points, straight.path.points, atol=1e-12)
+    assert np.isfinite(arc.path.curvature).all() and np.abs(arc.path.curvature).max() < 1e-9
 
 
 def test_a_paramPoly3_without_pRange_is_normalized_and_options_are_split_at_their_first_equals_sign(tmp_path):

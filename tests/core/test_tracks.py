@@ -169,6 +169,7 @@ def test_a_csv_track_in_utf_8_is_read_the_same_where_the_locale_is_not_utf_8(tmp
     track = tmp_path / "t.csv"
     track.write_text("x (m),y (m) \u2013 Stra\u00dfe\n0,0\n1,0\n2,0\n", encoding="utf-8")
     # the C locale without Python's UTF-8 mode: ASCII, as Windows' cp1252 would not read the header either
+    assert resolve_track(str(track)).length == 2.0   # here (and so mutmut sees this test reach the reader)
     env = {**os.environ, "LC_ALL": "C", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0"}
     done = subprocess.run([sys.executable, "-c", "import locale, sys; from truckassist.tracks import load_track_csv; "
                            "print(locale.getpreferredencoding(False), load_track_csv(sys.argv[1]).length)", str(track)],

@@ -293,6 +293,14 @@ def test_a_connector_of_a_component_is_declared_as_its_fmu_variable_allows(folde
         assert str(error.value) == f"{path}, line {line}: {refused}"
 
 
+def test_a_connector_kind_that_ssp_does_not_have_is_named_in_an_ssp_2_file_which_has_no_schema(folder):
+    path = ssd(folder, root(component("X", "Gain", connectors=connectors(("u", "sideways", "Real", ""))), ""),
+               version="2.0")
+    with pytest.raises(OrchestratorError) as error:
+        flatten(read_system(path), FmuModel)
+    assert str(error.value) == f"{path}, line {line_of(path, '<ssd:Connector ')}: connector 'X.u': unknown kind 'sideways'"
+
+
 # -- where a value comes from ---------------------------------------------------------------------------
 
 def test_of_the_bindings_of_one_level_the_last_wins(folder):
