@@ -407,6 +407,50 @@ def test_the_corridor_keeps_within_a_centimetre_of_the_lane_edges_with_no_more_c
     assert 0.0 < 2.0 * half_width * length - ring_area(ring) < 2.0 * deviation * length
 
 
+def spiral_edges(straight_from=None, bump=0.0, length=400.0):
+    """The two edges of a road whose curvature grows from 0 to 1/50 m over 400 m (straight on from
+    ``straight_from`` metres), ``length`` long, points every 0.5 m (the even ones; the odd ones half way
+    between); the left edge's first point half way moved ``bump`` metres to the left."""
+    s = np.arange(0.0, length + 0.125, 0.25)
+    turning = np.minimum(s, straight_from or s[-1])
+    heading = 0.5 * (turning / 400.0) * turning / 50.0
+    centre = np.concatenate([[0.0], np.cumsum(0.25 * np.exp(0.5j * (heading[1:] + heading[:-1])))])
+    left, right = (centre + side * 1.75j * np.exp(1j * heading) for side in (1.0, -1.0))
+    left[1] += bump * 1j * np.exp(1j * heading[1])
+    return [left, right]
+
+
+@pytest.mark.parametrize("edges", [spiral_edges(), spiral_edges(straight_from=250.0), spiral_edges(bump=0.05),
+                                   spiral_edges(straight_from=0.0, length=128.0)],
+                         ids=["spiral", "spiral then straight", "a bump at the first point half way",
+                              "a straight of 2^8 chords"])
+@pytest.mark.parametrize("deviation", [0.01, 0.002])
+def test_the_knots_make_each_chord_as_long_as_the_deviation_allows(edges, deviation):
+    from truckassist.path import _knots
+
+    def gap(edge, a, b):   # the farthest point between from the segment of the chord
+        p, q, between = edge[2 * a], edge[2 * b], edge[2 * a + 1:2 * b]
+        t = np.clip(((between - p) * (q - p).conjugate()).real / abs(q - p) ** 2, 0.0, 1.0)
+        return np.abs(between - (p + t * (q - p))).max(initial=0.0)
+
+    n = (len(edges[0]) + 1) // 2
+    knots = _knots(edges, deviation).tolist()
+    assert knots[0] == 0 and knots[-1] == n - 1
+    for a, b in zip(knots, knots[1:]):
+        assert b == a + 1 or max(gap(edge, a, b) for edge in edges) <= deviation   # a chord to the next point
+        assert b == n - 1 or max(gap(edge, a, b + 1) for edge in edges) > deviation   # one point more is too far
+
+
+def test_a_corridor_of_an_open_path_has_no_knot_at_its_ends():
+    from truckassist.path import Corridor
+
+    path = resolve_track("night")   # open
+    corridor = Corridor(path, 1.75)
+    ring = corridor.ring(0.0, path.length)
+    assert 0.0 < min(corridor._knots) and max(corridor._knots) < path.length
+    assert np.abs(np.diff(ring)).min() > 1e-6   # no vertex given twice
+
+
 def test_a_corridor_of_a_closed_path_goes_across_the_closing_point_once_at_most():
     from truckassist.path import Corridor
 
