@@ -433,6 +433,25 @@ def test_a_connection_is_refused_naming_what_it_cannot_be(folder, start, end, in
     assert str(refused.value).endswith(f": connection {start} -> {end}: {message}")
 
 
+@pytest.mark.parametrize("fmu, name, declared, given, outcome", [
+    ("Wide", "big", "Int64", str(1 << 40), 1 << 40),      # SSP 1.0's Integer is 32-bit, SSP 2.0's Int64 is not
+    ("Wide", "byte", "UInt8", "255", 255),
+    ("Wide", "byte", "UInt8", "300", "parameter 'byte': 300 is outside the range of an FMI UInt8 (0 to 255)"),
+    ("Wide", "byte", "Int64", "300", "parameter 'byte': 300 is outside the range of an FMI UInt8 (0 to 255)"),
+    ("Count", "i", "Int64", str(1 << 40), "parameter 'i': 1099511627776 is outside the range of an FMI Integer "
+                                          "(-2147483648 to 2147483647)"),
+])
+def test_an_ssp_2_integer_value_is_read_by_its_own_width_and_set_by_its_variable_s(folder, fmu, name, declared, given,
+                                                                                    outcome):
+    path = ssd(folder, root(component("X", fmu, bindings=values((name, declared, given, ""))), ""), version="2.0")
+    if isinstance(outcome, str):
+        with pytest.raises(OrchestratorError) as refused:
+            flatten(read_system(path), FmuModel).start_values()
+        assert str(refused.value).endswith(outcome)
+    else:
+        assert flatten(read_system(path), FmuModel).start_values()["X"] == {name: outcome}
+
+
 def test_a_value_for_a_variable_of_a_declared_real_type_is_a_real(folder):
     flat = flat_of(folder, root(component("T", "Tunable"), ""))
     assert flat.start_values({"T.gap": "2.5"})["T"] == {"gap": 2.5}
