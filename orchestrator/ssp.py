@@ -41,7 +41,7 @@ from lxml import etree
 
 from . import OrchestratorError
 from .units import UnitDefinition
-from .values import INTEGER_RANGES, convert_value
+from .values import convert_value
 
 __all__ = [
     "NS", "Unit", "Enumeration", "Connector", "Parameter", "ParameterSet", "LinearTransformation", "MappingTransformation",
@@ -453,8 +453,7 @@ def _value(reader: _Reader, kind: str, typed, what: str):
         raise OrchestratorError(f"{where}: no value")
     if kind == "Enumeration":
         return text  # by the item's name; the FMU's type says its number
-    declared = _local(typed)   # an SSP 2.0 integer by its own width (SSP 1.0's Integer is 32-bit)
-    return convert_value(declared if declared in INTEGER_RANGES else kind, text, where)
+    return convert_value(_local(typed), text, where)   # an SSP 2.0 Int64 by its own width, not as SSP 1.0's Integer
 
 
 def _units(node) -> tuple[Unit, ...]:
