@@ -105,12 +105,14 @@ def test_run_on_a_track_of_ones_own(capsys, built_fmus, tmp_path):
     (["run", "ssp_models/day_assisted.ssd", "--set", "AssistController.w_y=2", "--stop-time", "1"],
      "initialization failed: AssistController: fmi2GetReal returned fatal at t = 0 s (parameter 'w_y' = 2 is outside"),
 ])
-def test_bad_input_is_one_line_and_exit_2(built_fmus, argv, message):
+def test_bad_input_is_one_line_and_exit_2(built_fmus, argv, message, tmp_path):
     # in a child process: an FMU that refused its parameters failed fatally, and pythonfmu
-    # leaves a process that instantiates it again unsafe
-    argv = [a.format(**{m: str(p) for m, p in built_fmus.items()}) for a in argv]
-    child = subprocess.run([sys.executable, "-m", "truckapp.cli", *argv], capture_output=True, text=True,
-                           cwd=Path(__file__).resolve().parents[2])
+    # leaves a process that instantiates it again unsafe; in a folder of its own, where the
+    # partial results of the runs that fail are written (out/ by default)
+    root = Path(__file__).resolve().parents[2]
+    argv = [str(root / a) if a.startswith("ssp_models/") else a.format(**{m: str(p) for m, p in built_fmus.items()})
+            for a in argv]
+    child = subprocess.run([sys.executable, "-m", "truckapp.cli", *argv], capture_output=True, text=True, cwd=tmp_path)
     assert child.returncode == 2, child.stderr
     assert child.stderr.count("\n") == 1 and child.stderr.startswith("orchestrator: error: ")
     assert message in child.stderr
