@@ -452,6 +452,21 @@ def test_an_ssp_2_integer_value_is_read_by_its_own_width_and_set_by_its_variable
         assert flatten(read_system(path), FmuModel).start_values()["X"] == {name: outcome}
 
 
+@pytest.mark.parametrize("source", ["values.ssv", ""])
+def test_a_binding_built_in_code_is_named_by_its_set_s_file_or_else_the_system_s(folder, source):
+    import dataclasses
+
+    from orchestrator.ssp import Parameter, ParameterBinding, ParameterSet
+
+    structure = read_system(ssd(folder, root(component("G", "Gain"), "")))
+    values_in_code = ParameterSet("p", (Parameter("gain", "Real", 2.0),), source=source)   # no place of its own
+    gain = dataclasses.replace(structure.system.components[0], bindings=(ParameterBinding(values_in_code),))
+    flat = flatten(structure.with_root(elements=(gain,)), FmuModel)
+    where = source or str(folder / "system.ssd")
+    assert flat.notes == [f"{where}: parameter 'gain': component 'G' (Gain.fmu) has no variable 'gain'; ignored "
+                          f"(SSP 5.6.1)"]
+
+
 def test_a_value_for_a_variable_of_a_declared_real_type_is_a_real(folder):
     flat = flat_of(folder, root(component("T", "Tunable"), ""))
     assert flat.start_values({"T.gap": "2.5"})["T"] == {"gap": 2.5}
