@@ -12,8 +12,9 @@ true/false, String columns (a column that is not all numbers) as text.
 flushed at least every second of wall time, and only a run that ends normally renames it
 to ``<name>.csv`` (atomically). So a file named ``<name>.csv`` always holds a complete
 run; a ``.partial.csv`` holds the rows of a run that failed, was interrupted or killed,
-up to its last flush; and starting a run removes the complete file of an earlier one, so
-that it cannot look current.
+up to its last flush; and a run's first row removes the complete file of an earlier one, so
+that it cannot look current, while a run refused before it has a row (bad input, found at
+initialization) leaves it: nothing computed is lost.
 """
 from __future__ import annotations
 
@@ -91,10 +92,9 @@ class ResultFile:
         self._pending: list[str] = []
         self._pending_written = 0   # of the rows kept, those already written (while a flush goes)
         self._flush_seconds = flush_seconds
+        self._earlier_removed = False   # an earlier run's complete file goes with the first row
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            if self.path.exists():
-                self.path.unlink()   # an earlier run's result must not look like this one's
             self._file = open(self.partial, "wb", buffering=0)   # unbuffered: what failed is known to the byte
             self._write_all((",".join(f'"{n}"' for n in self.names) + "\n").encode())
         except OSError as e:
@@ -110,15 +110,29 @@ class ResultFile:
 
     def write(self, row) -> None:
         """Append one row (values in the order of the names)."""
+        if not self._earlier_removed:
+            self._remove_earlier()
         self._pending.append(",".join(_format(v) for v in row) + "\n")
         if self.due():
             self.flush()
 
     def write_columns(self, columns: list) -> None:
         """Append rows given as columns (numpy arrays of one dtype, or lists of strings) and flush."""
+        if not self._earlier_removed:
+            self._remove_earlier()
         cells = [_formatted_column(c) for c in columns]
         self._pending.extend([",".join(row) + "\n" for row in zip(*cells)])   # one step: all the rows or none
         self.flush()
+
+    def _remove_earlier(self) -> None:
+        """The run has its first row: an earlier run's result must not look like this one's."""
+        from . import RunFailed
+
+        try:
+            self.path.unlink(missing_ok=True)
+        except OSError as e:
+            raise RunFailed(f"{self.path}: the earlier result cannot be removed ({e.strerror})") from None
+        self._earlier_removed = True
 
     def due(self) -> bool:
         """Whether the rows kept should be written now (a second of wall time since the last flush)."""

@@ -112,10 +112,15 @@ def test_bad_input_is_one_line_and_exit_2(built_fmus, argv, message, tmp_path):
     root = Path(__file__).resolve().parents[2]
     argv = [str(root / a) if a.startswith("ssp_models/") else a.format(**{m: str(p) for m, p in built_fmus.items()})
             for a in argv]
+    earlier = {name: tmp_path / "out" / name for name in ("day_assisted.csv", "TruckKinematics.csv")}
+    for path in earlier.values():   # the results of earlier runs, which bad input must not cost
+        path.parent.mkdir(exist_ok=True)
+        path.write_text("an earlier run")
     child = subprocess.run([sys.executable, "-m", "truckapp.cli", *argv], capture_output=True, text=True, cwd=tmp_path)
     assert child.returncode == 2, child.stderr
     assert child.stderr.count("\n") == 1 and child.stderr.startswith("orchestrator: error: ")
     assert message in child.stderr
+    assert all(path.read_text() == "an earlier run" for path in earlier.values())
 
 
 def broken_ssd(tmp_path, change):

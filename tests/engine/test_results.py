@@ -75,10 +75,11 @@ def test_a_result_file_holds_its_rows_in_the_partial_file_until_the_run_is_compl
     path.parent.mkdir()
     path.write_text("an earlier run")
     file = ResultFile(path, ["time", "x", "on"], flush_seconds=3600.0)
-    assert not path.exists()                     # an earlier run's result does not look like this one's
+    assert path.read_text() == "an earlier run"   # until this run has a row
     partial = tmp_path / "runs" / "r.partial.csv"
     assert partial.read_text() == '"time","x","on"\n'
     file.write([0.0, 0.5, True])
+    assert not path.exists()                     # an earlier run's result does not look like this one's
     assert not file.due() and file.handed == 1 and file.rows == 0
     assert partial.read_text() == '"time","x","on"\n'   # kept, not yet due
     file.write_columns([np.array([0.1, 0.2]), np.array([1.5, 2.5]), np.array([False, True])])
@@ -86,6 +87,20 @@ def test_a_result_file_holds_its_rows_in_the_partial_file_until_the_run_is_compl
     assert partial.read_text() == '"time","x","on"\n0.0,0.5,1\n0.1,1.5,0\n0.2,2.5,1\n'
     assert file.complete() == path and not partial.exists()
     assert path.read_text() == '"time","x","on"\n0.0,0.5,1\n0.1,1.5,0\n0.2,2.5,1\n'
+
+
+@pytest.mark.parametrize("first", ["row", "columns", None])
+def test_an_earlier_result_goes_with_the_first_row_and_stays_if_the_run_ends_before_it(tmp_path, first):
+    path = tmp_path / "r.csv"
+    path.write_text("an earlier run")
+    file = ResultFile(path, ["time"], flush_seconds=3600.0)
+    if first == "row":
+        file.write([0.0])
+    elif first == "columns":
+        file.write_columns([np.array([0.0, 0.1])])
+    assert path.exists() is (first is None)
+    assert file.abandon() == tmp_path / "r.partial.csv"
+    assert (path.read_text() == "an earlier run") if first is None else not path.exists()
 
 
 def test_rows_are_written_when_due_and_an_abandoned_run_keeps_them_in_its_partial_file(tmp_path):
