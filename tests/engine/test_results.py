@@ -103,6 +103,15 @@ def test_an_earlier_result_goes_with_the_first_row_and_stays_if_the_run_ends_bef
     assert (path.read_text() == "an earlier run") if first is None else not path.exists()
 
 
+def test_an_earlier_result_that_cannot_be_removed_fails_the_run_at_its_first_row_naming_it(tmp_path):
+    (tmp_path / "r.csv").mkdir()   # a folder where the result goes
+    file = ResultFile(tmp_path / "r.csv", ["time"], flush_seconds=3600.0)
+    with pytest.raises(RunFailed) as failed:
+        file.write([0.0])
+    assert str(failed.value) == f"{tmp_path / 'r.csv'}: the earlier result cannot be removed (Is a directory)"
+    assert file.abandon() == tmp_path / "r.partial.csv"
+
+
 def test_rows_are_written_when_due_and_an_abandoned_run_keeps_them_in_its_partial_file(tmp_path):
     file = ResultFile(tmp_path / "a" / "b" / "r.csv", ["time", "n"], flush_seconds=0.0)
     file.write([0.0, np.int64(3)])
