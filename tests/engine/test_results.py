@@ -108,7 +108,7 @@ def test_an_earlier_result_that_cannot_be_removed_fails_the_run_at_its_first_row
     file = ResultFile(tmp_path / "r.csv", ["time"], flush_seconds=3600.0)
     with pytest.raises(RunFailed) as failed:
         file.write([0.0])
-    assert str(failed.value) == f"{tmp_path / 'r.csv'}: the earlier result cannot be removed (Is a directory)"
+    assert str(failed.value).startswith(f"{tmp_path / 'r.csv'}: the earlier result cannot be removed (")   # the OS's why
     assert file.abandon() == tmp_path / "r.partial.csv"
 
 
