@@ -16,7 +16,7 @@ def _files_in(folder: Path) -> dict[str, int]:
 @pytest.fixture(scope="session", autouse=True)
 def users_results_left_alone():
     """The project's out/ folder holds the user's own results: a test that runs the CLI there without ``--out``
-    would replace them (a run removes an earlier result of its name before it starts)."""
+    would replace them (a run removes an earlier result of its name with its first row)."""
     before = _files_in(_USERS_RESULTS)
     yield
     after = _files_in(_USERS_RESULTS)

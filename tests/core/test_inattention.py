@@ -284,8 +284,6 @@ def test_the_gaze_search_refines_between_any_two_grid_points_the_last_ones_too(p
 
 
 def test_the_gaze_search_grid_is_5_degrees_from_minus_to_plus_90():
-    from truckassist.inattention import GazeSearch
-
     grid = GazeSearch(math.radians(30.0)).grid
     assert len(grid) == 37 and (grid[0], grid[-1]) == (-0.5 * math.pi, 0.5 * math.pi)
     assert np.allclose(np.diff(grid), math.radians(5.0), rtol=1e-12)
