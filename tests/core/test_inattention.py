@@ -236,8 +236,6 @@ def test_the_gaze_search_finds_the_best_for_half_angles_on_and_off_the_grid(half
     (30.0, None, 37, 37 + 12), (5.0, None, 217, 217 + 12), (22.5, None, 49, 49 + 12), (90.0, None, 37, 37 + 36),
     (30.0, 30.0, 7, 7 + 2), (30.5, None, 37, 2 * 37), (47.0, None, 37, 2 * 37)])
 def test_sectors_whose_edges_fall_on_the_grid_share_their_bearings(half_angle_deg, grid_step_deg, grid, bearings):
-    from truckassist.inattention import GazeSearch
-
     search = GazeSearch(math.radians(half_angle_deg), grid_step_deg and math.radians(grid_step_deg))
     h, directions = search.half_angle, search.grid
     assert (len(directions), len(search._bearings)) == (grid, bearings)
