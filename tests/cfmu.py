@@ -26,8 +26,8 @@ import tempfile
 import uuid
 import zipfile
 from dataclasses import dataclass, field
-from typing import Callable
 from pathlib import Path
+from typing import Callable
 from xml.etree.ElementTree import Element, SubElement, tostring
 
 __all__ = ["Var", "CModel", "build", "with_description", "DEFECTS", "shared_c", "model_functions",

@@ -6,10 +6,10 @@ Enumeration, Clock) and may be arrays (``Var.dimensions``). In the C fragments `
 ``A(name)`` the first element of an array (a ``double*``, ``long long*`` or ``int*``), a String a
 ``char[256]``; a Binary is ``V(name)`` (the bytes) with its length ``L(name)``; a Clock (of constant
 interval 0.5 s) is only declared: fmi3GetClock and fmi3SetClock return fmi3Error, as an FMU without
-event mode may. A time variable (causality independent) is added, as FMI 3.0 asks. The step fragment ends the simulation by
-setting ``m->v.terminated = 1`` (returned as fmi3DoStep's terminateSimulation). Every fmi3
-function is exported (fmpy binds them all): those a co-simulation FMU of this kind does not use
-return fmi3Error. The defects of :data:`cfmu.DEFECTS` that apply act as in FMI 2.0.
+event mode may. A time variable (causality independent) is added, as FMI 3.0 asks. The step
+fragment ends the simulation by setting ``m->v.terminated = 1`` (returned as fmi3DoStep's
+terminateSimulation). Every fmi3 function is exported (fmpy binds them all): those a
+co-simulation FMU of this kind does not use return fmi3Error. The defects of :data:`cfmu.DEFECTS` that apply act as in FMI 2.0.
 """
 from __future__ import annotations
 
