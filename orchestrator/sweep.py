@@ -20,9 +20,13 @@ run and the same command resumes with the missing ones. Outcomes:
 
 Local workers are processes the sweep manages itself: one run each at a time, so a
 worker that dies (killed, out of memory) costs only the run it had, which is tried again
-on a new worker. A worker that exits before it starts (multiprocessing's spawn imports
-the main script again in each worker, which a script without a ``__main__`` guard or read
-from standard input does not allow) costs no run: after :data:`MAX_ATTEMPTS` such
+on a new worker. On Linux a worker is a fork of the sweep's process when that process
+runs no other thread (:func:`start_method`): it starts with what the sweep has imported
+already, about 0.4 s sooner than a spawned one, and holds nothing of its parent that
+outlives it (the other workers' pipes, the store's lock). Elsewhere, or beside threads, it
+is spawned, and multiprocessing's spawn imports the main script again in each worker,
+which a script without a ``__main__`` guard or read from standard input does not allow: a
+worker that exits before it starts costs no run, and after :data:`MAX_ATTEMPTS` such
 workers in a row the sweep stops with an :class:`OrchestratorError`, keeping what is
 stored. One store serves one sweep at a time: a second sweep on the same store
 is refused while the first holds its lock.
@@ -44,7 +48,10 @@ import multiprocessing
 import multiprocessing.connection
 import os
 import sqlite3
+import sys
+import threading
 import time
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -53,7 +60,7 @@ import numpy as np
 from . import OrchestratorError
 
 __all__ = ["SweepSpec", "Run", "runs_of", "SweepStore", "run_sweep", "run_one", "SweepSummary", "statistics",
-           "MAX_ATTEMPTS"]
+           "start_method", "MAX_ATTEMPTS"]
 
 MAX_ATTEMPTS = 3   # tries of a run whose worker was lost; also: workers in a row that exit before they start
 _STARTED = "started"   # a local worker's first message: it runs, so a later loss is its run's
@@ -108,6 +115,20 @@ _SCHEMA = ("CREATE TABLE IF NOT EXISTS runs (id TEXT PRIMARY KEY, system TEXT, s
            "params TEXT, status TEXT, error TEXT, metrics TEXT, wall REAL, attempts INTEGER, finished REAL)")
 
 
+_open_stores: weakref.WeakSet = weakref.WeakSet()   # of this process, whose locks a forked worker lets go
+
+
+def _close_store_locks_in_child() -> None:
+    """In a forked process: close this copy of every open store's lock file, without unlocking it (the lock is
+    the parent's). Kept, it would keep the store locked while the worker outlives a killed sweep."""
+    for store in list(_open_stores):
+        store._lock.close()
+    _open_stores.clear()
+
+
+os.register_at_fork(after_in_child=_close_store_locks_in_child)
+
+
 class SweepStore:
     """An SQLite file of finished runs, one transaction per run, held by one sweep at a time.
 
@@ -138,6 +159,7 @@ class SweepStore:
         self._lock.truncate()
         self._lock.write(f"pid {os.getpid()}, since {time.strftime('%Y-%m-%d %H:%M:%S')}")
         self._lock.flush()
+        _open_stores.add(self)
         try:
             self.db = sqlite3.connect(str(self.path))
             self.db.execute("PRAGMA journal_mode=WAL")
@@ -203,6 +225,7 @@ class SweepStore:
         if not self._lock.closed:
             fcntl.flock(self._lock, fcntl.LOCK_UN)
             self._lock.close()
+        _open_stores.discard(self)
 
 
 # -- the worker side ----------------------------------------------------------------------
@@ -292,26 +315,53 @@ def run_one(spec: SweepSpec, run_id: str, values: dict[str, str]) -> tuple[str, 
             {}, time.perf_counter() - started
 
 
-def _worker_main(connection, spec: SweepSpec) -> None:
-    """A local worker: runs what it is sent, one at a time, until it is sent None."""
+def _worker_main(connection, spec: SweepSpec, inherited=()) -> None:
+    """A local worker: runs what it is sent, one at a time, until it is sent None or its sweep is gone.
+
+    ``inherited`` are the sweep's ends of the workers' pipes, which a forked worker holds copies of: closed
+    first, so that every worker sees the end of its pipe when the sweep's process dies."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the sweep decides when its workers stop
-    connection.send(_STARTED)
-    while True:
-        task = connection.recv()
-        if task is None:
-            break
-        connection.send(run_one(spec, *task))
-    _close_all()
+    if inherited:   # forked: the copies of the parent's pipes and executions are the parent's to close
+        for end in inherited:
+            end.close()
+        _executions.clear()
+    try:
+        connection.send(_STARTED)
+        while True:
+            task = connection.recv()
+            if task is None:
+                break
+            connection.send(run_one(spec, *task))
+    except (EOFError, BrokenPipeError, ConnectionResetError):
+        pass   # the sweep's process is gone: nobody is left to take a result
+    finally:
+        _close_all()
 
 
 @dataclass(eq=False)
 class _Worker:
     process: multiprocessing.process.BaseProcess
     connection: multiprocessing.connection.Connection
+    spawned: bool = False        # it imports the main script again (else a fork)
     task: Run | None = None      # the run it has
     started: bool = False        # it said so: a loss from now on is its run's
+
+
+def start_method() -> str:
+    """How a sweep starts its local workers: ``"fork"`` on Linux when this process runs no other thread,
+    else ``"spawn"``.
+
+    A fork starts with the modules and the metrics function the sweep has imported already (about 0.4 s of
+    a spawned worker's start), and needs no ``__main__`` guard. It is not used beside other threads, whose locks a fork would copy
+    mid-use, nor on macOS, whose system libraries do not survive one (where Python spawns by default
+    too). Threads that numpy's BLAS starts are not Python threads and not counted: it makes itself ready
+    for a fork.
+    """
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return "fork"
+    return "spawn"
 
 
 class _LocalPool:
@@ -320,16 +370,19 @@ class _LocalPool:
     def __init__(self, spec: SweepSpec, count: int):
         self.spec = spec
         self.count = count
-        self._context = multiprocessing.get_context("spawn")
         self._workers: list[_Worker] = []
         self._failed_starts = 0          # workers in a row that exited before they started
 
     def _start(self) -> _Worker:
-        parent, child = self._context.Pipe()
-        process = self._context.Process(target=_worker_main, args=(child, self.spec), daemon=True)
+        method = start_method()
+        context = multiprocessing.get_context(method)
+        parent, child = context.Pipe()
+        # a fork holds copies of the sweep's ends of every pipe, its own too; a spawned worker holds none
+        inherited = [parent, *(w.connection for w in self._workers)] if method == "fork" else []
+        process = context.Process(target=_worker_main, args=(child, self.spec, inherited), daemon=True)
         process.start()
         child.close()
-        worker = _Worker(process, parent)
+        worker = _Worker(process, parent, spawned=method == "spawn")
         self._workers.append(worker)
         return worker
 
@@ -367,7 +420,7 @@ class _LocalPool:
                         connection.close()
                         if not worker.started:   # not its run's fault
                             queue.insert(0, task)
-                            self._failed_start(process.exitcode)
+                            self._failed_start(process.exitcode, worker.spawned)
                         else:
                             attempts[task.id] = attempts.get(task.id, 0) + 1
                             if attempts[task.id] < MAX_ATTEMPTS:
@@ -379,13 +432,13 @@ class _LocalPool:
         finally:
             self.close()
 
-    def _failed_start(self, exitcode) -> None:
+    def _failed_start(self, exitcode, spawned: bool) -> None:
         self._failed_starts += 1
         if self._failed_starts >= MAX_ATTEMPTS:
-            raise OrchestratorError(
-                f"sweep workers exit before they start ({self._failed_starts} in a row, exit status {exitcode}; "
-                f"their error is printed above): each worker imports the main script again, so a script that runs "
-                f"a sweep must be a file and start it under `if __name__ == \"__main__\":`")
+            why = (": each worker imports the main script again, so a script that runs a sweep must be a file and "
+                   "start it under `if __name__ == \"__main__\":`") if spawned else ""
+            raise OrchestratorError(f"sweep workers exit before they start ({self._failed_starts} in a row, exit "
+                                    f"status {exitcode}; their error is printed above){why}")
 
     def close(self) -> None:
         for worker in self._workers:
@@ -454,11 +507,7 @@ def run_sweep(spec: SweepSpec, store: SweepStore, workers: int | None = None, sc
     if scheduler:
         _reachable(scheduler)
     started = time.perf_counter()
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(runs), initial=summary.reused, unit="run", desc=Path(spec.ssp).stem, dynamic_ncols=True)
+    bar = _progress_bar(len(runs), summary.reused, Path(spec.ssp).stem) if progress else None
 
     def store_outcome(run: Run, outcome, attempts: int, exitcode=None):
         if outcome is None:
@@ -483,6 +532,17 @@ def run_sweep(spec: SweepSpec, store: SweepStore, workers: int | None = None, sc
             bar.close()
     summary.wall = time.perf_counter() - started
     return summary
+
+
+def _progress_bar(total: int, done: int, name: str):
+    """A tqdm bar without tqdm's monitor thread (which would make the workers spawned: :func:`start_method`);
+    the bar is updated at every run anyway."""
+    from tqdm import tqdm
+
+    class Bar(tqdm):
+        monitor_interval = 0
+
+    return Bar(total=total, initial=done, unit="run", desc=name, dynamic_ncols=True)
 
 
 def _on_cluster(spec: SweepSpec, todo: list[Run], scheduler: str, store_outcome) -> None:

@@ -3,6 +3,8 @@ die, as a killed or out-of-memory worker would (imported by the workers, so they
 path)."""
 import os
 
+from orchestrator.sweep import _worker_main   # the real one, also in a forked worker where a test put these in its place
+
 MARKER = "SWEEP_FAULT_MARKER"
 
 
@@ -43,17 +45,15 @@ def _start_number() -> int:
             number += 1
 
 
-def exit_before_start(connection, spec):
+def exit_before_start(connection, spec, inherited):
     """In place of a sweep's worker: exits before it says it started, as one whose import of the main script
     fails does."""
     _start_number()
     os._exit(1)
 
 
-def start_every_third(connection, spec):
+def start_every_third(connection, spec, inherited):
     """In place of a sweep's worker: workers 1, 2, 4, 5, ... exit before they start; 3, 6, ... run as usual."""
     if _start_number() % 3:
         os._exit(1)
-    from orchestrator.sweep import _worker_main
-
-    _worker_main(connection, spec)
+    _worker_main(connection, spec, inherited)

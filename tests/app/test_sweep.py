@@ -97,8 +97,31 @@ def test_a_failing_run_is_recorded_and_the_sweep_goes_on(built_fmus, tmp_path):
     store.close()
 
 
+def children_of(pid: int) -> list[int]:
+    """The processes whose parent is ``pid``, from /proc."""
+    children = []
+    for entry in Path("/proc").iterdir():
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if entry.name.isdigit() and int(fields[1]) == pid:
+            children.append(int(entry.name))
+    return children
+
+
+def running(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 @pytest.mark.fmu
-def test_killed_sweep_loses_no_finished_run_and_resumes(built_fmus, tmp_path):
+@pytest.mark.parametrize("killed", ["its process group", "its process alone"])
+def test_killed_sweep_loses_no_finished_run_and_resumes(built_fmus, tmp_path, killed):
+    # a sweep killed alone (as the out-of-memory killer would) takes its worker with it: the worker ends at
+    # its run's end, when it finds nobody to take the result
     command = [sys.executable, "-m", "truckapp.cli", "sweep", DAY, "--grid", "AssistController.w_y=0.05,0.1,0.2",
                "--seeds", "2", "--stop-time", "10", "--workers", "1", "--out", str(tmp_path)]
     child = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
@@ -113,8 +136,17 @@ def test_killed_sweep_loses_no_finished_run_and_resumes(built_fmus, tmp_path):
                 stored = sqlite3.connect(str(db)).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
             except sqlite3.OperationalError:
                 pass
-    os.killpg(child.pid, signal.SIGKILL)
+    workers = children_of(child.pid)
+    assert len(workers) == 1
+    if killed == "its process group":
+        os.killpg(child.pid, signal.SIGKILL)
+    else:
+        os.kill(child.pid, signal.SIGKILL)
     child.wait()
+    deadline = time.time() + 20
+    while time.time() < deadline and any(running(pid) for pid in workers):
+        time.sleep(0.05)
+    assert not any(running(pid) for pid in workers)
     assert 2 <= stored < 6
     finished = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
     assert finished.returncode == 0, finished.stderr

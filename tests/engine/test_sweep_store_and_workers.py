@@ -14,7 +14,9 @@ import signal
 import sqlite3
 import subprocess
 import sys
+import tempfile
 import textwrap
+import threading
 
 import numpy as np
 import pytest
@@ -33,6 +35,8 @@ RAMP = CModel("Ramp", [Var("gain", causality="parameter", start=1.0), Var("seed"
               outputs="V(y) = V(seed) + V(gain) * t; V(twice) = 2.0 * V(y);",
               step="if (V(gain) < 0.0) return fmi2Error;", dependencies={"y": []}, stop_time=2.0, step_size=0.5)
 TIMES = (0.0, 0.25, 0.5, 0.75, 1.0)
+GUARD_HINT = (': each worker imports the main script again, so a script that runs a sweep must be a file and start it '
+              'under `if __name__ == "__main__":`')
 
 
 def ramp(seed, gain):
@@ -71,6 +75,14 @@ def spec(system_file):
                     step=0.25, stats=("C.y",))
         return SweepSpec(**{**base, **kw})
     return make
+
+
+@pytest.fixture(params=["fork", "spawn"])
+def start(request, monkeypatch):
+    """Local workers forked, then spawned (which one a sweep takes depends on the platform and on threads:
+    :func:`~orchestrator.sweep.start_method`, tested below)."""
+    monkeypatch.setattr(sweep, "start_method", lambda: request.param)
+    return request.param
 
 
 @pytest.fixture
@@ -274,10 +286,11 @@ def check_rows(rows, stop=1.0):
         assert row["C.y.rms"] == pytest.approx(rms(y), rel=1e-15)
 
 
-def test_a_local_sweep_stores_every_run_and_resumes(spec, tmp_path, capsys, monkeypatch):
+def test_a_local_sweep_stores_every_run_and_resumes(spec, start, tmp_path, capsys, monkeypatch):
     private = tmp_path / "tmp"
     private.mkdir()
-    monkeypatch.setenv("TMPDIR", str(private))   # where the workers unpack the FMU
+    monkeypatch.setenv("TMPDIR", str(private))   # where the workers unpack the FMU: spawned ones
+    monkeypatch.setattr(tempfile, "tempdir", str(private))   # and forked ones (this process has its folder)
     store = SweepStore(tmp_path / "s.sqlite")
     summary = run_sweep(spec(), store, workers=2, progress=True)
     assert list(private.iterdir()) == []         # the workers ended cleanly and removed what they unpacked
@@ -311,7 +324,7 @@ def test_a_failing_run_is_stored_and_the_sweep_goes_on(spec, tmp_path):
     store.close()
 
 
-def test_a_lost_worker_costs_only_its_run_which_is_tried_again(spec, tmp_path, monkeypatch):
+def test_a_lost_worker_costs_only_its_run_which_is_tried_again(spec, start, tmp_path, monkeypatch):
     monkeypatch.setenv(MARKER, str(tmp_path / "died"))
     store = SweepStore(tmp_path / "s.sqlite")
     summary = run_sweep(spec(grid=(), seeds=4, metrics="sweep_faults:die_once"), store, workers=2, progress=False)
@@ -321,7 +334,7 @@ def test_a_lost_worker_costs_only_its_run_which_is_tried_again(spec, tmp_path, m
     store.close()
 
 
-def test_a_run_whose_worker_always_dies_is_lost_and_tried_again_on_resume(spec, tmp_path):
+def test_a_run_whose_worker_always_dies_is_lost_and_tried_again_on_resume(spec, start, tmp_path):
     store = SweepStore(tmp_path / "s.sqlite")
     dying = spec(grid=parse_grid(["C.gain=1,2"]), seeds=0, seed_variable=None, metrics="sweep_faults:always_die")
     summary = run_sweep(dying, store, workers=1, progress=False)
@@ -334,21 +347,24 @@ def test_a_run_whose_worker_always_dies_is_lost_and_tried_again_on_resume(spec, 
     store.close()
 
 
-def test_workers_that_exit_before_they_start_stop_the_sweep_after_three_in_a_row(spec, tmp_path, monkeypatch):
+def test_workers_that_exit_before_they_start_stop_the_sweep_after_three_in_a_row(spec, start, tmp_path,
+                                                                                 monkeypatch):
     # in this process, with workers that exit at once in place of the real ones (the script tests below run
     # the sweep in a child process, which mutmut does not see)
     monkeypatch.setenv(STARTS, str(tmp_path))
     monkeypatch.setattr(sweep, "_worker_main", sweep_faults.exit_before_start)
     store = SweepStore(tmp_path / "s.sqlite")
-    with pytest.raises(OrchestratorError, match=rf"^sweep workers exit before they start \({MAX_ATTEMPTS} in a row, "
-                                                r"exit status 1; their error is printed above\)"):
+    with pytest.raises(OrchestratorError) as refused:
         run_sweep(spec(), store, workers=1, progress=False)
+    said = f"sweep workers exit before they start ({MAX_ATTEMPTS} in a row, exit status 1; their error is printed above)"
+    # the main guard is named where it is the likely reason: only a spawned worker imports the main script
+    assert str(refused.value) == said + {"fork": "", "spawn": GUARD_HINT}[start]
     assert sorted(int(p.name) for p in tmp_path.iterdir() if p.name.isdigit()) == list(range(1, MAX_ATTEMPTS + 1))
     assert store.rows() == []
     store.close()
 
 
-def test_a_worker_that_starts_ends_the_row_of_those_that_did_not(spec, tmp_path, monkeypatch):
+def test_a_worker_that_starts_ends_the_row_of_those_that_did_not(spec, start, tmp_path, monkeypatch):
     # workers 1 and 2 exit before they start, 3 starts and dies in its first run (die_once), 4 and 5 exit
     # before they start, 6 runs the rest: never three in a row, and only the run that died is charged
     monkeypatch.setenv(STARTS, str(tmp_path))
@@ -382,21 +398,31 @@ def run_script(script: str, *args: str, stdin: bool = False, tmp_path=None) -> s
     return subprocess.run([sys.executable, str(path), *args], capture_output=True, text=True, timeout=25)
 
 
+# a script whose process runs another thread: its sweep's workers are spawned (start_method)
+WITH_A_THREAD = "import threading, time\nthreading.Thread(target=time.sleep, args=(60,), daemon=True).start()"
+
+
 @pytest.mark.parametrize("stdin", [False, True], ids=["script without a main guard", "script on standard input"])
-def test_workers_that_cannot_start_stop_the_sweep_in_one_line_and_cost_no_run(spec, tmp_path, stdin):
+def test_a_script_without_a_main_guard_sweeps_on_forked_workers(spec, tmp_path, stdin):
+    script = SWEEP_SCRIPT.format(before="", guard="if True:")
+    done = run_script(script, spec().ssp, str(tmp_path / "s.sqlite"), stdin=stdin, tmp_path=tmp_path)
+    assert (done.returncode, done.stdout.split(), done.stderr) == (0, ["3", "0"], "")
+
+
+@pytest.mark.parametrize("stdin", [False, True], ids=["script without a main guard", "script on standard input"])
+def test_spawned_workers_that_cannot_start_stop_the_sweep_in_one_line_and_cost_no_run(spec, tmp_path, stdin):
     store_file = tmp_path / "s.sqlite"
     store = SweepStore(store_file)
     first = run_sweep(spec(grid=parse_grid(["C.gain=2"]), seeds=0, seed_variable=None), store, workers=1,
                       progress=False)
     store.close()
     assert first.ok == 1
-    script = SWEEP_SCRIPT.format(before="", guard="if True:")   # spawn runs it again in every worker
+    script = SWEEP_SCRIPT.format(before=WITH_A_THREAD, guard="if True:")   # spawn runs it again in every worker
     done = run_script(script, spec().ssp, str(store_file), stdin=stdin, tmp_path=tmp_path)
     assert done.returncode == 1
     message = done.stderr.strip().splitlines()[-1]
-    assert message.startswith(f"orchestrator.OrchestratorError: sweep workers exit before they start ({MAX_ATTEMPTS} "
-                              f"in a row, exit status 1; their error is printed above)")
-    assert message.endswith('start it under `if __name__ == "__main__":`')
+    assert message == (f"orchestrator.OrchestratorError: sweep workers exit before they start ({MAX_ATTEMPTS} in a "
+                       f"row, exit status 1; their error is printed above){GUARD_HINT}")
     # each worker said why; no more were started than the limit and the one that was starting beside them
     # (the last traceback is the script's), not three per run (9) as for workers lost while running
     assert MAX_ATTEMPTS <= done.stderr.count("Traceback (most recent call last)") - 1 <= MAX_ATTEMPTS + 1
@@ -405,9 +431,10 @@ def test_workers_that_cannot_start_stop_the_sweep_in_one_line_and_cost_no_run(sp
     store.close()
 
 
-def test_a_worker_that_exits_before_it_starts_costs_its_run_nothing(spec, tmp_path):
+def test_a_spawned_worker_that_exits_before_it_starts_costs_its_run_nothing(spec, tmp_path):
     # the first worker to import the script exits at once (as an import-time failure would); the others run
-    before = ("if __name__ != '__main__':\n"
+    before = (f"{WITH_A_THREAD}\n"
+              "if __name__ != '__main__':\n"
               "    try:\n"
               "        os.close(os.open(sys.argv[2] + '.once', os.O_CREAT | os.O_EXCL | os.O_WRONLY))\n"
               "        sys.exit(3)\n"
@@ -638,12 +665,91 @@ def test_the_worker_count_defaults_to_the_cores_this_process_may_use(monkeypatch
     assert sweep._worker_count(None) == 1
 
 
-def test_local_workers_are_fresh_processes_that_end_with_the_sweep(spec):
+@pytest.mark.parametrize("platform, threads, method", [
+    ("linux", 1, "fork"), ("linux", 2, "spawn"), ("darwin", 1, "spawn"), ("win32", 1, "spawn")])
+def test_workers_are_forked_on_linux_where_no_other_thread_runs(monkeypatch, platform, threads, method):
+    monkeypatch.setattr(sys, "platform", platform)
+    monkeypatch.setattr(threading, "active_count", lambda: threads)
+    assert sweep.start_method() == method
+
+
+def test_a_thread_of_this_process_makes_the_workers_spawned():
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait)
+    thread.start()
+    try:
+        assert sweep.start_method() == "spawn"
+    finally:
+        stop.set()
+        thread.join()
+
+
+def test_the_progress_bar_starts_no_thread(capsys):
+    before = threading.active_count()
+    bar = sweep._progress_bar(4, 1, "ramp")   # tqdm's own would start its monitor thread
+    assert threading.active_count() == before
+    bar.update(1)
+    bar.close()
+    assert "ramp:  50%" in capsys.readouterr().err
+
+
+def test_local_workers_are_fresh_processes_that_end_with_the_sweep(spec, start):
     pool = sweep._LocalPool(spec(), 1)
-    # spawned, not forked: a fork would copy FMU instances and their threads' locks mid-use
-    assert pool._context.get_start_method() == "spawn"
     worker = pool._start()
     process = worker.process
     assert process.daemon and (worker.task, worker.started) == (None, False)   # a sweep that dies takes its workers with it
+    assert worker.spawned == (start == "spawn")
     pool.close()
     assert process.exitcode == 0 and pool._workers == []
+
+
+def test_forked_workers_end_when_the_sweeps_ends_of_their_pipes_close(spec, monkeypatch):
+    # as when the sweep's process is killed: a worker sees its pipe end only when every copy of the sweep's
+    # end is closed, and a fork holds copies of its own and of the earlier workers'
+    monkeypatch.setattr(sweep, "start_method", lambda: "fork")
+    pool = sweep._LocalPool(spec(), 2)
+    workers = [pool._start(), pool._start()]
+    pool._workers = []
+    try:
+        for worker in workers:
+            assert worker.connection.recv() == sweep._STARTED
+        for worker in workers:   # the first while the second, forked after it, still runs
+            worker.connection.close()
+            worker.process.join(10)
+            assert worker.process.exitcode == 0   # quietly: nobody is left to take a result
+    finally:   # a worker left behind would hold the test run's output open
+        for worker in workers:
+            worker.process.kill()
+
+
+def test_a_forked_worker_does_not_hold_the_stores_lock(spec, tmp_path, monkeypatch):
+    # a sweep killed while its workers run leaves its store to the next sweep
+    monkeypatch.setattr(sweep, "start_method", lambda: "fork")
+    store = SweepStore(tmp_path / "s.sqlite")
+    pool = sweep._LocalPool(spec(), 1)
+    worker = pool._start()
+    try:
+        assert worker.connection.recv() == sweep._STARTED
+        store._lock.close()   # as a killed process's files are closed: without unlocking
+        assert worker.process.is_alive()
+        SweepStore(tmp_path / "s.sqlite").close()   # not refused as "in use by another sweep"
+    finally:
+        pool.close()
+        store.close()
+
+
+def test_a_forked_worker_leaves_its_parents_executions_alone(spec, worker, tmp_path, monkeypatch):
+    unpacked = tmp_path / "tmp"
+    unpacked.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(unpacked))
+    monkeypatch.setattr(sweep, "start_method", lambda: "fork")
+    assert run_one(spec(), "here", {"C.gain": "2"})[1] == "ok"   # an execution of this process, kept
+    kept, folders = dict(sweep._executions), sorted(unpacked.iterdir())
+    assert len(kept) == 1 and len(folders) == 1
+    pool = sweep._LocalPool(spec(), 1)
+    started = pool._start()
+    assert started.connection.recv() == sweep._STARTED
+    pool.close()   # the worker ends, and closes its own executions only: its copy of this one is not its own
+    assert started.process.exitcode == 0
+    assert sweep._executions == kept and sorted(unpacked.iterdir()) == folders
+    assert run_one(spec(), "again", {"C.gain": "3"})[1] == "ok"
