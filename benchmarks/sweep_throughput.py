@@ -1,4 +1,5 @@
-"""Benchmark: sweep throughput with 1 and 2 local workers, and reset against instantiate.
+"""Benchmark: sweep throughput with 1 and 2 local workers, what starting a sweep costs with forked and
+spawned workers, and reset against instantiate.
 
 Run with ``./dev python benchmarks/sweep_throughput.py [--runs 8] [--repeats 3]``.
 The 1- and 2-worker sweeps of the same runs alternate, and the medians of the repeats
@@ -8,6 +9,7 @@ measured side by side in one run of this script, not the absolute numbers.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import statistics
 import sys
 import tempfile
@@ -23,6 +25,7 @@ from orchestrator.execution import Execution, RunConfig  # noqa: E402
 from orchestrator.observer import Recorder  # noqa: E402
 from orchestrator.ssp import read_system  # noqa: E402
 from orchestrator.cli import parse_grid  # noqa: E402
+from orchestrator import sweep  # noqa: E402
 from orchestrator.sweep import SweepSpec, SweepStore, run_sweep  # noqa: E402
 
 
@@ -48,6 +51,26 @@ def sweep_rates(runs: int, workers: int, stop: float) -> tuple[float, float]:
     return 60.0 * 2 * runs / long, 60.0 * runs / max(long - short, 1e-9)
 
 
+@contextlib.contextmanager
+def workers_started_by(method: str | None):
+    """The sweep's own choice of start method (:func:`orchestrator.sweep.start_method`) overruled, for a
+    comparison; None keeps it."""
+    chosen = sweep.start_method
+    if method is not None:
+        sweep.start_method = lambda: method
+    try:
+        yield
+    finally:
+        sweep.start_method = chosen
+
+
+def startup_seconds(method: str, workers: int) -> float:
+    """Wall seconds of a sweep of ``workers`` runs of one step, its workers started by ``method``: what
+    starting a sweep costs."""
+    with workers_started_by(method):
+        return sweep_seconds(workers, workers, 0.02)
+
+
 def reuse_cost(repeats: int) -> tuple[float, float]:
     """Median seconds per run of 0.1 s simulated: instances reset, against instantiated anew."""
     system = read_system(SSP_MODELS / "day_assisted.ssd")
@@ -70,14 +93,17 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=8, help="runs of the shorter sweep (default 8; the longer has twice as many)")
     parser.add_argument("--repeats", type=int, default=3, help="sweeps per worker count (default 3)")
     parser.add_argument("--stop-time", type=float, default=20.0, help="simulated seconds per run (default 20)")
+    parser.add_argument("--start-method", choices=("fork", "spawn"),
+                        help="start the workers of the throughput sweeps so (default: as a sweep chooses)")
     args = parser.parse_args()
     build_fmus()
     rates = {1: [], 2: []}
     for _ in range(args.repeats):
         for workers in (1, 2):
-            rates[workers].append(sweep_rates(args.runs, workers, args.stop_time))
+            with workers_started_by(args.start_method):
+                rates[workers].append(sweep_rates(args.runs, workers, args.stop_time))
     print(f"sweeps of {args.runs} and {2 * args.runs} runs x {args.stop_time:g} s simulated (day_assisted), "
-          f"{args.repeats} repeats each")
+          f"{args.repeats} repeats each, workers {args.start_method or sweep.start_method()}ed")
     print(f"| workers | runs per minute, sweep of {2 * args.runs} | runs per minute, its second {args.runs} "
           f"(no start-up) |")
     print("|---|---|---|")
@@ -87,6 +113,14 @@ def main() -> int:
     for i, label in ((0, f"whole sweeps of {2 * args.runs}"), (1, "without the start-up")):
         one, two = (statistics.median(r[i] for r in rates[w]) for w in (1, 2))
         print(f"speed-up with 2 workers, {label}: {two / one:.2f} (goal >= 1.8)")
+    startup = {(m, w): [] for m in ("fork", "spawn") for w in (1, 2)}
+    for _ in range(max(args.repeats, 5)):
+        for key in startup:
+            startup[key].append(startup_seconds(*key))
+    print(f"starting a sweep (a sweep of one step per worker, median of {max(args.repeats, 5)}; this machine's "
+          f"choice: {sweep.start_method()}): " + ", ".join(
+              f"{w} worker{'s' * (w > 1)} {statistics.median(startup['fork', w]):.2f} s forked, "
+              f"{statistics.median(startup['spawn', w]):.2f} s spawned" for w in (1, 2)))
     reset, fresh = reuse_cost(7)
     print(f"a run of 0.1 s simulated: {1e3 * reset:.1f} ms with instances reset, {1e3 * fresh:.1f} ms instantiated "
           f"anew (median of 6): reset saves {1e3 * (fresh - reset):.1f} ms per run")
