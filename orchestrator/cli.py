@@ -67,13 +67,18 @@ STRICT_HELP = ("what SSP lets a run go on with is an error (default: a warning):
 # -- the syntax of values on the command line ---------------------------------------------
 
 def parse_assignments(assignments: Sequence[str], option: str = "--set") -> dict[str, str]:
-    """``["name=value", ...]`` as a dict; a malformed item raises OrchestratorError naming it."""
+    """``["name=value", ...]`` as a dict; a malformed item, or a name given twice (which value was meant?),
+    raises OrchestratorError naming it."""
     values = {}
     for item in assignments:
         name, sep, value = item.partition("=")
-        if not sep or not name.strip():
+        name = name.strip()
+        if not sep or not name:
             raise OrchestratorError(f"{option} '{item}': expected NAME=VALUE")
-        values[name.strip()] = value.strip()
+        if name in values:
+            raise OrchestratorError(f"{option} '{item}': {name} is given a value twice ({values[name]} first); "
+                                    f"give it once")
+        values[name] = value.strip()
     return values
 
 

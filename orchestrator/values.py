@@ -1,6 +1,9 @@
 """Values of FMI and SSP variables: which variables can be given one, and values from text or typed sets."""
 from __future__ import annotations
 
+import math
+import sys
+
 from . import OrchestratorError
 
 __all__ = ["convert_value", "initial_of", "settable_problem", "with_article"]
@@ -49,13 +52,33 @@ def _in_range(kind: str, value: int, where: str) -> int:
     return value
 
 
+# the largest finite value of each FMI real type, and where a double rounds to a float32's infinity (above
+# the largest float32, so that its usual spelling 3.4028235e38 is taken)
+REAL_LIMITS = {"Real": sys.float_info.max, "Float64": sys.float_info.max, "Float32": 2.0 ** 128 - 2.0 ** 104}
+_FLOAT32_INFINITY = 2.0 ** 128 - 2.0 ** 103
+
+
 def convert_value(kind: str, value, where: str):
     """A value (text, or typed from an SSV) as the FMI type ``kind``; an OrchestratorError naming ``where`` if it
-    is none, or if it does not fit the type (an integer beyond 32 bits for an FMI 2.0 Integer)."""
+    is none, or if it does not fit the type (an integer beyond 32 bits for an FMI 2.0 Integer, a number beyond
+    the largest finite value of a real type: infinities are taken where they are written so, ``inf``)."""
     result = _convert(kind, value, where)
     if isinstance(result, int) and not isinstance(result, bool):
         return _in_range(kind, result, where)
+    if isinstance(result, float) and kind in REAL_LIMITS and not _an_infinity(value):
+        beyond = math.isinf(result) or (kind == "Float32" and abs(result) >= _FLOAT32_INFINITY)
+        if beyond:
+            shown = f"'{value}'" if isinstance(value, str) else repr(value)
+            raise OrchestratorError(f"{where}: {shown} is outside the range of an FMI {kind} "
+                                    f"(-{REAL_LIMITS[kind]!r} to {REAL_LIMITS[kind]!r}; an infinity is written inf)")
     return result
+
+
+def _an_infinity(value) -> bool:
+    """Whether a value is an infinity as given: a float's, or the text float() reads as one (inf, -Infinity)."""
+    if isinstance(value, str):
+        return value.strip().lstrip("+-").lower() in ("inf", "infinity")
+    return isinstance(value, float) and math.isinf(value)
 
 
 _REALS = ("Real", "Float64", "Float32")

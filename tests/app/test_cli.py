@@ -94,6 +94,8 @@ def test_run_on_a_track_of_ones_own(capsys, built_fmus, tmp_path):
     (["simulate", "{TruckKinematics}", "--set", "x=1"], "variable 'x' is an output"),
     (["simulate", "{TruckKinematics}", "--set", "u0"], "--set 'u0': expected NAME=VALUE"),
     (["simulate", "{TruckKinematics}", "--set", "u0=fast"], "'u0': 'fast' is not a valid Real"),
+    (["simulate", "{TruckKinematics}", "--set", "u0=1e400"], "'u0': '1e400' is outside the range of an FMI Real"),
+    (["simulate", "{TruckKinematics}", "--set", "u0=1", "--set", "u0=2"], "u0 is given a value twice (1 first)"),
     (["simulate", "{TruckKinematics}", "--step", "0"], "the step must be positive"),
     (["simulate", "{TruckKinematics}", "--stop-time", "-1"], "the stop time must be after the start time"),
     (["simulate", "{TruckKinematics}", "--set", "max_speed=-3"], "parameter 'max_speed' = -3 m/s is outside"),

@@ -5,6 +5,7 @@ types of values, and what a loose file gives (a warning, or with ``strict`` an e
 Each system is an SSD written out in full around small native FMUs (``cfmu``); each expectation is worked
 out by hand.
 """
+import math
 import shutil
 
 import pytest
@@ -42,7 +43,7 @@ TUNABLE = CModel("Tunable", [Var("u", causality="input", start=0.0), Var("w", ca
 WIDE = CModel("Wide", [Var("big", "Int64", "parameter", start=0), Var("small", "Int8", "parameter", start=0),
                        Var("byte", "UInt8", "parameter", start=0),
                        Var("mode", "Enumeration", "parameter", start=1, declared_type="Mode"),
-                       Var("y", "Float64", causality="output")],
+                       Var("y", "Float64", causality="output"), Var("ratio", "Float32", "parameter", start=1.0)],
               outputs="V(y) = (double)V(big);", dependencies={"y": []}, types={"Mode": {"slow": 1, "fast": 2}},
               fmi_version=3)
 TICKING = CModel("Ticking", [Var("tick", "Clock", causality="output")], dependencies={"tick": []}, fmi_version=3)
@@ -483,6 +484,10 @@ def test_a_value_for_a_variable_of_a_declared_real_type_is_a_real(folder):
     ("byte", "-1", "-1 is outside the range of an FMI UInt8 (0 to 255)"),
     ("mode", "fast", 2),
     ("mode", str(1 << 40), 1 << 40),                    # an FMI 3.0 enumeration is 64-bit
+    ("ratio", "3.4028235e38", 3.4028235e38),            # the largest float32, as it is written
+    ("ratio", "-1e39", "'-1e39' is outside the range of an FMI Float32 (-3.4028234663852886e+38 to "
+                       "3.4028234663852886e+38; an infinity is written inf)"),   # not set as -inf
+    ("ratio", "-inf", -math.inf),
 ])
 def test_a_value_is_in_the_range_of_the_fmi_type_of_its_variable(folder, name, given, outcome):
     flat = flat_of(folder, root(component("W", "Wide"), ""))

@@ -23,7 +23,7 @@ import pytest
 
 from cfmu import CModel, Var, build
 from orchestrator import OrchestratorError, sweep
-from orchestrator.cli import parse_grid
+from orchestrator.cli import parse_assignments, parse_grid
 from orchestrator.execution import RunConfig
 from orchestrator.sweep import MAX_ATTEMPTS, SweepSpec, SweepStore, run_one, run_sweep, runs_of, statistics
 from ssd_text import component, ssd, values
@@ -113,6 +113,19 @@ def test_a_run_is_identified_by_everything_that_determines_it(spec, change):
     ids = {r.id for r in runs_of(spec(), "digest")}
     assert not ids & {r.id for r in runs_of(spec(**change), "digest")}
     assert not ids & {r.id for r in runs_of(spec(), "another system digest")}
+
+
+def test_values_on_the_command_line_are_name_value_pairs():
+    assert parse_assignments([" A.b = 1 ", "C=", "D=x=y"]) == {"A.b": "1", "C": "", "D": "x=y"}
+
+
+@pytest.mark.parametrize("items, message", [
+    (["A.b"], "--set 'A.b': expected NAME=VALUE"), ([" =1"], "--set ' =1': expected NAME=VALUE"),
+    (["A.b=1", "A.b =2"], "--set 'A.b =2': A.b is given a value twice (1 first); give it once")])
+def test_bad_values_on_the_command_line(items, message):
+    with pytest.raises(OrchestratorError) as refused:
+        parse_assignments(items)
+    assert str(refused.value) == message
 
 
 @pytest.mark.parametrize("item", ["A.b", "A.b=", "=1,2", "A.b=1,,2"])

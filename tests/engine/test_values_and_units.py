@@ -4,6 +4,7 @@ variables can be set, and unit scopes and conversions.
 The engine's SSP and CLI tests reach these through files and child processes; here each rule is
 checked at its edges, against numbers written out by hand.
 """
+import math
 from types import SimpleNamespace
 
 import pytest
@@ -31,8 +32,35 @@ def test_an_integer_is_taken_up_to_the_limits_of_its_type_and_refused_beyond(kin
         assert str(refused.value) == f"C.n: {beyond} is outside the range of an FMI {kind} ({low} to {high})"
 
 
+REAL_LIMITS = {"Real": 1.7976931348623157e308, "Float64": 1.7976931348623157e308, "Float32": 3.4028234663852886e38}
+
+
+@pytest.mark.parametrize("kind, largest, beyond", [
+    ("Real", "1.7976931348623157e308", "1.8e308"), ("Float64", "-1.7976931348623157e308", "-1e400"),
+    ("Float32", "3.4028235e38", "3.40282357e38"), ("Float32", "-3.4028234663852886e38", "-1e39"),
+    ("Float32", 3.4028235e38, 1e39), ("Float32", "3.4028235677973362e38", "3.4028235677973366e38")])
+def test_a_real_is_taken_up_to_the_largest_finite_value_of_its_type_and_refused_beyond(kind, largest, beyond):
+    # 3.4028235e38, the largest float32 as it is usually written, is a little more, and rounds to it; of the
+    # last pair, the first is the last double that does (ctypes.c_float), the second half way to 2^128, inf
+    assert convert_value(kind, largest, "P") == float(largest)
+    with pytest.raises(OrchestratorError) as refused:
+        convert_value(kind, beyond, "C.x")
+    shown = f"'{beyond}'" if isinstance(beyond, str) else repr(beyond)
+    limit = REAL_LIMITS[kind]
+    assert str(refused.value) == (f"C.x: {shown} is outside the range of an FMI {kind} (-{limit!r} to {limit!r}; an "
+                                  f"infinity is written inf)")
+
+
+@pytest.mark.parametrize("kind", ["Real", "Float32"])
+@pytest.mark.parametrize("value, expected", [("inf", math.inf), ("-Infinity", -math.inf), (" +INF ", math.inf),
+                                             (-math.inf, -math.inf)])
+def test_an_infinity_is_taken_where_it_is_written_so(kind, value, expected):
+    assert convert_value(kind, value, "P") == expected
+
+
 def test_other_values_are_not_range_checked():
     assert convert_value("Real", "1e300", "P") == 1e300
+    assert math.isnan(convert_value("Float32", "nan", "P"))
     assert convert_value("Boolean", "1", "P") is True   # a bool is an int to Python, not an FMI integer
     assert convert_value("String", "12345678901234567890", "P") == "12345678901234567890"
 
