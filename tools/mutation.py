@@ -48,6 +48,7 @@ runs only the survivors counted as logic in it.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import fnmatch
 import json
 import re
@@ -254,8 +255,10 @@ def _run(work: Path, only, tests, workers: int, mutmut: list[str]) -> None:
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / f, target)
     _add_config(work, only, tests)
-    subprocess.run([*mutmut, "run", "--max-children", str(workers)], cwd=work, stdout=subprocess.DEVNULL,
-                   stderr=subprocess.DEVNULL)
+    done = subprocess.run([*mutmut, "run", "--max-children", str(workers)], cwd=work, stdout=subprocess.DEVNULL,
+                          stderr=subprocess.PIPE, text=True)
+    if done.returncode != 0:   # else an empty table, as if nothing had been there to mutate
+        raise SystemExit(f"mutmut run failed in {work}:\n{done.stderr[-2000:]}")
 
 
 def _collect(work: Path, mutmut: list[str], keep: Path | None) -> dict:
@@ -346,6 +349,9 @@ def main(argv=None) -> int:
         parser.error("--report and --again need --keep DIR")
     if (args.changed_only or args.timeouts or args.logic_only) and not args.again:
         parser.error("--changed-only, --timeouts and --logic-only go with --again")
+    if importlib.util.find_spec("mutmut") is None:
+        parser.error("mutmut is not installed in this environment (the extra 'mutation': ./dev python -m pip "
+                     "install -c constraints.txt -e '.[mutation]')")
     how = "report" if args.report else "again" if args.again else "run"
     results = [run_group(group, args.workers, args.keep, how, args.timeouts, args.changed_only, args.logic_only)
                for group in args.groups]
