@@ -751,6 +751,17 @@ def test_a_forked_worker_does_not_hold_the_stores_lock(spec, tmp_path, monkeypat
         store.close()
 
 
+def test_a_fork_closes_its_copy_of_every_open_stores_lock_and_leaves_the_database(tmp_path):
+    # what a forked worker does first (os.register_at_fork), here in this process, where mutmut sees it; its
+    # effect across processes is the test above
+    store = SweepStore(tmp_path / "s.sqlite")
+    sweep._close_store_locks_in_child()
+    assert store._lock.closed and store not in sweep._open_stores
+    SweepStore(tmp_path / "s.sqlite").close()   # this process held the lock's only copy
+    assert store.finished() == set()            # the database is the parent's to close
+    store.close()
+
+
 def test_a_forked_worker_leaves_its_parents_executions_alone(spec, worker, tmp_path, monkeypatch):
     unpacked = tmp_path / "tmp"
     unpacked.mkdir()
