@@ -370,8 +370,7 @@ def resolve_uri(uri: str, base: Path, where: str) -> Path:
         if parts.netloc not in ("", "localhost"):
             raise OrchestratorError(f"{where}: '{uri}': a file on another host ({parts.netloc}) is not supported")
         return Path(urllib.parse.unquote(parts.path)).resolve()
-    path = Path(urllib.parse.unquote(parts.path))
-    return (path if path.is_absolute() else Path(base) / path).resolve()
+    return (Path(base) / urllib.parse.unquote(parts.path)).resolve()   # an absolute path replaces base
 
 
 # -- reading ----------------------------------------------------------------------------------

@@ -299,6 +299,11 @@ def test_a_structure_made_in_code_is_named_by_its_name_and_resolves_against_the_
     assert made.where() == "made"
     assert made.resolve("a.fmu") == tmp_path / "a.fmu"
     assert made.resolve("a.fmu", tmp_path / "elsewhere") == tmp_path / "elsewhere" / "a.fmu"
+    assert made.resolve(str(tmp_path / "b.fmu"), tmp_path / "elsewhere") == tmp_path / "b.fmu"   # absolute: itself
+    with pytest.raises(OrchestratorError) as refused:   # named by the structure's name, as it has no file
+        made.resolve("http://host/a.fmu")
+    assert str(refused.value) == ("made: 'http://host/a.fmu': the URI scheme 'http' is not supported (only files: "
+                                  "relative references and file: URIs)")
 
 
 def test_the_components_of_a_referenced_ssd_resolve_against_its_own_folder(tmp_path):

@@ -45,9 +45,8 @@ def test_a_real_is_taken_up_to_the_largest_finite_value_of_its_type_and_refused_
     assert convert_value(kind, largest, "P") == float(largest)
     with pytest.raises(OrchestratorError) as refused:
         convert_value(kind, beyond, "C.x")
-    shown = f"'{beyond}'" if isinstance(beyond, str) else repr(beyond)
     limit = REAL_LIMITS[kind]
-    assert str(refused.value) == (f"C.x: {shown} is outside the range of an FMI {kind} (-{limit!r} to {limit!r}; an "
+    assert str(refused.value) == (f"C.x: {beyond!r} is outside the range of an FMI {kind} (-{limit!r} to {limit!r}; an "
                                   f"infinity is written inf)")
 
 
