@@ -68,7 +68,8 @@ def convert_value(kind: str, value, where: str):
     if isinstance(result, float) and kind in REAL_LIMITS and not _an_infinity(value):
         beyond = math.isinf(result) or (kind == "Float32" and abs(result) >= _FLOAT32_INFINITY)
         if beyond:
-            raise OrchestratorError(f"{where}: {value!r} is outside the range of an FMI {kind} "
+            shown = repr(value if isinstance(value, str) else float(value))   # not numpy's np.float64(...)
+            raise OrchestratorError(f"{where}: {shown} is outside the range of an FMI {kind} "
                                     f"(-{REAL_LIMITS[kind]!r} to {REAL_LIMITS[kind]!r}; an infinity is written inf)")
     return result
 

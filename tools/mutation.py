@@ -48,8 +48,8 @@ runs only the survivors counted as logic in it.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import fnmatch
+import importlib.util
 import json
 import re
 import shutil

@@ -7,6 +7,7 @@ checked at its edges, against numbers written out by hand.
 import math
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from orchestrator import OrchestratorError
@@ -35,18 +36,21 @@ def test_an_integer_is_taken_up_to_the_limits_of_its_type_and_refused_beyond(kin
 REAL_LIMITS = {"Real": 1.7976931348623157e308, "Float64": 1.7976931348623157e308, "Float32": 3.4028234663852886e38}
 
 
-@pytest.mark.parametrize("kind, largest, beyond", [
-    ("Real", "1.7976931348623157e308", "1.8e308"), ("Float64", "-1.7976931348623157e308", "-1e400"),
-    ("Float32", "3.4028235e38", "3.40282357e38"), ("Float32", "-3.4028234663852886e38", "-1e39"),
-    ("Float32", 3.4028235e38, 1e39), ("Float32", "3.4028235677973362e38", "3.4028235677973366e38")])
-def test_a_real_is_taken_up_to_the_largest_finite_value_of_its_type_and_refused_beyond(kind, largest, beyond):
+@pytest.mark.parametrize("kind, largest, beyond, shown", [
+    ("Real", "1.7976931348623157e308", "1.8e308", "'1.8e308'"),
+    ("Float64", "-1.7976931348623157e308", "-1e400", "'-1e400'"),
+    ("Float32", "3.4028235e38", "3.40282357e38", "'3.40282357e38'"),
+    ("Float32", "-3.4028234663852886e38", "-1e39", "'-1e39'"),
+    ("Float32", 3.4028235e38, 1e39, "1e+39"), ("Float32", np.float64(3.4028235e38), np.float64(-1e39), "-1e+39"),
+    ("Float32", "3.4028235677973362e38", "3.4028235677973366e38", "'3.4028235677973366e38'")])
+def test_a_real_is_taken_up_to_the_largest_finite_value_of_its_type_and_refused_beyond(kind, largest, beyond, shown):
     # 3.4028235e38, the largest float32 as it is usually written, is a little more, and rounds to it; of the
     # last pair, the first is the last double that does (ctypes.c_float), the second half way to 2^128, inf
     assert convert_value(kind, largest, "P") == float(largest)
     with pytest.raises(OrchestratorError) as refused:
         convert_value(kind, beyond, "C.x")
     limit = REAL_LIMITS[kind]
-    assert str(refused.value) == (f"C.x: {beyond!r} is outside the range of an FMI {kind} (-{limit!r} to {limit!r}; an "
+    assert str(refused.value) == (f"C.x: {shown} is outside the range of an FMI {kind} (-{limit!r} to {limit!r}; an "
                                   f"infinity is written inf)")
 
 
