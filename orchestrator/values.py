@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 import sys
 
 from . import OrchestratorError
@@ -78,7 +79,7 @@ def _an_infinity(value) -> bool:
     """Whether a value is an infinity as given: a float's, or the text float() reads as one (inf, -Infinity)."""
     if isinstance(value, str):
         return value.strip().lstrip("+-").lower() in ("inf", "infinity")
-    return isinstance(value, float) and math.isinf(value)
+    return isinstance(value, numbers.Real) and math.isinf(value)
 
 
 _REALS = ("Real", "Float64", "Float32")
@@ -98,10 +99,11 @@ def _convert(kind: str, value, where: str):
             return value
         except ValueError:
             raise OrchestratorError(f"{where}: '{value}' is not a valid {kind}") from None
-    if kind in _REALS and isinstance(value, (int, float)) and not isinstance(value, bool):
+    # typed numbers from Python: the builtins and what registers as one (numpy's int64, float32, ...)
+    if kind in _REALS and isinstance(value, numbers.Real) and not isinstance(value, bool):
         return float(value)
-    if _is_integer(kind) and isinstance(value, int) and not isinstance(value, bool):
-        return value
+    if _is_integer(kind) and isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        return int(value)
     if kind == "Boolean" and isinstance(value, bool):
         return value
     raise OrchestratorError(f"{where}: {with_article(type(value).__name__)} value cannot set {with_article(kind)} "

@@ -56,7 +56,7 @@ def test_a_real_is_taken_up_to_the_largest_finite_value_of_its_type_and_refused_
 
 @pytest.mark.parametrize("kind", ["Real", "Float32"])
 @pytest.mark.parametrize("value, expected", [("inf", math.inf), ("-Infinity", -math.inf), (" +INF ", math.inf),
-                                             (-math.inf, -math.inf)])
+                                             (-math.inf, -math.inf), (np.float32("inf"), math.inf)])
 def test_an_infinity_is_taken_where_it_is_written_so(kind, value, expected):
     assert convert_value(kind, value, "P") == expected
 
@@ -136,6 +136,8 @@ def test_a_unit_without_a_definition_is_an_error_or_passed_unconverted_and_said(
     ("Boolean", "true", True), ("Boolean", "FALSE", False), ("Boolean", "1", True), ("Boolean", "0", False),
     ("Boolean", True, True), ("Boolean", False, False),
     ("String", "a text", "a text"), ("String", "", ""),
+    ("Integer", np.int64(7), 7), ("UInt8", np.uint8(9), 9), ("Float32", np.float32(0.5), 0.5),
+    ("Real", np.int32(3), 3.0),   # numbers from Python that are not the builtins: numpy's
 ])
 def test_a_value_is_taken_as_its_type_from_text_or_a_typed_value(kind, value, expected):
     converted = convert_value(kind, value, "C.v")
@@ -155,6 +157,8 @@ def test_a_value_is_taken_as_its_type_from_text_or_a_typed_value(kind, value, ex
     ("UInt16", 2.0, "C.v: a float value cannot set a UInt16 variable"),
     ("Boolean", 1, "C.v: an int value cannot set a Boolean variable"),
     ("String", 1.0, "C.v: a float value cannot set a String variable"),
+    ("Int64", np.float64(2.0), "C.v: a float64 value cannot set an Int64 variable"),
+    ("Boolean", np.int8(1), "C.v: an int8 value cannot set a Boolean variable"),
 ])
 def test_a_value_that_is_not_of_its_type_is_refused_naming_it(kind, value, message):
     with pytest.raises(OrchestratorError) as refused:
