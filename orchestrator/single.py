@@ -144,17 +144,25 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
     start, stop, step = times.start, times.stop, times.step
     start_values = convert_start_values(md, run.start_values, str(fmu))
     log = MessageLog()
-    seen = {"recorder": None}
+    seen = {"recorder": None, "checked": 0, "not finite": None}
     result_file = None
+    outputs = recorded_outputs(md, run.outputs, str(fmu))
+    types = {v.name: v.type for v in md.modelVariables}
+    real_columns = [(i, name) for i, name in enumerate(outputs, 1) if types[name] in ("Real", "Float64", "Float32")]
 
     def stream(time, recorder):
         seen["recorder"] = recorder
         if result_file is not None:
             for row in recorder.rows[result_file.handed:]:   # each row once, also after an interruption
                 result_file.write(row)
+        for row in recorder.rows[seen["checked"]:]:   # a run ends at an output that is NaN or infinite, as a system's
+            bad = next(((i, name) for i, name in real_columns if not np.all(np.isfinite(row[i]))), None)
+            if bad is not None:
+                seen["not finite"] = f"{bad[1]} became {row[bad[0]]} at t = {row[0]:g} s"
+                return False   # fmpy's loop stops, and terminates and frees the FMU
+        seen["checked"] = len(recorder.rows)
         return True
 
-    outputs = recorded_outputs(md, run.outputs, str(fmu))
     try:
         if csv_path is not None:
             result_file = ResultFile(csv_path, ["time", *outputs])
@@ -162,9 +170,12 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
             result = fmpy.simulate_fmu(model.unzip_dir, start_time=start, stop_time=stop, step_size=step,
                                        output_interval=step, start_values=start_values, input=run.inputs, logger=log,
                                        debug_logging=True, output=outputs, step_finished=stream)
+        if seen["recorder"] is not None:
+            stream(None, seen["recorder"])
+        if seen["not finite"] is not None:
+            raise RunFailed(f"{fmu}: {seen['not finite']}"
+                            + (f" (results up to then in {result_file.partial})" if result_file else ""))
         if result_file is not None:
-            if seen["recorder"] is not None:
-                stream(None, seen["recorder"])
             result_file.complete()
         return result
     except FMICallException as e:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cfmu import CModel, Var, build, with_description
-from orchestrator import OrchestratorError
+from orchestrator import OrchestratorError, RunFailed
 from orchestrator.compliance import check_fmu
 from orchestrator.execution import Execution, RunConfig
 from orchestrator.observer import Recorder
@@ -197,6 +197,23 @@ TICKING = CModel("Ticking", [Var("tick", "Clock", causality="output"),
 @pytest.fixture(scope="module")
 def ticking(tmp_path_factory):
     return build(TICKING, tmp_path_factory.mktemp("clock"))
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_a_single_run_ends_where_an_output_becomes_infinite_and_keeps_what_it_recorded(tmp_path, fmi_version):
+    real = "Real" if fmi_version == 2 else "Float64"
+    blowup = CModel(f"Blowup{fmi_version}", [Var("k", real, "parameter", start=1.0), Var("y", real, causality="output"),
+                                            Var("steps", "Integer" if fmi_version == 2 else "Int32", "output")],
+                    outputs="V(y) = t < 0.25 ? t : V(k) / (t - t); V(steps) = (int)(t * 10.0 + 0.5);",
+                    dependencies={"y": [], "steps": []}, stop_time=1.0, step_size=0.1, fmi_version=fmi_version)
+    fmu = build(blowup, tmp_path)
+    with pytest.raises(RunFailed) as failed:   # as a system's run does (exit status 1)
+        simulate_single(fmu, SingleRun(start_values={"k": "-2"}), tmp_path / "r.csv")
+    partial = tmp_path / "r.partial.csv"
+    assert str(failed.value) == f"{fmu}: y became -inf at t = 0.3 s (results up to then in {partial})"
+    kept = read_csv(partial)
+    assert list(kept["steps"]) == [0, 1, 2, 3] and list(kept["y"][:3]) == pytest.approx([0.0, 0.1, 0.2])
+    assert not (tmp_path / "r.csv").exists()
 
 
 def test_a_single_run_records_every_output_but_a_clock(ticking, tmp_path):
