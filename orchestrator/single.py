@@ -21,7 +21,7 @@ from .experiment import Times, fmu_times, resolve_experiment
 from .instance import FmuModel
 from .messages import MessageLog
 from .results import ResultFile
-from .values import convert_value, settable_problem
+from .values import REAL_TYPES, convert_value, settable_problem
 
 __all__ = ["SingleRun", "simulate_single", "convert_start_values", "recorded_outputs"]
 
@@ -148,7 +148,7 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
     result_file = None
     outputs = recorded_outputs(md, run.outputs, str(fmu))
     types = {v.name: v.type for v in md.modelVariables}
-    real_columns = [(i, name) for i, name in enumerate(outputs, 1) if types[name] in ("Real", "Float64", "Float32")]
+    real_columns = [(i, name) for i, name in enumerate(outputs, 1) if types[name] in REAL_TYPES]
 
     def stream(time, recorder):
         seen["recorder"] = recorder

@@ -7,7 +7,7 @@ import sys
 
 from . import OrchestratorError
 
-__all__ = ["convert_value", "initial_of", "settable_problem", "with_article"]
+__all__ = ["convert_value", "initial_of", "settable_problem", "with_article", "REAL_TYPES"]
 
 # FMI 2.0, 2.2.7: the default of ``initial`` by causality (and variability, for outputs and locals)
 _DEFAULT_INITIAL = {"parameter": "exact", "calculatedParameter": "calculated", "input": None, "independent": None}
@@ -53,6 +53,8 @@ def _in_range(kind: str, value: int, where: str) -> int:
     return value
 
 
+REAL_TYPES = ("Real", "Float64", "Float32")   # FMI 2.0's, FMI 3.0's
+
 # the largest finite value of each FMI real type, and where a double rounds to a float32's infinity (above
 # the largest float32, so that its usual spelling 3.4028235e38 is taken)
 REAL_LIMITS = {"Real": sys.float_info.max, "Float64": sys.float_info.max, "Float32": 2.0 ** 128 - 2.0 ** 104}
@@ -66,7 +68,7 @@ def convert_value(kind: str, value, where: str):
     result = _convert(kind, value, where)
     if isinstance(result, int) and not isinstance(result, bool):
         return _in_range(kind, result, where)
-    if isinstance(result, float) and kind in REAL_LIMITS and not _an_infinity(value):
+    if kind in REAL_TYPES and not _an_infinity(value):   # then a float
         beyond = math.isinf(result) or (kind == "Float32" and abs(result) >= _FLOAT32_INFINITY)
         if beyond:
             shown = repr(value if isinstance(value, str) else float(value))   # not numpy's np.float64(...)
@@ -76,19 +78,16 @@ def convert_value(kind: str, value, where: str):
 
 
 def _an_infinity(value) -> bool:
-    """Whether a value is an infinity as given: a float's, or the text float() reads as one (inf, -Infinity)."""
+    """Whether a value is an infinity as given: a number's, or the text float() reads as one (inf, -Infinity)."""
     if isinstance(value, str):
         return value.strip().lstrip("+-").lower() in ("inf", "infinity")
     return isinstance(value, numbers.Real) and math.isinf(value)
 
 
-_REALS = ("Real", "Float64", "Float32")
-
-
 def _convert(kind: str, value, where: str):
     if isinstance(value, str):
         try:
-            if kind in _REALS:
+            if kind in REAL_TYPES:
                 return float(value)
             if _is_integer(kind):
                 return int(value)
@@ -100,7 +99,7 @@ def _convert(kind: str, value, where: str):
         except ValueError:
             raise OrchestratorError(f"{where}: '{value}' is not a valid {kind}") from None
     # typed numbers from Python: the builtins and what registers as one (numpy's int64, float32, ...)
-    if kind in _REALS and isinstance(value, numbers.Real) and not isinstance(value, bool):
+    if kind in REAL_TYPES and isinstance(value, numbers.Real) and not isinstance(value, bool):
         return float(value)
     if _is_integer(kind) and isinstance(value, numbers.Integral) and not isinstance(value, bool):
         return int(value)
