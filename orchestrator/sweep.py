@@ -397,7 +397,10 @@ class _LocalPool:
                 for worker in self._workers:
                     if worker.task is None and queue:
                         worker.task = queue.pop(0)
-                        worker.connection.send((worker.task.id, worker.task.values))
+                        try:
+                            worker.connection.send((worker.task.id, worker.task.values))
+                        except OSError:   # it died before it was sent its run (a fork can, that soon): the wait
+                            pass          # below sees it end, and its run goes back to the queue
                 busy = [w for w in self._workers if w.task is not None]
                 waited = [w.connection for w in busy] + [w.process.sentinel for w in busy]
                 ready = multiprocessing.connection.wait(waited)

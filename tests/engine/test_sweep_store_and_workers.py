@@ -411,6 +411,25 @@ def run_script(script: str, *args: str, stdin: bool = False, tmp_path=None) -> s
     return subprocess.run([sys.executable, str(path), *args], capture_output=True, text=True, timeout=25)
 
 
+def test_a_worker_that_died_before_it_was_sent_its_run_costs_the_run_nothing(spec, start, tmp_path, monkeypatch):
+    # workers 1 and 2 exit at once and are gone before the sweep sends them a run (their pipes broken); 3 runs
+    monkeypatch.setenv(STARTS, str(tmp_path))
+    monkeypatch.setattr(sweep, "_worker_main", sweep_faults.start_every_third)
+    started = sweep._LocalPool._start
+
+    def start_and_give_it_time_to_die(pool):
+        worker = started(pool)
+        worker.process.join(2.0 if start == "spawn" else 0.5)
+        return worker
+    monkeypatch.setattr(sweep._LocalPool, "_start", start_and_give_it_time_to_die)
+    store = SweepStore(tmp_path / "s.sqlite")
+    summary = run_sweep(spec(grid=(), seeds=2), store, workers=1, progress=False)
+    assert (summary.ok, summary.lost, summary.failed) == (2, 0, 0)
+    assert [r["attempts"] for r in store.rows()] == [1, 1]
+    assert len([p for p in tmp_path.iterdir() if p.name.isdigit()]) == 3
+    store.close()
+
+
 # a script whose process runs another thread: its sweep's workers are spawned (start_method)
 WITH_A_THREAD = "import threading, time\nthreading.Thread(target=time.sleep, args=(60,), daemon=True).start()"
 
