@@ -6,8 +6,8 @@ In one run of this script, side by side and alternating (the machine is shared a
 noisy: the ratios measured together are what counts, not the absolute numbers):
 
 - the plain Python loop over the core models (:func:`truckapp.system.simulate_system`);
-- the co-simulation of the five FMUs of ``ssp_models/day_assisted.ssd``, without and
-  with recording every output;
+- the co-simulation of the five FMUs of ``ssp_models/day_assisted.ssd``, without recording,
+  recording every output, and recording only what the KPIs read (what a sweep's run records);
 - the same co-simulation with every core model frozen (``outputs`` and ``step`` return the
   first answer they gave, again and again): what the FMI layer, the glue and the engine cost
   without the core's work (a lower bound: with values that never change, the glue skips the
@@ -54,6 +54,7 @@ from orchestrator.observer import Recorder  # noqa: E402
 from orchestrator.ssp import read_system  # noqa: E402
 from truckapp.build import build_fmus  # noqa: E402
 from truckapp.components import COMPONENTS  # noqa: E402
+from truckapp.kpi import kpi_metrics  # noqa: E402
 from truckapp.system import SCENARIOS, simulate_system  # noqa: E402
 from truckapp.systems import SSP_MODELS  # noqa: E402
 
@@ -127,9 +128,9 @@ class CoSimulation:
         self.execution.run([Recorder()], keep=True)   # instantiate with every output exchanged
         self.execution.run([], keep=True)
 
-    def seconds_per_step(self, record: bool) -> float:
-        """CPU seconds per macro step of one run."""
-        observers = [Recorder()] if record else []
+    def seconds_per_step(self, record: bool | list[str]) -> float:
+        """CPU seconds per macro step of one run, recording every output (True), those named, or nothing."""
+        observers = [] if record is False else [Recorder(None if record is True else record)]
         started = time.process_time()
         steps = self.execution.run(observers, keep=True)
         return (time.process_time() - started) / steps
@@ -195,7 +196,7 @@ def main() -> int:
     args = parser.parse_args()
     build_fmus()
     cosim = CoSimulation(args.stop_time)
-    loop, bare, recorded, frozen = [], [], [], []
+    loop, bare, recorded, for_kpis, frozen = [], [], [], [], []
     calls: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     cores: dict[str, list[float]] = defaultdict(list)
     for _ in range(args.repeats):
@@ -204,6 +205,7 @@ def main() -> int:
             cores[name].append(cost)
         bare.append(cosim.seconds_per_step(record=False))
         recorded.append(cosim.seconds_per_step(record=True))
+        for_kpis.append(cosim.seconds_per_step(record=list(kpi_metrics.variables)))
         with core_methods_replaced(first_answer):
             frozen.append(cosim.seconds_per_step(record=False))
         for instance, costs in cosim.call_costs().items():
@@ -219,6 +221,7 @@ def main() -> int:
     print("|---|---|---|")
     for label, values in (("plain loop over the core", loop), ("co-simulation, no recording", bare),
                           ("co-simulation, every output recorded", recorded),
+                          ("co-simulation, the KPIs' variables recorded (a sweep's run)", for_kpis),
                           ("co-simulation, core models frozen (FMI layer, glue and engine alone)", frozen)):
         print(f"| {label} | {us * median(values):.0f} | {median(values) / median(loop):.2f} |")
     print()

@@ -377,7 +377,8 @@ def add_sweep_arguments(p: argparse.ArgumentParser, seed_variable: str | None = 
     p.add_argument("--stat", action="append", default=[], metavar="NAME",
                    help="also report min, max, mean and RMS of this variable (repeatable)")
     p.add_argument("--metrics", default=metrics, metavar="MODULE:FUNCTION",
-                   help="a function of the recorded result returning a dict of metrics per run"
+                   help="a function of the recorded result returning a dict of metrics per run; the result holds "
+                        "every output, or only what the function names in an attribute 'variables'"
                         + (f" (default {metrics})" if metrics else ""))
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a value for every run (repeatable)")
     add_time_arguments(p)

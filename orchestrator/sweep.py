@@ -34,7 +34,10 @@ is refused while the first holds its lock.
 Every worker keeps one :class:`~orchestrator.execution.Execution` per system and resets
 its FMU instances between runs (fmi2Reset) instead of instantiating them again. What a
 run reports is a flat dict: the metrics of an optional user function (``module:function``
-taking the recorded result), and min, max, mean and RMS of each variable asked for.
+taking the recorded result), and min, max, mean and RMS of each variable asked for. A run
+records every output, or, when the metrics function names the variables it reads in an
+attribute ``variables`` (a list of ``Component.variable``), only those and the statistics'
+variables: each recorded output is one more value fetched from its FMU per step.
 """
 from __future__ import annotations
 
@@ -281,7 +284,19 @@ def _metrics_function(spec: SweepSpec):
         raise OrchestratorError(f"metrics '{spec.metrics}': cannot be imported ({type(e).__name__}: {e})") from None
     if not callable(function):
         raise OrchestratorError(f"metrics '{spec.metrics}': module '{module}' has no function '{name}'")
+    variables = getattr(function, "variables", None)
+    if variables is not None and (isinstance(variables, str) or not all(isinstance(v, str) for v in variables)):
+        raise OrchestratorError(f"metrics '{spec.metrics}': its 'variables' must be a list of variable names, "
+                                f"not {variables!r}")
     return function
+
+
+def _recorded(spec: SweepSpec, metrics_function, execution) -> list[str]:
+    """What a run records: the variables its metrics function reads (those it names in its attribute
+    ``variables``, else every output), then those of the statistics."""
+    named = getattr(metrics_function, "variables", None)
+    recorded = list(named) if named is not None else execution.output_variables()
+    return recorded + [name for name in spec.stats if name not in recorded]
 
 
 def statistics(result: np.ndarray, names) -> dict:
@@ -302,8 +317,7 @@ def run_one(spec: SweepSpec, run_id: str, values: dict[str, str]) -> tuple[str, 
     try:
         metrics_function = _metrics_function(spec)
         execution = _execution(spec)
-        outputs = execution.output_variables()   # what a metrics function is given, and the statistics' variables
-        recorder = Recorder(outputs + [name for name in spec.stats if name not in outputs])
+        recorder = Recorder(_recorded(spec, metrics_function, execution))
         execution.run([recorder], values=values, keep=True)
         metrics = statistics(recorder.result, spec.stats)
         if metrics_function is not None:
@@ -591,7 +605,7 @@ def _check_spec(spec: SweepSpec, system) -> None:
     """Refuse a sweep whose names, values or metrics function are wrong before any worker starts."""
     from .execution import Execution, RunConfig
 
-    _metrics_function(spec)
+    metrics_function = _metrics_function(spec)
     fixed = dict(spec.fixed)
     swept = [name for name, _ in spec.grid]
     for name, vals in spec.grid:
@@ -615,6 +629,8 @@ def _check_spec(spec: SweepSpec, system) -> None:
     try:
         for name in spec.stats:
             execution.variable(name, f"statistic of {name}")
+        for name in getattr(metrics_function, "variables", None) or ():
+            execution.variable(name, f"metrics '{spec.metrics}'")
         for name, vals in spec.grid:
             for v in vals:
                 execution.flat.start_values({**values, name: v})

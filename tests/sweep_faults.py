@@ -1,6 +1,6 @@
-"""Metrics functions for sweep tests: one that counts, one with a bug, and two that make the worker running them
-die, as a killed or out-of-memory worker would (imported by the workers, so they live in a module on the tests'
-path)."""
+"""Metrics functions for sweep tests: one that counts, some that say what they were given (of those they name or of
+all), one with a bug, and two that make the worker running them die, as a killed or out-of-memory worker would
+(imported by the workers, so they live in a module on the tests' path)."""
 import os
 
 from orchestrator.sweep import _worker_main   # the real one, also in a forked worker where a test put these in its place
@@ -10,6 +10,32 @@ MARKER = "SWEEP_FAULT_MARKER"
 
 def samples(result):
     return {"samples": float(len(result))}
+
+
+def columns(result):
+    """The columns of the result the run recorded."""
+    return {"columns": ",".join(result.dtype.names)}
+
+
+def columns_of_twice(result):
+    return columns(result)
+
+
+columns_of_twice.variables = ("C.twice",)   # what the sweep records for it (besides the statistics' variables)
+
+
+def reads_nothing(result):
+    return {}
+
+
+reads_nothing.variables = ["C.nothing"]
+
+
+def names_as_text(result):
+    return {}
+
+
+names_as_text.variables = "C.y"
 
 
 def broken(result):

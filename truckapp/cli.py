@@ -27,6 +27,7 @@ What the application adds to the engine's commands (:mod:`orchestrator.cli`):
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from pathlib import Path
@@ -214,6 +215,23 @@ def _sweep_arguments(p):
     _add_track(p)
 
 
+def _has_kpi_variables(ssp: Path) -> bool:
+    """Whether a system has every variable the KPIs are computed from (the project's systems, and others
+    made of its FMUs)."""
+    from orchestrator import OrchestratorError
+    from orchestrator.execution import Execution
+
+    from .kpi import REQUIRED_COLUMNS
+
+    with read_system(ssp) as system, contextlib.closing(Execution(system, times_required=False)) as execution:
+        try:
+            for name in REQUIRED_COLUMNS:
+                execution.variable(name, "KPIs")
+        except OrchestratorError:
+            return False
+    return True
+
+
 def _cmd_sweep(args) -> int:
     ssp = Path(args.ssp)
     _build_if_ours(ssp)
@@ -221,6 +239,8 @@ def _cmd_sweep(args) -> int:
     spec = engine.sweep_spec(args, values)
     if _is_ours(ssp):
         spec = dataclasses.replace(spec, strict=True)
+    elif spec.metrics == KPI_METRICS and not _has_kpi_variables(ssp):   # another system: no KPIs, as `run` gives
+        spec = dataclasses.replace(spec, metrics=None)
     _, complete = engine.run_sweep_command(spec, Path(args.out), args)
     return 0 if complete else engine.EXIT_FAILED
 

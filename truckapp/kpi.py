@@ -71,10 +71,16 @@ def kpi_table(rows: dict[str, RunKpis]) -> str:
 
 
 def kpi_metrics(result: np.ndarray) -> dict:
-    """The KPIs of a run as a flat dict (for sweeps); empty when the result is not of the truck system."""
+    """The KPIs of a run as a flat dict (for sweeps); empty when the result is not of the truck system.
+
+    A sweep records only the columns it names in its attribute ``variables`` (:data:`REQUIRED_COLUMNS`).
+    """
     from dataclasses import asdict
 
     try:
         return asdict(run_kpis(result))
     except ValueError:
         return {}
+
+
+kpi_metrics.variables = REQUIRED_COLUMNS   # what a sweep records for it (orchestrator.sweep)

@@ -1,6 +1,7 @@
 """Sweeps of the project's systems: identities that follow the parameter files, the KPIs as metrics, a killed
 sweep command resumed, a Dask cluster, reuse by reset. How a sweep works on any FMU is tested in
 tests/engine/test_sweep_store_and_workers.py."""
+import dataclasses
 import math
 import os
 import shutil
@@ -14,6 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cfmu import CModel, Var, build
+from ssd_text import component, ssd
+from truckapp.kpi import kpi_metrics, REQUIRED_COLUMNS, run_kpis
 from truckapp.systems import SSP_MODELS
 from orchestrator.execution import Execution, RunConfig
 from orchestrator.observer import Recorder
@@ -62,16 +66,19 @@ def test_local_sweep_stores_every_run_and_resumes(built_fmus, tmp_path):
     rows = store.rows(summary.order)
     assert {r["status"] for r in rows} == {"ok"}
     assert all("rms_path_error" in r for r in rows)
-    # the statistics of each run against the recorded result of the same run computed here
+    # the statistics and KPIs of each run (which recorded only what they need) against the same run computed here,
+    # every output recorded
     for row in rows:
-        recorder = Recorder(["TruckKinematics.u"])
+        recorder = Recorder()
         with read_system(DAY) as system:
             simulate(system, RunConfig(stop_time=1.0, strict=True, values={"AssistController.w_y": row[
                 "AssistController.w_y"], "Driver.seed": row["Driver.seed"]}), [recorder])
         u = recorder.result["TruckKinematics.u"]
+        kpis = dataclasses.asdict(run_kpis(recorder.result))
         assert row["TruckKinematics.u.rms"] == pytest.approx(math.sqrt(sum(x * x for x in u) / len(u)), rel=1e-12)
         assert (row["TruckKinematics.u.min"], row["TruckKinematics.u.max"]) == (min(u), max(u))
         assert row["TruckKinematics.u.mean"] == pytest.approx(sum(u) / len(u), rel=1e-12)
+        assert {name: row[name] for name in kpis} == kpis
     again = run_sweep(spec(), store, workers=2, progress=False)
     assert (again.reused, again.ok) == (4, 0)
     csv = store.export_csv(tmp_path / "s.csv", summary.order).read_text().splitlines()
@@ -203,3 +210,23 @@ def test_the_sweep_command_exits_1_when_runs_failed(built_fmus, tmp_path):
     result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
     assert result.returncode == 1, result.stderr
     assert "2 runs, 0 reused from the store, 1 ran, 1 failed, 0 lost" in result.stdout
+
+
+def test_the_kpis_name_what_a_sweep_records_for_them():
+    assert kpi_metrics.variables == REQUIRED_COLUMNS
+
+
+def test_the_sweep_command_on_another_system_gives_no_kpis(tmp_path):
+    model = CModel("Gain", [Var("k", causality="parameter", start=1.0), Var("y", causality="output")],
+                   outputs="V(y) = V(k) * t;", dependencies={"y": []}, stop_time=1.0, step_size=0.5)
+    build(model, tmp_path)
+    system = ssd(tmp_path, f'<ssd:System name="Root"><ssd:Elements>{component("G", "Gain")}</ssd:Elements>'
+                           f'</ssd:System>')
+    command = [sys.executable, "-m", "truckapp.cli", "sweep", str(system), "--grid", "G.k=1,2", "--stat", "G.y",
+               "--workers", "1", "--out", str(tmp_path / "out")]
+    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    header, *rows = (tmp_path / "out" / f"{system.stem}.sweep.csv").read_text().splitlines()
+    assert header == "id,system,system_digest,stop_time,step,algorithm,G.k,status,error,attempts,G.y.min,G.y.max," \
+                     "G.y.mean,G.y.rms,wall_s"
+    assert [row.split(",")[11] for row in rows] == ["1.0", "2.0"]   # y = k t up to 1 s

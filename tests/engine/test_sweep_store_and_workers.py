@@ -153,6 +153,19 @@ def test_a_run_in_this_process_reports_its_statistics_and_metrics(spec, worker):
     assert metrics["C.y.rms"] == pytest.approx(math.sqrt(4.5), rel=1e-15)
 
 
+@pytest.mark.parametrize("metrics, stats, recorded", [
+    ("sweep_faults:columns", (), "time,C.y"),                          # every output
+    ("sweep_faults:columns", ("C.twice",), "time,C.y,C.twice"),        # and the statistics'
+    ("sweep_faults:columns_of_twice", (), "time,C.twice"),             # those the function names
+    ("sweep_faults:columns_of_twice", ("C.y", "C.twice"), "time,C.twice,C.y"),
+])
+def test_a_run_records_what_its_metrics_function_names_and_the_statistics(spec, worker, metrics, stats, recorded):
+    _, status, error, reported, _ = run_one(spec(metrics=metrics, stats=stats), "r", {"C.gain": "2", "C.seed": "1"})
+    assert (status, error, reported["columns"]) == ("ok", None, recorded)
+    if "C.y" in stats:
+        assert reported["C.y.max"] == 3.0
+
+
 def test_statistics_of_a_variable_that_is_not_an_output(spec, worker):
     _, status, error, metrics, _ = run_one(spec(stats=("C.twice", "C.y")), "r", {"C.gain": "2", "C.seed": "1"})
     assert (status, error) == ("ok", None)
@@ -495,6 +508,10 @@ def test_a_spawned_worker_that_exits_before_it_starts_costs_its_run_nothing(spec
     (dict(metrics="sweep_faults:MARKER"), r"^metrics 'sweep_faults:MARKER': module 'sweep_faults' has no function "
                                           r"'MARKER'$"),
     (dict(metrics="no_such_module:f"), r"^metrics 'no_such_module:f': cannot be imported \(ModuleNotFoundError"),
+    (dict(metrics="sweep_faults:reads_nothing"), r"^metrics 'sweep_faults:reads_nothing': component 'C' \(Ramp.fmu\) "
+                                                 r"has no variable 'nothing'$"),
+    (dict(metrics="sweep_faults:names_as_text"), r"^metrics 'sweep_faults:names_as_text': its 'variables' must be a "
+                                                 r"list of variable names, not 'C.y'$"),
     (dict(grid=parse_grid(["C.gain=2", "C.gain=3"])), r"^grid: 'C.gain' is swept twice; give all its values at once$"),
     (dict(fixed=(("C.gain", "2"),)), r"^grid: 'C.gain' is swept and also given one value for every run \(--set\)$"),
     (dict(grid=parse_grid(["C.gain=2,3,2"])), r"^grid: 'C.gain' takes the value 2 twice$"),
