@@ -1,0 +1,97 @@
+"""Benchmark: where a finished study's (or any sweep's) time went, read from its stores.
+
+Run with ``./dev python benchmarks/study_time.py [OUT]`` after ``orchestrator study --out OUT``
+(default ``out/study``); every ``*.sweep.sqlite`` in OUT is read, nothing is run.
+
+Each stored run carries its wall time in its worker (reset, steps, metrics) and when it
+finished. Per store this prints its span (from the first run's start to the last run's end),
+how many runs were running at once at most (the workers), the share of the span the workers
+spent in runs (the rest is starting the workers, the FMUs' first instantiation and waiting
+for the last run), and per configuration the median seconds per run and per macro step.
+A study's time is then its steps times the step cost in a worker, over the workers: the step
+cost itself is ``step_cost.py``'s, and how two workers share this machine's two cores is
+``sweep_throughput.py``'s.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import sqlite3
+import statistics
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from orchestrator.execution import Execution, RunConfig  # noqa: E402
+from orchestrator.ssp import read_system  # noqa: E402
+
+
+def most_at_once(intervals: list[tuple[float, float]]) -> int:
+    """The most intervals (start, end) open at one time."""
+    events = sorted([(start, 1) for start, _ in intervals] + [(end, -1) for _, end in intervals])
+    running = peak = 0
+    for _, change in events:   # an end sorts before a start at the same time: back to back is not at once
+        running += change
+        peak = max(peak, running)
+    return peak
+
+
+def steps_of(configuration: dict, ssp: str) -> int:
+    """Macro steps of a run: its own stop time and step, else its system's default experiment."""
+    times = {k: configuration.get(k) for k in ("start_time", "stop_time", "step")}
+    with read_system(ssp) as system, contextlib.closing(Execution(system, RunConfig(**times))) as execution:
+        return execution.n_steps
+
+
+def report(store: Path, seed_variable: str) -> list[str]:
+    """Lines on where the time of the sweep stored in ``store`` went, its runs grouped by what they set besides
+    ``seed_variable``."""
+    with sqlite3.connect(store) as db:
+        runs = db.execute("SELECT system, configuration, params, wall, finished FROM runs WHERE status = 'ok'").fetchall()
+    if not runs:
+        return [f"{store.name}: no finished run"]
+    intervals = [(finished - wall, finished) for *_, wall, finished in runs]
+    span = max(end for _, end in intervals) - min(start for start, _ in intervals)
+    workers = most_at_once(intervals)
+    in_runs = sum(wall for *_, wall, _ in runs)
+    steps = {}
+    groups = defaultdict(list)
+    for system, configuration, params, wall, _ in runs:
+        configuration = json.loads(configuration)
+        key = (system, json.dumps({k: v for k, v in configuration.items() if k in ("start_time", "stop_time", "step")}))
+        if key not in steps:
+            steps[key] = steps_of(configuration, system)
+        swept = {k: v for k, v in json.loads(params).items() if k != seed_variable}
+        groups[", ".join(f"{k}={v}" for k, v in sorted(swept.items())) or "-"].append((wall, steps[key]))
+    all_steps = sum(n for walls in groups.values() for _, n in walls)
+    lines = [f"{store.name}: {len(runs)} runs in {span:.1f} s, at most {workers} at once; the runs took {in_runs:.1f} s, "
+             f"{in_runs / (span * workers):.1%} of {workers} x the span, {1e6 * in_runs / all_steps:.0f} us per macro "
+             f"step on average"]
+    for name, walls in sorted(groups.items()):
+        lines.append(f"  {name}: {len(walls)} runs, median {statistics.median(w for w, _ in walls):.2f} s per run, "
+                     f"{1e6 * statistics.median(w / n for w, n in walls):.0f} us per macro step")
+    return lines
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out", nargs="?", default="out/study", help="the study's output folder (default out/study)")
+    parser.add_argument("--seed-variable", default="Driver.seed",
+                        help="the variable the seeds set, not a group of its own (default Driver.seed)")
+    args = parser.parse_args()
+    stores = sorted(Path(args.out).glob("*.sweep.sqlite"))
+    if not stores:
+        print(f"{args.out}: no sweep store (*.sweep.sqlite) here; run `orchestrator study --out {args.out}` first",
+              file=sys.stderr)
+        return 2
+    for store in stores:
+        print("\n".join(report(store, args.seed_variable)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
