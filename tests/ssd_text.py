@@ -35,9 +35,10 @@ def connection(start, end, inner=""):
     return f"<ssd:Connection {ends(start, 'start')} {ends(end, 'end')}>{inner}</ssd:Connection>"
 
 
-def values(*params, units=""):
+def values(*params, units="", version="1.0"):
+    """An inline parameter set of ``params`` (name, type, value, further attributes) of SSP ``version``."""
     items = "".join(f'<ssv:Parameter name="{n}"><ssv:{t} value="{v}"{a}/></ssv:Parameter>' for n, t, v, a in params)
-    return (f'<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet version="1.0" '
+    return (f'<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet version="{version}" '
             f'name="p"><ssv:Parameters>{items}</ssv:Parameters>{units}</ssv:ParameterSet></ssd:ParameterValues>'
             f'</ssd:ParameterBinding></ssd:ParameterBindings>')
 

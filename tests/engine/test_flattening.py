@@ -444,7 +444,8 @@ def test_a_connection_is_refused_naming_what_it_cannot_be(folder, start, end, in
 ])
 def test_an_ssp_2_integer_value_is_read_by_its_own_width_and_set_by_its_variable_s(folder, fmu, name, declared, given,
                                                                                     outcome):
-    path = ssd(folder, root(component("X", fmu, bindings=values((name, declared, given, ""))), ""), version="2.0")
+    path = ssd(folder, root(component("X", fmu, bindings=values((name, declared, given, ""), version="2.0")), ""),
+               version="2.0")
     if isinstance(outcome, str):
         with pytest.raises(OrchestratorError) as refused:
             flatten(read_system(path), FmuModel).start_values()
