@@ -6,8 +6,9 @@ Run with ``./dev python benchmarks/study_time.py [OUT]`` after ``orchestrator st
 Each stored run carries its wall time in its worker (reset, steps, metrics) and when it
 finished. Per store this prints its span (from the first run's start to the last run's end),
 how many runs were running at once at most (the workers), the share of the span the workers
-spent in runs (the rest is starting the workers, the FMUs' first instantiation and waiting
-for the last run), and per configuration the median seconds per run and per macro step.
+spent in runs (a worker's first run holds its unpacking and instantiating the FMUs; the rest
+is starting the workers, handing out runs, storing results and waiting for the last run), and
+per configuration the median seconds per run and per macro step.
 A study's time is then its steps times the step cost in a worker, over the workers: the step
 cost itself is ``step_cost.py``'s, and how two workers share this machine's two cores is
 ``sweep_throughput.py``'s.
@@ -58,21 +59,23 @@ def report(store: Path, seed_variable: str) -> list[str]:
     span = max(end for _, end in intervals) - min(start for start, _ in intervals)
     workers = most_at_once(intervals)
     in_runs = sum(wall for *_, wall, _ in runs)
+    values = [json.loads(params) for _, _, params, _, _ in runs]
+    common = set.intersection(*(set(v.items()) for v in values))   # set in every run alike: no group's name
     steps = {}
     groups = defaultdict(list)
-    for system, configuration, params, wall, _ in runs:
+    for (system, configuration, _, wall, _), run_values in zip(runs, values):
         configuration = json.loads(configuration)
         key = (system, json.dumps({k: v for k, v in configuration.items() if k in ("start_time", "stop_time", "step")}))
         if key not in steps:
             steps[key] = steps_of(configuration, system)
-        swept = {k: v for k, v in json.loads(params).items() if k != seed_variable}
-        groups[", ".join(f"{k}={v}" for k, v in sorted(swept.items())) or "-"].append((wall, steps[key]))
+        swept = sorted(kv for kv in run_values.items() if kv[0] != seed_variable and kv not in common)
+        groups[", ".join(f"{k}={v}" for k, v in swept) or "all runs"].append((wall, steps[key]))
     all_steps = sum(n for walls in groups.values() for _, n in walls)
     lines = [f"{store.name}: {len(runs)} runs in {span:.1f} s, at most {workers} at once; the runs took {in_runs:.1f} s, "
              f"{in_runs / (span * workers):.1%} of {workers} x the span, {1e6 * in_runs / all_steps:.0f} us per macro "
              f"step on average"]
     for name, walls in sorted(groups.items()):
-        lines.append(f"  {name}: {len(walls)} runs, median {statistics.median(w for w, _ in walls):.2f} s per run, "
+        lines.append(f"  {name}: {len(walls)} run{'s' * (len(walls) > 1)}, median {statistics.median(w for w, _ in walls):.2f} s per run, "
                      f"{1e6 * statistics.median(w / n for w, n in walls):.0f} us per macro step")
     return lines
 
