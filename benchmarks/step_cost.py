@@ -15,6 +15,8 @@ noisy: the ratios measured together are what counts, not the absolute numbers):
 - per FMU, the microseconds per step spent in fmi2DoStep, in getting its outputs and in
   setting its inputs (timed around the engine's calls, which adds about 0.2 us to each),
   beside what its core model's ``outputs`` and ``step`` cost in the plain loop;
+- eq. 5's three parts (the visible road, the area profile's set-up, the gaze search), timed
+  around them for the poses of a plain-loop run replayed;
 
 then, once each, the main job's real-time factor and peak memory (one 120 s run of
 day_assisted with results, in a fresh process, as ``python -m orchestrator run`` does
@@ -53,10 +55,13 @@ from orchestrator.instance import FmuInstance  # noqa: E402
 from orchestrator.observer import Recorder  # noqa: E402
 from orchestrator.ssp import read_system  # noqa: E402
 from truckapp.build import build_fmus  # noqa: E402
-from truckapp.components import COMPONENTS  # noqa: E402
+from truckapp.components import COMPONENTS, component  # noqa: E402
 from truckapp.kpi import kpi_metrics  # noqa: E402
 from truckapp.system import SCENARIOS, simulate_system  # noqa: E402
 from truckapp.systems import SSP_MODELS  # noqa: E402
+from truckassist import inattention  # noqa: E402
+from truckassist.inattention import AreaProfile  # noqa: E402
+from truckassist.vehicle import point_ahead  # noqa: E402
 
 from sweep_throughput import sweep_rates  # noqa: E402
 
@@ -107,6 +112,39 @@ def core_costs(stop: float) -> dict[str, float]:
         simulate_system(scenario.config, stop, scenario.step)
     steps = round(stop / scenario.step)
     return {name: total / steps for name, total in spent.items()}
+
+
+def eq5_parts(stop: float) -> dict[str, float]:
+    """Seconds per macro step in the three parts of eq. 5 (:meth:`InattentionMonitor.areas`), for the poses and
+    head yaws of one plain-loop run replayed: the visible road (the closest point and the corridor's ring), the
+    area profile's set-up, and the gaze search (A_max and the gaze's own area)."""
+    scenario = SCENARIOS["day_assisted"]
+    result = simulate_system(scenario.config, stop, scenario.step)
+    monitor = component("Inattention").model(scenario.config.of("Inattention"))
+    spent: dict[str, float] = defaultdict(float)
+
+    def timed(function, name):
+        def call(*args):
+            started = time.perf_counter()
+            try:
+                return function(*args)
+            finally:
+                spent[name] += time.perf_counter() - started
+        return call
+
+    columns = (result[n].tolist() for n in ("TruckKinematics.x_rear", "TruckKinematics.y_rear",
+                                            "TruckKinematics.theta", "Driver.head_yaw"))
+    sights = [(point_ahead(x, y, theta, monitor.params.eye_offset), theta, yaw) for x, y, theta, yaw in zip(*columns)]
+    monitor.visible_road = timed(monitor.visible_road, "visible road")
+    monitor.gaze_search = timed(monitor.gaze_search, "gaze search")
+    inattention.AreaProfile = timed(AreaProfile, "area profile")
+    try:
+        s_hint = None
+        for eye, theta, yaw in sights:
+            s_hint = monitor.areas(eye, theta, yaw, s_hint)[3]
+    finally:
+        inattention.AreaProfile = AreaProfile
+    return {name: spent[name] / len(sights) for name in ("visible road", "area profile", "gaze search")}
 
 
 def first_answer(original, _, method):
@@ -199,7 +237,10 @@ def main() -> int:
     loop, bare, recorded, for_kpis, frozen = [], [], [], [], []
     calls: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     cores: dict[str, list[float]] = defaultdict(list)
+    eq5: dict[str, list[float]] = defaultdict(list)
     for _ in range(args.repeats):
+        for name, cost in eq5_parts(args.stop_time).items():
+            eq5[name].append(cost)
         loop.append(plain_loop(args.stop_time))
         for name, cost in core_costs(args.stop_time).items():
             cores[name].append(cost)
@@ -233,6 +274,8 @@ def main() -> int:
               f"{us * median(cores[instance]):.0f} us |")
     print(f"\nthe core models together: {us * sum(median(v) for v in cores.values()):.0f} us per step; the plain loop's "
           f"own bookkeeping the rest of its {us * median(loop):.0f} us")
+    print("eq. 5 (the Inattention core), its parts per step (the plain loop's poses replayed, wall clock): "
+          + ", ".join(f"{name} {us * median(values):.0f} us" for name, values in eq5.items()))
     print()
     process, steps, rss = main_job_run()
     print(f"main job (day_assisted, 120 s, results written): {process:.0f} times real time for the whole process, "
