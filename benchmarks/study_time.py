@@ -27,6 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from orchestrator import OrchestratorError  # noqa: E402
 from orchestrator.execution import Execution, RunConfig  # noqa: E402
 from orchestrator.ssp import read_system  # noqa: E402
 
@@ -91,9 +92,14 @@ def main() -> int:
         print(f"{args.out}: no sweep store (*.sweep.sqlite) here; run `orchestrator study --out {args.out}` first",
               file=sys.stderr)
         return 2
+    status = 0
     for store in stores:
-        print("\n".join(report(store, args.seed_variable)))
-    return 0
+        try:
+            print("\n".join(report(store, args.seed_variable)))
+        except (OrchestratorError, sqlite3.Error) as e:   # a store of a system since moved, or not a store
+            print(f"{store}: {e}", file=sys.stderr)
+            status = 2
+    return status
 
 
 if __name__ == "__main__":
