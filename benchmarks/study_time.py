@@ -52,12 +52,13 @@ def steps_of(configuration: dict, ssp: str) -> int:
 def report(store: Path, seed_variable: str) -> list[str]:
     """Lines on where the time of the sweep stored in ``store`` went, its runs grouped by what they set besides
     ``seed_variable``."""
-    with sqlite3.connect(store) as db:
-        runs = db.execute("SELECT system, configuration, params, wall, finished FROM runs WHERE status = 'ok'").fetchall()
+    with contextlib.closing(sqlite3.connect(store)) as db:
+        runs = db.execute("SELECT system, configuration, params, wall, finished FROM runs "
+                          "WHERE status = 'ok'").fetchall()
     if not runs:
         return [f"{store.name}: no finished run"]
     intervals = [(finished - wall, finished) for *_, wall, finished in runs]
-    span = max(end for _, end in intervals) - min(start for start, _ in intervals)
+    span = max(max(end for _, end in intervals) - min(start for start, _ in intervals), 1e-9)
     workers = most_at_once(intervals)
     in_runs = sum(wall for *_, wall, _ in runs)
     values = [json.loads(params) for _, _, params, _, _ in runs]
@@ -66,7 +67,8 @@ def report(store: Path, seed_variable: str) -> list[str]:
     groups = defaultdict(list)
     for (system, configuration, _, wall, _), run_values in zip(runs, values):
         configuration = json.loads(configuration)
-        key = (system, json.dumps({k: v for k, v in configuration.items() if k in ("start_time", "stop_time", "step")}))
+        times = {k: v for k, v in configuration.items() if k in ("start_time", "stop_time", "step")}
+        key = (system, json.dumps(times, sort_keys=True))
         if key not in steps:
             steps[key] = steps_of(configuration, system)
         swept = sorted(kv for kv in run_values.items() if kv[0] != seed_variable and kv not in common)
@@ -76,8 +78,9 @@ def report(store: Path, seed_variable: str) -> list[str]:
              f"{in_runs / (span * workers):.1%} of {workers} x the span, {1e6 * in_runs / all_steps:.0f} us per macro "
              f"step on average"]
     for name, walls in sorted(groups.items()):
-        lines.append(f"  {name}: {len(walls)} run{'s' * (len(walls) > 1)}, median {statistics.median(w for w, _ in walls):.2f} s per run, "
-                     f"{1e6 * statistics.median(w / n for w, n in walls):.0f} us per macro step")
+        per_run, per_step = statistics.median(w for w, _ in walls), statistics.median(w / n for w, n in walls)
+        lines.append(f"  {name}: {len(walls)} run{'s' * (len(walls) > 1)}, median {per_run:.2f} s per run, "
+                     f"{1e6 * per_step:.0f} us per macro step")
     return lines
 
 
