@@ -42,9 +42,11 @@ def most_at_once(intervals: list[tuple[float, float]]) -> int:
     return peak
 
 
-def steps_of(configuration: dict, ssp: str) -> int:
-    """Macro steps of a run: its own stop time and step, else its system's default experiment."""
-    times = {k: configuration.get(k) for k in ("start_time", "stop_time", "step")}
+TIMES = ("start_time", "stop_time", "step")   # of a run's configuration, those that set how many steps it has
+
+
+def steps_of(times: dict, ssp: str) -> int:
+    """Macro steps of a run of ``times`` (some of :data:`TIMES`; a missing one or None: its system's default)."""
     with read_system(ssp) as system, contextlib.closing(Execution(system, RunConfig(**times))) as execution:
         return execution.n_steps
 
@@ -66,11 +68,10 @@ def report(store: Path, seed_variable: str) -> list[str]:
     steps = {}
     groups = defaultdict(list)
     for (system, configuration, _, wall, _), run_values in zip(runs, values):
-        configuration = json.loads(configuration)
-        times = {k: v for k, v in configuration.items() if k in ("start_time", "stop_time", "step")}
+        times = {k: v for k, v in json.loads(configuration).items() if k in TIMES}
         key = (system, json.dumps(times, sort_keys=True))
         if key not in steps:
-            steps[key] = steps_of(configuration, system)
+            steps[key] = steps_of(times, system)
         swept = sorted(kv for kv in run_values.items() if kv[0] != seed_variable and kv not in common)
         groups[", ".join(f"{k}={v}" for k, v in swept) or "all runs"].append((wall, steps[key]))
     all_steps = sum(n for walls in groups.values() for _, n in walls)

@@ -624,9 +624,11 @@ def test_broken_or_unsupported_content_is_named_with_its_place(tmp_path, body, m
 @pytest.mark.parametrize("body, message", [
     ('<ssd:System name="s"><ssd:Connectors><ssd:Connector name="x" kind="input"/></ssd:Connectors></ssd:System>',
      "line 3: connector 'system 's'.x' has no type"),
-    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu">' + values(("k", "Real", "1", ""), version="2.0")
+    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu">'
+     + values(("k", "Real", "1", ""), version="2.0")
      .replace(' value="1"', '') + '</ssd:Component></ssd:Elements></ssd:System>', "line 3: parameter 'k': no value"),
-    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu">' + values(("k", "Real", "1", ""), version="2.0")
+    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu">'
+     + values(("k", "Real", "1", ""), version="2.0")
      .replace('<ssv:Real value="1"/>', '') + '</ssd:Component></ssd:Elements></ssd:System>',
      "line 3: parameter 'k' has no type"),
 ])
