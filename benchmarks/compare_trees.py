@@ -4,9 +4,10 @@ Run with ``./dev python benchmarks/compare_trees.py OTHER [--rounds 3] [--stop-t
 where OTHER is another checkout of the project, e.g. ``git worktree add /tmp/before <commit>``.
 
 Each round measures, in a fresh process per checkout and alternating between them, the
-plain loop and the co-simulation of day_assisted without and with recording (as
-``step_cost.py`` does, medians of 3 within the process); the medians of the rounds and
-this checkout's time over the other's are printed. Time is the process's CPU time
+plain loop and the co-simulation of day_assisted without and with recording and with its
+core models frozen (the FMI layer, glue and engine alone), as ``step_cost.py`` does (medians
+of 3 within the process); the medians of the rounds and this checkout's time over the
+other's are printed. Time is the process's CPU time
 (``time.process_time``): on a shared virtual machine the time other guests take from it
 (steal) would otherwise make two runs minutes apart differ by half. Each checkout builds
 its own FMUs (into its own ``build/``) and imports only its own code.
@@ -21,7 +22,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-MEASURES = ("plain loop", "co-simulation, no recording", "co-simulation, every output recorded")
+MEASURES = ("plain loop", "co-simulation, no recording", "co-simulation, every output recorded",
+            "co-simulation, core models frozen")
 
 
 def measure(root: Path, stop: float) -> dict[str, float]:
@@ -30,7 +32,7 @@ def measure(root: Path, stop: float) -> dict[str, float]:
 
     sys.path[:0] = [str(root), str(root / "benchmarks")]
     time.perf_counter = time.process_time   # step_cost times with perf_counter: CPU time instead
-    from step_cost import CoSimulation, plain_loop
+    from step_cost import CoSimulation, core_methods_replaced, first_answer, plain_loop
     from truckapp.build import build_fmus
 
     build_fmus()
@@ -40,6 +42,8 @@ def measure(root: Path, stop: float) -> dict[str, float]:
         got[MEASURES[0]].append(plain_loop(stop))
         got[MEASURES[1]].append(cosim.seconds_per_step(record=False))
         got[MEASURES[2]].append(cosim.seconds_per_step(record=True))
+        with core_methods_replaced(first_answer):
+            got[MEASURES[3]].append(cosim.seconds_per_step(record=False))
     cosim.close()
     return {m: 1e6 * statistics.median(v) for m, v in got.items()}
 

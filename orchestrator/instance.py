@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import shutil
 import zipfile
-from ctypes import (POINTER, byref, c_bool, c_char_p, c_double, c_float, c_int, c_int8, c_int16, c_int32, c_int64,
-                    c_size_t, c_uint, c_uint8, c_uint16, c_uint32, c_uint64, c_void_p)
+from ctypes import (POINTER, PyDLL, byref, c_bool, c_char_p, c_double, c_float, c_int, c_int8, c_int16, c_int32,
+                    c_int64, c_size_t, c_uint, c_uint8, c_uint16, c_uint32, c_uint64, c_void_p)
 from pathlib import Path
 
 import fmpy
@@ -155,8 +155,15 @@ class FmuInstance:
         self.out_texts: list[str] = []
         self.text_input_names: list[str] = []
         self.text_output_names: list[str] = []
-        self._component = self.fmu.component
-        self._bind_do_step(self.fmu.dll)
+        self._component = c_void_p(self.fmu.component)
+        # the calls made every step go through functions of their own, without argtypes (fmpy's wrappers
+        # keep theirs): each argument is already the ctypes object of its C type, which spares ctypes a
+        # conversion per argument and call (about 1 us a call). A pythonfmu FMU's code runs in this
+        # interpreter and takes the GIL at once: its calls keep it (PyDLL) instead of handing it over.
+        dll = self.fmu.dll
+        in_python = (model.description.generationTool or "").startswith("PythonFMU")
+        self._library = PyDLL(dll._name, handle=dll._handle) if in_python else dll
+        self._bind_do_step()
         self._in_groups: list = []
         self._out_groups: list = []
         self._text_in = self._text_out = None
@@ -175,10 +182,16 @@ class FmuInstance:
             raise SlaveError(f"{self.name}: fmi2Instantiate failed ({self.log.last_problem() or 'no message'})") from None
         return fmu
 
-    def _bind_do_step(self, dll) -> None:
-        self._do_step = dll.fmi2DoStep
-        self._do_step.argtypes = [c_void_p, c_double, c_double, c_int]
-        self._do_step.restype = c_int
+    def _function(self, name: str):
+        """A fresh function object for the FMI function ``name``: no argtypes, returning an int (a status)."""
+        function = self._library[name]   # [] makes a new object; attribute access would share fmpy's
+        function.restype = c_int
+        return function
+
+    def _bind_do_step(self) -> None:
+        self._do_step = self._function("fmi2DoStep")
+        self._step_time, self._step_size = c_double(), c_double()
+        self._step_arguments = (self._component, self._step_time, self._step_size, c_int(1))
 
     # -- checks --------------------------------------------------------------------
     def _check(self, status: int, call: str) -> None:
@@ -222,11 +235,10 @@ class FmuInstance:
             direct = dtype is np.float64
             buffer = values[first:last] if direct else np.zeros(len(picked), dtype=dtype)
             call = f"{self.PREFIX}{'Set' if setter else 'Get'}{suffix}"
-            function = getattr(self.fmu.dll, call)
-            function.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(ctype)] + ([c_size_t] if self.COUNTS else [])
-            function.restype = c_int
-            arguments = (self._component, vrs, len(picked), buffer.ctypes.data_as(POINTER(ctype))) + \
-                ((len(picked),) if self.COUNTS else ())
+            count = c_size_t(len(picked))
+            arguments = (self._component, vrs, count, buffer.ctypes.data_as(POINTER(ctype))) + \
+                ((count,) if self.COUNTS else ())
+            function = self._function(call)
             groups.append((function, arguments, buffer, None if direct else values[first:last], call))
             first = last
         return groups
@@ -237,10 +249,9 @@ class FmuInstance:
         vrs = (c_uint * len(names))(*(self.model.variables[n].valueReference for n in names))
         values = (c_char_p * len(names))()
         call = f"{self.PREFIX}{'Set' if setter else 'Get'}String"
-        function = getattr(self.fmu.dll, call)
-        function.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(c_char_p)] + ([c_size_t] if self.COUNTS else [])
-        function.restype = c_int
-        arguments = (self._component, vrs, len(names), values) + ((len(names),) if self.COUNTS else ())
+        count = c_size_t(len(names))
+        arguments = (self._component, vrs, count, values) + ((count,) if self.COUNTS else ())
+        function = self._function(call)
         return function, arguments, values, call
 
     def prepare(self, input_names: list[str], output_names: list[str]) -> None:
@@ -352,7 +363,8 @@ class FmuInstance:
 
     def do_step(self, t: float, h: float) -> None:
         self.time = t
-        status = self._do_step(self._component, t, h, 1)
+        self._step_time.value, self._step_size.value = t, h
+        status = self._do_step(*self._step_arguments)
         if status > 1:
             self._check(status, "fmi2DoStep")
 
@@ -421,14 +433,13 @@ class Fmu3Instance(FmuInstance):
                              f"({self.log.last_problem() or 'no message'})") from None
         return fmu
 
-    def _bind_do_step(self, dll) -> None:
-        self._do_step = dll.fmi3DoStep
-        self._do_step.argtypes = [c_void_p, c_double, c_double, c_bool, POINTER(c_bool), POINTER(c_bool),
-                                  POINTER(c_bool), POINTER(c_double)]
-        self._do_step.restype = c_int
+    def _bind_do_step(self) -> None:
+        self._do_step = self._function("fmi3DoStep")
+        self._step_time, self._step_size = c_double(), c_double()
         self._event, self._terminate, self._early = c_bool(), c_bool(), c_bool()
         self._reached = c_double()
-        self._flags = (byref(self._event), byref(self._terminate), byref(self._early), byref(self._reached))
+        self._step_arguments = (self._component, self._step_time, self._step_size, c_bool(True), byref(self._event),
+                                byref(self._terminate), byref(self._early), byref(self._reached))
 
     @staticmethod
     def _setter_suffix(fmi_type: str) -> str:
@@ -445,7 +456,8 @@ class Fmu3Instance(FmuInstance):
 
     def do_step(self, t: float, h: float) -> None:
         self.time = t
-        status = self._do_step(self._component, t, h, True, *self._flags)
+        self._step_time.value, self._step_size.value = t, h
+        status = self._do_step(*self._step_arguments)
         if status > 1:
             self._check(status, "fmi3DoStep")
         if self._terminate.value:

@@ -6,6 +6,8 @@ Each expectation is worked out by hand from the C of the FMUs below.
 import math
 import re
 import shutil
+import threading
+import time
 import warnings
 import zipfile
 
@@ -448,3 +450,31 @@ def test_an_fmu_that_is_not_one_is_named_as_the_archive_member_it_came_from(fold
     member = re.escape(f"{archive}:resources/Broken.fmu")
     with pytest.raises(OrchestratorError, match=rf"^{member}: not a readable FMU"):
         prepared(archive, step=0.5)
+
+
+# -- other threads -------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("fmi_version, real", [(2, "Real"), (3, "Float64")])
+def test_other_threads_run_while_a_native_fmu_steps(tmp_path, prepared, fmi_version, real):
+    # each step sleeps 30 ms in C: a thread ticking every millisecond ticks about 30 times per step while the
+    # step lets the interpreter go, and about once per step if the engine's call held it (a pythonfmu FMU's may)
+    sleeper = CModel("Sleeper", [Var("y", real, causality="output")], outputs="V(y) = t;",
+                     step="extern int usleep(unsigned int); usleep(30000);", dependencies={"y": []},
+                     fmi_version=fmi_version)
+    build(sleeper, tmp_path)
+    execution = prepared(system(tmp_path, component("S", "Sleeper")), stop_time=0.5, step=0.1)
+    ticks, done = [0], threading.Event()
+
+    def tick():
+        while not done.is_set():
+            ticks[0] += 1
+            time.sleep(0.001)
+    ticker = threading.Thread(target=tick)
+    ticker.start()
+    try:
+        steps = execution.run()
+    finally:
+        done.set()
+        ticker.join()
+    assert steps == 5
+    assert ticks[0] > 5 * steps
