@@ -51,6 +51,10 @@ _DISPLAY = {"rad": "deg", "rad/s": "deg/s", "m/s": "km/h"}
 
 _checked_fingerprints: set[str] = set()
 
+# what the values of each FMI type are given back as (pythonfmu's C++ reads them with PyFloat_AsDouble,
+# PyLong_AsLong and PyObject_IsTrue, which would take a wrong one silently)
+_PYTHON_TYPES = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+
 
 def _core_fingerprint() -> str:
     return f"truckassist={truckassist.fingerprint()}\ntruckfmu={GLUE_DIGEST}\n"
@@ -156,7 +160,7 @@ class _Glue:
             else:
                 causality = f.causality.input
                 variability = f.variability.continuous if real else f.variability.discrete
-                setter = lambda value: self._set_input(name, value)
+                setter = lambda value: self._set_inputs((name,), (value,))
             var = vtype(name, causality=causality, variability=variability, start=default,
                         description=description, getter=lambda: self._values[name], setter=setter)
         self.register_variable(var)
@@ -168,9 +172,13 @@ class _Glue:
         self._model = None
         self._outputs_now = None
 
-    def _set_input(self, name: str, value: Any) -> None:
-        if self._values[name] != value:   # an importer that sets the same value again changes nothing
-            self._values[name] = value
+    def _set_inputs(self, names, values) -> None:
+        current, changed = self._values, False
+        for name, value in zip(names, values):
+            if current[name] != value:   # an importer that sets the same value again changes nothing
+                current[name] = value
+                changed = True
+        if changed:
             self._inputs_now = self._outputs_now = None
 
     def _inputs(self):
@@ -206,18 +214,19 @@ class _Glue:
         return kept[1]()
 
     def _get_plan(self, vrs, fmi_type: str):
-        """A function of no arguments that returns the values of ``vrs`` as a list."""
+        """A function of no arguments that returns the values of ``vrs`` as a list of the FMI type's Python type."""
         where = []
         for vr in vrs:
             kind_of_value, kind, key = self._by_reference[vr]
             if kind_of_value != fmi_type:
                 raise TypeError(f"variable with valueReference={vr} is not of type {fmi_type}")
             where.append((kind, key))
+        convert = _PYTHON_TYPES[fmi_type]
         if where and all(kind == "output" for kind, _ in where):
             pick = operator.itemgetter(*[key for _, key in where])
             if len(where) == 1:
-                return lambda: [pick(self._outputs())]
-            return lambda: list(pick(self._outputs()))
+                return lambda: [convert(pick(self._outputs()))]
+            return lambda: list(map(convert, pick(self._outputs())))
 
         def values() -> list:
             found, outputs = [], None
@@ -229,39 +238,48 @@ class _Glue:
                     found.append(self._time)
                 else:
                     found.append(self._values[key])
-            return found
+            return list(map(convert, found))
         return values
 
     def _set(self, vrs, values, fmi_type: str) -> None:
         kept = self._set_plans.get(fmi_type)
         if kept is None or kept[0] != vrs:
             kept = self._set_plans[fmi_type] = (list(vrs), self._set_plan(vrs, fmi_type))
-        for (setter, name), value in zip(kept[1], values):
-            setter(name, value)
+        kept[1](values)
 
-    def _set_plan(self, vrs, fmi_type: str) -> list:
-        """(the setter, the name) of each of ``vrs``, checked."""
-        plan = []
+    def _set_plan(self, vrs, fmi_type: str):
+        """A function that sets ``vrs`` (checked here) to the values it is given: inputs alone in one pass."""
+        names, kinds = [], set()
         for vr in vrs:
             kind_of_value, kind, name = self._by_reference[vr]
             if kind_of_value != fmi_type:
                 raise TypeError(f"variable with valueReference={vr} is not of type {fmi_type}")
             if kind not in ("input", "parameter"):
                 raise TypeError(f"variable with valueReference={vr} is an {kind} and cannot be set")
-            plan.append((self._set_input if kind == "input" else self._set_parameter, name))
-        return plan
+            names.append(name)
+            kinds.add(kind)
+        if kinds == {"input"}:
+            return lambda values: self._set_inputs(names, values)
+
+        def set_values(values) -> None:
+            for name, value in zip(names, values):
+                if self._fields[name][0] == "input":
+                    self._set_inputs((name,), (value,))
+                else:
+                    self._set_parameter(name, value)
+        return set_values
 
     def _get_reals(self, vrs):
-        return [float(v) for v in self._get(vrs, "Real")]
+        return self._get(vrs, "Real")
 
     def _get_integers(self, vrs):
-        return [int(v) for v in self._get(vrs, "Integer")]
+        return self._get(vrs, "Integer")
 
     def get_boolean(self, vrs):
-        return [bool(v) for v in self._get(vrs, "Boolean")]
+        return self._get(vrs, "Boolean")
 
     def get_string(self, vrs):
-        return [str(v) for v in self._get(vrs, "String")]
+        return self._get(vrs, "String")
 
     def _set_reals(self, vrs, values):
         self._set(vrs, values, "Real")
