@@ -151,7 +151,7 @@ EXPORT fmi3Status fmi3Get##NAME(fmi3Instance c, const fmi3ValueReference vr[], s
             values[k++] = (CT)(s.type == T_Time ? m->v.time : STORED(s, e));                                  \
         }                                                                                                     \
     }                                                                                                         \
-    return fmi3OK;                                                                                            \
+    return k == nv ? fmi3OK : fmi3Error;   /* nValues must be the number of values, as FMI 3.0 has it */      \
 }
 #define SETTER(NAME, CT)                                                                                      \
 EXPORT fmi3Status fmi3Set##NAME(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const CT values[], size_t nv) { \
@@ -167,7 +167,7 @@ EXPORT fmi3Status fmi3Set##NAME(fmi3Instance c, const fmi3ValueReference vr[], s
             STORE(s, e, values[k++]);                                                                         \
         }                                                                                                     \
     }                                                                                                         \
-    return fmi3OK;                                                                                            \
+    return k == nv ? fmi3OK : fmi3Error;                                                                      \
 }
 /* a slot's storage by its type: r for floats, i for integers and enumerations, b for Booleans */
 #define STORED(s, e) (s.type <= T_Float32 ? m->v.r[s.index + e] : s.type <= T_Enumeration ? (double)m->v.i[s.index + e] \
