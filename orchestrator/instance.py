@@ -28,7 +28,8 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFre
 from . import OrchestratorError, RunFailed
 from .messages import STATUS_NAMES, MessageLog
 
-__all__ = ["FmuModel", "FmuInstance", "Fmu3Instance", "SlaveError", "SlaveTerminated", "finite_problem"]
+__all__ = ["FmuModel", "FmuInstance", "Fmu3Instance", "SlaveError", "SlaveTerminated", "finite_problem",
+           "left_by_python", "python_failure"]
 
 # FMI 2.0 type -> (ctypes element, numpy buffer type, the fmi2Get/Set suffix)
 _CTYPES = {"Real": (c_double, np.float64, "Real"), "Integer": (c_int, np.int32, "Integer"),
@@ -51,6 +52,26 @@ class SlaveTerminated(OrchestratorError):
         super().__init__(f"{instance} asked to terminate at t = {time:g} s ({how})")
         self.instance = instance
         self.time = time
+
+
+def left_by_python(error: BaseException) -> BaseException | None:
+    """The exception an FMU's own Python code left set in an FMI call, when ``error`` is what ctypes raised for it.
+
+    A pythonfmu FMU runs in this interpreter, and its C++ reads the values its Python code hands over
+    (PyFloat_AsDouble, PyLong_AsLong) without looking for an error: given one that is no number, it
+    returns with a Python exception set. ctypes raises that exception itself after a call that keeps the
+    GIL (PyDLL), and a SystemError caused by it after one that lets it go (CDLL, as fmpy calls). None when
+    ``error`` is not the latter (the caller knows whether it came out of an FMI call)."""
+    if isinstance(error, SystemError) and error.__cause__ is not None and \
+            "returned a result with an exception set" in str(error):
+        return error.__cause__
+    return None
+
+
+def python_failure(call: str, time: float | None, cause: BaseException) -> str:
+    """What to say of ``cause``, left set by the FMU's Python code in ``call`` (at ``time``, if known)."""
+    when = f" at t = {time:g} s" if time is not None else ""
+    return f"{call}{when} failed in the FMU's Python code ({type(cause).__name__}: {cause})"
 
 
 class FmuModel:
@@ -189,7 +210,8 @@ class FmuInstance:
         return function
 
     def _bind_do_step(self) -> None:
-        self._do_step = self._function("fmi2DoStep")
+        self._do_step_name = "fmi2DoStep"
+        self._do_step = self._function(self._do_step_name)
         self._step_time, self._step_size = c_double(), c_double()
         self._step_arguments = (self._component, self._step_time, self._step_size, c_int(1))
 
@@ -204,6 +226,9 @@ class FmuInstance:
             if fatal:
                 self.state = "fatal"
             raise SlaveError(f"{self.name}: {call} returned {STATUS_NAMES.get(status, status)}{when} ({reason})", fatal)
+
+    def _python_failure(self, call: str, error: Exception) -> SlaveError:
+        return SlaveError(f"{self.name}: {python_failure(call, self.time, left_by_python(error) or error)}")
 
     def _asks_to_terminate(self) -> bool:
         try:
@@ -308,14 +333,21 @@ class FmuInstance:
 
     def get_outputs(self) -> None:
         for function, arguments, buffer, converted, call in self._out_groups:
-            status = function(*arguments)
+            try:
+                status = function(*arguments)
+            except Exception as e:   # only an FMU running Python in this interpreter can leave one
+                raise self._python_failure(call, e) from None
             if status > 1:
                 self._check(status, call)
             if converted is not None:
                 converted[:] = buffer
         if self._text_out is not None:
             function, arguments, values, call = self._text_out
-            self._check(function(*arguments), call)
+            try:
+                status = function(*arguments)
+            except Exception as e:
+                raise self._python_failure(call, e) from None
+            self._check(status, call)
             self.out_texts[:] = [(v or b"").decode("utf-8", "replace") for v in values]
 
     def set_start_values(self, values: dict[str, object]) -> None:
@@ -364,9 +396,13 @@ class FmuInstance:
     def do_step(self, t: float, h: float) -> None:
         self.time = t
         self._step_time.value, self._step_size.value = t, h
-        status = self._do_step(*self._step_arguments)
+        try:
+            status = self._do_step(*self._step_arguments)
+        except Exception as e:
+            raise self._python_failure(self._do_step_name, e) from None
         if status > 1:
-            self._check(status, "fmi2DoStep")
+            self._check(status, self._do_step_name)
+        self.time = t + h   # where the calls until the next step are: their messages say so
 
     def reset(self) -> None:
         """fmi2Reset: back to the instantiated state, for another run."""
@@ -434,7 +470,8 @@ class Fmu3Instance(FmuInstance):
         return fmu
 
     def _bind_do_step(self) -> None:
-        self._do_step = self._function("fmi3DoStep")
+        self._do_step_name = "fmi3DoStep"
+        self._do_step = self._function(self._do_step_name)
         self._step_time, self._step_size = c_double(), c_double()
         self._event, self._terminate, self._early = c_bool(), c_bool(), c_bool()
         self._reached = c_double()
@@ -455,11 +492,7 @@ class Fmu3Instance(FmuInstance):
         self.state = "initializing"
 
     def do_step(self, t: float, h: float) -> None:
-        self.time = t
-        self._step_time.value, self._step_size.value = t, h
-        status = self._do_step(*self._step_arguments)
-        if status > 1:
-            self._check(status, "fmi3DoStep")
+        super().do_step(t, h)
         if self._terminate.value:
             raise SlaveTerminated(self.name, self._reached.value, "fmi3DoStep's terminateSimulation")
 

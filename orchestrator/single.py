@@ -18,7 +18,7 @@ from fmpy.model_description import ModelDescription
 
 from . import OrchestratorError, RunFailed
 from .experiment import Times, fmu_times, resolve_experiment
-from .instance import FmuModel
+from .instance import FmuModel, SlaveError, left_by_python, python_failure
 from .messages import MessageLog
 from .results import ResultFile
 from .values import REAL_TYPES, convert_value, settable_problem
@@ -58,7 +58,13 @@ class _Recorder(fmpy.simulation.Recorder):
     def sample(self, time, force=False):
         row = [time] + [None] * len(self.order)
         for getter, vrs, total, places, suffix in self._reads:
-            values = list(getter(vrs, total)) if self._fmi3 else list(getter(vrs))
+            try:
+                values = list(getter(vrs, total)) if self._fmi3 else list(getter(vrs))
+            except SystemError as e:
+                cause = left_by_python(e)
+                if cause is None:
+                    raise
+                raise SlaveError(python_failure(f"fmi{'3' if self._fmi3 else '2'}Get{suffix}", time, cause)) from None
             if suffix == "Binary":
                 values = [bytes(v).hex() for v in values]
             elif suffix == "String":
@@ -178,6 +184,9 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
         if result_file is not None:
             result_file.complete()
         return result
+    except SlaveError as e:
+        raise RunFailed(f"{fmu}: {e}" + (f" (results up to then in {result_file.partial})" if result_file else "")) \
+            from None
     except FMICallException as e:
         reason = log.last_problem() or "no message"
         if seen["recorder"] is None:  # before the first step: the FMU refused what it was given

@@ -20,6 +20,7 @@ import traceback
 from dataclasses import asdict
 from pathlib import Path
 
+from ..instance import left_by_python
 from .findings import Finding, cite, error, info, warning
 from .slaves import CheckedSlave, Terminated, same_rows
 
@@ -54,7 +55,10 @@ class Context:
 
     def call_failed(self, what: str, e: Exception, slave: CheckedSlave | None = None, topic: str = "status") -> None:
         logged = f"; the FMU logged: {slave.messages[-1]}" if slave is not None and slave.messages else ""
-        self.report(error(f"{what}: {str(e).rstrip('.')}{logged}", cite(topic, self.version)))
+        cause = left_by_python(e)
+        said = str(e).rstrip('.') if cause is None else \
+            f"in the FMU's Python code ({type(cause).__name__}: {cause})"
+        self.report(error(f"{what}: {said}{logged}", cite(topic, self.version)))
 
     def difference(self, rows, stopped_at) -> str | None:
         """How a run differs from the baseline (None: it does not)."""

@@ -5,6 +5,7 @@ on native FMUs compiled in the tests, with a private temporary folder, so that w
 leaves behind can be seen.
 """
 import os
+import re
 import resource
 import signal
 import subprocess
@@ -178,6 +179,56 @@ def test_an_interruption_at_any_line_of_writing_loses_no_row_and_writes_none_twi
         np.testing.assert_array_equal(rows["time"], times, err_msg=f"interrupted at line {k}")
         k += 1
     assert interruptions > 20 and len(read_csv(tmp_path / "r.csv")) == 700   # three chunks, each line tried
+
+
+# its get_real, its own rather than pythonfmu's (which converts), hands over None for y from its fifth step on
+NONE_LATER_SLAVE = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+
+class NoneLater(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.y = 0.0
+        self.steps = 0
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def get_real(self, vrs):
+        return [None if self.steps >= 5 else self.y for _ in vrs]
+
+    def do_step(self, t, dt):
+        self.steps += 1
+        self.y = t + dt
+        return True
+'''
+
+
+@pytest.fixture(scope="module")
+def none_later(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("none_later")
+    system(folder, build_plain_fmu(folder, "none_later.py", NONE_LATER_SLAVE) / "NoneLater.fmu", "none_later")
+    return folder
+
+
+@pytest.mark.parametrize("command, target, who", [("run", "none_later.ssd", "C"),
+                                                  ("simulate", "NoneLater.fmu", "{folder}/NoneLater.fmu")])
+def test_a_value_an_fmus_python_code_cannot_hand_over_is_one_line_and_the_rows_are_kept(none_later, tmp_path, command,
+                                                                                       target, who):
+    # pythonfmu's C++ reads it without looking and leaves the Python exception set: no internal error of ours
+    result = engine(command, str(none_later / target), "--stop-time", "1", "--step", "0.1",
+                    "--out", str(tmp_path / ("r.csv" if command == "simulate" else "r")), timeout=120)
+    assert result.returncode == 1 and result.stderr.count("\n") == 1
+    assert result.stderr.startswith(f"orchestrator: error: {who.format(folder=none_later)}: fmi2GetReal at t = 0.5 s "
+                                    f"failed in the FMU's Python code (TypeError: must be real number, not NoneType) "
+                                    f"(results up to then in ")
+    partial = Path(result.stderr.split("results up to then in ")[1].rstrip(")\n"))
+    assert list(read_csv(partial)["time"]) == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4])
+
+
+def test_check_says_what_an_fmus_python_code_left(none_later):
+    result = engine("check", str(none_later / "NoneLater.fmu"), timeout=300)
+    assert re.search(rf"NoneLater.fmu: error: stepping failed at t = [0-9.e-]+ s: in the FMU's Python code "
+                     rf"\(TypeError: must be real number, not NoneType\)", result.stdout), result.stdout
 
 
 @pytest.fixture(scope="module")
