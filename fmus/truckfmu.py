@@ -51,8 +51,9 @@ _DISPLAY = {"rad": "deg", "rad/s": "deg/s", "m/s": "km/h"}
 
 _checked_fingerprints: set[str] = set()
 
-# what the values of each FMI type are given back as (pythonfmu's C++ reads them with PyFloat_AsDouble,
-# PyLong_AsLong and PyObject_IsTrue, which would take a wrong one silently)
+# what the values of each FMI type are given back as: pythonfmu's C++ reads them with PyFloat_AsDouble,
+# PyLong_AsLong and PyObject_IsTrue without looking, and on a wrong one passes -1 on with the Python
+# exception left set, for the importer to trip over
 _PYTHON_TYPES = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 

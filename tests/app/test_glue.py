@@ -1,8 +1,9 @@
 """The FMU glue (fmus/truckfmu.py) around a core model of its own, called in Python as pythonfmu's C++ calls it.
 
 pythonfmu's C++ reads the values a getter returns with PyFloat_AsDouble, PyLong_AsLong and PyObject_IsTrue,
-which take a value of a numpy type as it is and make a wrong one a silent -1: the glue hands each value over
-as its FMI type's Python type, and refuses one that is none.
+which take a value of a numpy type as it is and, on a wrong one, pass -1 on with the Python exception left
+set: the glue hands each value over as its FMI type's Python type, and refuses one that is none (an FMI
+error with the reason logged).
 """
 import numpy as np
 import pytest
