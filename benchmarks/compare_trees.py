@@ -3,14 +3,14 @@
 Run with ``./dev python benchmarks/compare_trees.py OTHER [--rounds 3] [--stop-time 20]``,
 where OTHER is another checkout of the project, e.g. ``git worktree add /tmp/before <commit>``.
 
-Each round measures, in a fresh process per checkout and alternating between them, the
-plain loop and the co-simulation of day_assisted without and with recording and with its
-core models frozen (the FMI layer, glue and engine alone), as ``step_cost.py`` does (medians
-of 3 within the process); the medians of the rounds and this checkout's time over the
-other's are printed. Time is the process's CPU time
-(``time.process_time``): on a shared virtual machine the time other guests take from it
-(steal) would otherwise make two runs minutes apart differ by half. Each checkout builds
-its own FMUs (into its own ``build/``) and imports only its own code.
+Each round measures, in a fresh process per checkout and alternating between them, the plain
+loop and the co-simulation of day_assisted without and with recording and with its core
+models frozen (the FMI layer, glue and engine alone), as ``step_cost.py`` does (medians of 3
+within the process); the medians of the rounds and this checkout's time over the other's are
+printed. Time is the process's CPU time (``time.process_time``): on a shared virtual machine
+the time other guests take from it (steal) would otherwise make two runs minutes apart
+differ by half. Each checkout builds its own FMUs (into its own ``build/``) and imports only
+its own code.
 """
 from __future__ import annotations
 
