@@ -2,8 +2,8 @@
 
 pythonfmu's C++ reads the values a getter returns with PyFloat_AsDouble, PyLong_AsLong and PyObject_IsTrue,
 which take a value of a numpy type as it is and, on a wrong one, pass -1 on with the Python exception left
-set: the glue hands each value over as its FMI type's Python type, and refuses one that is none (an FMI
-error with the reason logged).
+set: the glue hands each value over as its FMI type's Python type, and refuses one that is none (pythonfmu
+makes the exception fmi2Fatal and logs it).
 """
 import numpy as np
 import pytest
