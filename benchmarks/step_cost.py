@@ -77,6 +77,17 @@ def plain_loop(stop: float) -> float:
     return (time.process_time() - started) / round(stop / scenario.step)
 
 
+def timed_into(spent: dict[str, float], name: str, function):
+    """``function``, adding the seconds each call takes to ``spent[name]``."""
+    def call(*args):
+        started = time.perf_counter()
+        try:
+            return function(*args)
+        finally:
+            spent[name] += time.perf_counter() - started
+    return call
+
+
 @contextlib.contextmanager
 def core_methods_replaced(replacement):
     """Inside: each core model's ``outputs`` and ``step`` is ``replacement(original, component name, method name)``
@@ -98,17 +109,7 @@ def core_costs(stop: float) -> dict[str, float]:
     """Seconds per macro step in each core model's ``outputs`` and ``step``, in the plain loop."""
     scenario = SCENARIOS["day_assisted"]
     spent: dict[str, float] = defaultdict(float)
-
-    def timed(original, name, _):
-        def call(model, *args):
-            started = time.perf_counter()
-            try:
-                return original(model, *args)
-            finally:
-                spent[name] += time.perf_counter() - started
-        return call
-
-    with core_methods_replaced(timed):
+    with core_methods_replaced(lambda original, name, _: timed_into(spent, name, original)):
         simulate_system(scenario.config, stop, scenario.step)
     steps = round(stop / scenario.step)
     return {name: total / steps for name, total in spent.items()}
@@ -122,22 +123,12 @@ def eq5_parts(stop: float) -> dict[str, float]:
     result = simulate_system(scenario.config, stop, scenario.step)
     monitor = component("Inattention").model(scenario.config.of("Inattention"))
     spent: dict[str, float] = defaultdict(float)
-
-    def timed(function, name):
-        def call(*args):
-            started = time.perf_counter()
-            try:
-                return function(*args)
-            finally:
-                spent[name] += time.perf_counter() - started
-        return call
-
     columns = (result[n].tolist() for n in ("TruckKinematics.x_rear", "TruckKinematics.y_rear",
                                             "TruckKinematics.theta", "Driver.head_yaw"))
     sights = [(point_ahead(x, y, theta, monitor.params.eye_offset), theta, yaw) for x, y, theta, yaw in zip(*columns)]
-    monitor.visible_road = timed(monitor.visible_road, "visible road")
-    monitor.gaze_search = timed(monitor.gaze_search, "gaze search")
-    inattention.AreaProfile = timed(AreaProfile, "area profile")
+    monitor.visible_road = timed_into(spent, "visible road", monitor.visible_road)
+    monitor.gaze_search = timed_into(spent, "gaze search", monitor.gaze_search)
+    inattention.AreaProfile = timed_into(spent, "area profile", AreaProfile)
     try:
         s_hint = None
         for eye, theta, yaw in sights:
