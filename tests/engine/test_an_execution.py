@@ -456,10 +456,11 @@ def test_an_fmu_that_is_not_one_is_named_as_the_archive_member_it_came_from(fold
 
 @pytest.mark.parametrize("fmi_version, real", [(2, "Real"), (3, "Float64")])
 def test_other_threads_run_while_a_native_fmu_steps(tmp_path, prepared, fmi_version, real):
-    # each step sleeps 30 ms in C: a thread ticking every millisecond ticks about 30 times per step while the
-    # step lets the interpreter go, and about once per step if the engine's call held it (a pythonfmu FMU's may)
+    # each step sleeps 60 ms in C: a thread ticking every millisecond ticks about 60 times per step while the
+    # step lets the interpreter go (more than 5 even if a busy machine wakes it only every 12 ms), and about once
+    # per step if the engine's call held it (a pythonfmu FMU's may)
     sleeper = CModel("Sleeper", [Var("y", real, causality="output")], outputs="V(y) = t;",
-                     step="extern int usleep(unsigned int); usleep(30000);", dependencies={"y": []},
+                     step="extern int usleep(unsigned int); usleep(60000);", dependencies={"y": []},
                      fmi_version=fmi_version)
     build(sleeper, tmp_path)
     execution = prepared(system(tmp_path, component("S", "Sleeper")), stop_time=0.5, step=0.1)
