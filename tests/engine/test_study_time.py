@@ -44,8 +44,10 @@ def study(tmp_path_factory):
     spec = SweepSpec(ssp=str(system), grid=parse_grid(["C.gain=2,3"]), seeds=3, seed_variable="C.seed",
                      fixed=(("C.offset", "5"),), stop_time=1.0, step=0.25, stats=("C.y",))
     store = SweepStore(folder / "ramp.sweep.sqlite")
-    assert run_sweep(spec, store, workers=1, progress=False).ok == 6
+    summary = run_sweep(spec, store, workers=1, progress=False)
+    assert summary.ok == 6
     store.close()
+    folder.joinpath("wall").write_text(repr(summary.wall))   # the sweep's own clock, to bound the span by
     return folder
 
 
@@ -59,6 +61,7 @@ def test_a_stores_span_workers_share_and_groups_are_those_of_its_runs(study):
     runs = stored_runs(study / "ramp.sweep.sqlite")
     span = max(f for _, _, f in runs) - min(f - w for _, w, f in runs)
     in_runs = sum(w for _, w, _ in runs)
+    assert 0 < in_runs <= span <= float((study / "wall").read_text())   # one worker: its runs one after another
     first, *groups = report(study / "ramp.sweep.sqlite", "C.seed")
     assert first == (f"ramp.sweep.sqlite: 6 runs in {span:.1f} s, at most 1 at once; the runs took {in_runs:.1f} s, "
                      f"{in_runs / span:.1%} of 1 x the span, {1e6 * in_runs / 24:.0f} us per macro step on average")
