@@ -28,6 +28,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from orchestrator import OrchestratorError  # noqa: E402
+from orchestrator.cli import reader_gone  # noqa: E402
 from orchestrator.execution import Execution, RunConfig  # noqa: E402
 from orchestrator.ssp import read_system  # noqa: E402
 
@@ -99,10 +100,12 @@ def main() -> int:
     status = 0
     for store in stores:
         try:
-            print("\n".join(report(store, args.seed_variable)))
+            print("\n".join(report(store, args.seed_variable)), flush=True)
         except (OrchestratorError, sqlite3.Error) as e:   # a store of a system since moved, or not a store
             print(f"{store}: {e}", file=sys.stderr)
             status = 2
+        except BrokenPipeError:   # `study_time.py | head`
+            return reader_gone()
     return status
 
 

@@ -40,7 +40,7 @@ from .results import read_csv
 from .single import SingleRun, simulate_single
 from .ssp import read_system
 
-__all__ = ["Command", "ENGINE_COMMANDS", "engine_command", "main", "exit_with", "build_parser", "parse_assignments", "parse_grid",
+__all__ = ["Command", "ENGINE_COMMANDS", "engine_command", "main", "exit_with", "reader_gone", "build_parser", "parse_assignments", "parse_grid",
            "add_run_arguments", "run_config", "run_system", "RunReport", "print_warnings", "add_parallel_arguments",
            "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "add_check_arguments", "check_fmus"]
 
@@ -515,12 +515,17 @@ def main(argv: Sequence[str] | None = None, commands: Sequence[Command] = ENGINE
         print(f"orchestrator: interrupted ({name})", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
-        # the reader of our output went away (`orchestrator info ... | head`): not an error
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 0
+        return reader_gone()
     except Exception as e:  # a bug of ours, not bad input
         return _internal_error(e, args.debug)
+
+
+def reader_gone() -> int:
+    """What to do when the reader of standard output went away (``... | head``): not an error, so exit 0,
+    with standard output pointed at the null device so that flushing it at exit raises nothing more."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    return 0
 
 
 def exit_with(status: int) -> None:

@@ -3,6 +3,7 @@ of a native ramp FMU, each number worked out again here from the store's rows.""
 import json
 import sqlite3
 import statistics
+import subprocess
 import sys
 from pathlib import Path
 
@@ -87,3 +88,13 @@ def test_a_file_that_is_no_store_is_one_line_and_the_others_are_still_reported(s
     out, err = capsys.readouterr()
     assert err.count("\n") == 1 and err.startswith(f"{tmp_path / 'broken.sweep.sqlite'}: ")
     assert out.startswith("ramp.sweep.sqlite: 6 runs in ")
+
+
+def test_into_a_closed_pipe_is_no_error(study):
+    # `study_time.py OUT | head -1`: the reader leaves before the report is written
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "study_time.py"
+    child = subprocess.Popen([sys.executable, str(script), str(study), "--seed-variable", "C.seed"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    child.stdout.close()
+    assert child.wait(timeout=60) == 0
+    assert child.stderr.read() == b""
