@@ -369,7 +369,9 @@ def resolve_uri(uri: str, base: Path, where: str) -> Path:
                                     f"(only files: relative references and file: URIs)")
         if parts.netloc not in ("", "localhost"):
             raise OrchestratorError(f"{where}: '{uri}': a file on another host ({parts.netloc}) is not supported")
-        return Path(urllib.parse.unquote(parts.path)).resolve()
+        from urllib.request import url2pathname   # "/C:/a%20b.fmu" is C:\a b.fmu on Windows (45 ms to import)
+
+        return Path(url2pathname(parts.path)).resolve()
     return (Path(base) / urllib.parse.unquote(parts.path)).resolve()   # an absolute path replaces base
 
 

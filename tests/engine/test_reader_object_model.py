@@ -5,6 +5,8 @@ The other engine tests run what they read; here the typed object model itself is
 (dataclass equality: every kept field), so that a value read wrongly and never used by a run, or
 used only by the SSD writer, is seen too.
 """
+import nturl2path
+import urllib.request
 import zipfile
 from pathlib import Path
 
@@ -241,6 +243,13 @@ def test_a_uri_reference_names_a_local_file(tmp_path, uri, expected):
 
 def test_a_one_letter_scheme_is_a_windows_drive_not_a_scheme(tmp_path):
     assert resolve_uri("C:/models/a.fmu", tmp_path, "S").name == "a.fmu"
+
+
+def test_a_file_uri_is_made_a_path_the_platforms_way(tmp_path, monkeypatch):
+    # on Windows "file:///C:/models/a%20b.fmu" is C:\models\a b.fmu: what Windows' conversion gives is what is opened
+    # (here, on POSIX, that string is one relative name)
+    monkeypatch.setattr(urllib.request, "url2pathname", nturl2path.url2pathname)
+    assert resolve_uri("file:///C:/models/a%20b.fmu", tmp_path, "S").name == "C:\\models\\a b.fmu"
 
 
 @pytest.mark.parametrize("uri, message", [
