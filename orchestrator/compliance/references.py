@@ -88,6 +88,17 @@ def _exactly(values: np.ndarray, expected: np.ndarray, kind: str) -> np.ndarray:
     return values.astype(float) != expected.astype(float)
 
 
+def _shown(value, kind: str) -> str:
+    """A value of a discrete column as Python writes it: numpy's scalars as the Python values they hold, and a
+    whole number of an integer variable (a reference's numbers are read as floats) as an integer."""
+    value = value.item() if isinstance(value, np.generic) else value
+    if kind == "Boolean":
+        value = bool(value)
+    elif kind not in ("String", "Binary") and isinstance(value, float) and value.is_integer():
+        value = int(value)
+    return repr(value)
+
+
 def compare(result: dict, reference: np.ndarray, types: dict[str, str], tolerance: float | None,
             where: str) -> list[Finding]:
     """Findings of ``result`` (``time`` and columns by name) against ``reference`` (a structured array)."""
@@ -123,8 +134,8 @@ def compare(result: dict, reference: np.ndarray, types: dict[str, str], toleranc
         if wrong.any():
             first = int(np.argmax(wrong))
             findings.append(error(f"{where}: '{name}' ({kind}) differs at {int(wrong.sum())} of {len(wrong)} samples, "
-                                  f"first at t = {t_ref[first]:g} s: {held[first]!r} instead of {ref[first]!r}",
-                                  REFERENCE_RULES))
+                                  f"first at t = {t_ref[first]:g} s: {_shown(held[first], kind)} instead of "
+                                  f"{_shown(ref[first], kind)}", REFERENCE_RULES))
     return findings
 
 
