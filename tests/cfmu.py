@@ -48,6 +48,8 @@ DEFECTS = {
     "crash-on-wrong-state": "a call in a wrong state crashes the process instead of returning fmi2Error",
     "shared-state": "the outputs depend on how many other instances are alive (a variable shared by all)",
     "variable-step-refused": "claims canHandleVariableCommunicationStepSize, refuses a step of another size",
+    "set-state-ignored": "fmi2SetFMUstate returns fmi2OK and changes nothing",
+    "nondeterministic": "the outputs depend on how many instances the process has made (a count never reset)",
 }
 
 _TYPES = {"Real": ("r", "double"), "Integer": ("i", "int"), "Enumeration": ("i", "int"), "Boolean": ("b", "int"),
@@ -92,7 +94,9 @@ EXPORT {p}Status {p}Get{St}({I} c, {p}{S}* state) {{
     return {p}OK;
 }}
 EXPORT {p}Status {p}Set{St}({I} c, {p}{S} state) {{
+#ifndef DEFECT_SET_STATE_IGNORED
     memcpy(&((Model*)c)->v, state, sizeof(Values));
+#endif
     return {p}OK;
 }}
 EXPORT {p}Status {p}Free{St}({I} c, {p}{S}* state) {{ free(*state); *state = NULL; return {p}OK; }}
@@ -179,7 +183,8 @@ def model_functions(model: CModel, fmi_version: int, first_real_output: str | No
     tampering = ""
     if first_real_output is not None:
         tampering = (f"#ifdef DEFECT_NAN_OUTPUT\n    if (m->v.time >= 0.5 - 1e-9) {first_real_output} = NAN;\n#endif\n"
-                     f"#ifdef DEFECT_SHARED_STATE\n    {first_real_output} += 1e-3 * (alive - 1);\n#endif\n")
+                     f"#ifdef DEFECT_SHARED_STATE\n    {first_real_output} += 1e-3 * (alive - 1);\n#endif\n"
+                     f"#ifdef DEFECT_NONDETERMINISTIC\n    {first_real_output} += 1e-3 * made;\n#endif\n")
     return [f"static void compute_outputs(Model* m, double t) {{\n    (void)t;\n{model.outputs}\n{tampering}}}",
             f"static {p}Status model_step(Model* m, double t, double h) {{\n    (void)t; (void)h;\n{model.step}\n"
             f"    return {p}OK;\n}}"]
@@ -251,6 +256,7 @@ typedef struct {
 } Model;
 
 static int alive = 0;   /* instances alive, for DEFECT_SHARED_STATE */
+static int made = 0;    /* instances made, for DEFECT_NONDETERMINISTIC */
 
 #define V(n) V_##n
 static void set_defaults(Model* m);
@@ -281,6 +287,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     set_defaults(m);
     m->v.phase = INSTANTIATED;
     alive++;
+    made++;
     return m;
 }
 

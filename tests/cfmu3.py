@@ -65,6 +65,7 @@ typedef struct {
 
 typedef struct { int type; int index; int count; } Slot;
 static int alive = 0;   /* instances alive, for DEFECT_SHARED_STATE */
+static int made = 0;    /* instances made, for DEFECT_NONDETERMINISTIC */
 @SLOTS@
 
 #define V(n) V_##n
@@ -98,6 +99,7 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String toke
     set_defaults(m);
     m->v.phase = INSTANTIATED;
     alive++;
+    made++;
     return m;
 }
 EXPORT fmi3Instance fmi3InstantiateModelExchange(void) { return NULL; }

@@ -118,6 +118,10 @@ BROKEN = {
     "shared-state": ("error", "two instances in one process do not keep separate state", "FMI 2.0, 4.3.1"),
     "variable-step-refused": ("error", "though the FMU claims canHandleVariableCommunicationStepSize",
                               "FMI 2.0, 4.3.1"),
+    "set-state-ignored": ("error", "after setting a state got earlier, the run does not continue as it did from there",
+                          "FMI 2.0, 2.1.8"),
+    "nondeterministic": ("warning", "a second run in a fresh instance differs from the first (the outputs first differ "
+                                    "after step 1 (t = 0.1 s from the start)): the FMU is not deterministic", ""),
     "no-state-checks": ("warning", "fmi2DoStep before initialization returned OK", "FMI 2.0, 4.2.4"),
     "crash-on-wrong-state": ("warning", "doStep before initialization: the FMU crashed (signal SIGSEGV)",
                              "FMI 2.0, 4.2.4"),
@@ -142,6 +146,18 @@ def test_an_fmu_that_crashes_on_a_wrong_call_still_gets_every_other_check(tmp_pa
     assert len(crashes) == 3   # each probe in its own process
     assert [f for f in findings if f.severity == "error"] == []   # the reference and state checks ran and passed
     assert not any(f.severity == "info" and "not run" in f.message for f in findings)
+
+
+def test_a_run_that_depends_on_the_instances_made_before_is_seen_by_each_check_that_makes_one(tmp_path):
+    findings = check_fmu(built(tmp_path, _variant({"nondeterministic"}), analytic_reference()))
+    assert [(f.severity, f.message.split(" (")[0]) for f in findings if f.severity != "info"] == [
+        ("warning", "a second run in a fresh instance differs from the first"),
+        ("error", "after fmi2Reset the run differs from the first"),
+        ("error", "two instances in one process do not keep separate state"),
+        ("error", "a serialized state restored into a fresh instance does not continue as the original did"),
+        ("warning", "after an instance was freed and the FMU loaded again, the run differs from the first"),
+        ("warning", "two simulations of the reference experiment differ: the FMU is not deterministic")]
+    assert "(the outputs first differ after step 1 (t = 0.1 s from the start))" in findings[0].message
 
 
 # -- what the standard leaves to the FMU ------------------------------------------------------------

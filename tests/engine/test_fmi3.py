@@ -96,6 +96,8 @@ def test_check_compares_fmi3_types_and_arrays(all_types, tmp_path, column, row, 
     ("serialize-loses-state", "serialized state", "FMI 3.0, 2.2.7.4"),
     ("wrong-guid", "instantiation failed", "FMI 3.0, 2.3.1"),
     ("no-state-checks", "fmi3DoStep before initialization returned OK", "FMI 3.0, 2.3"),
+    ("set-state-ignored", "after setting a state got earlier, the run does not continue", "FMI 3.0, 2.2.7.4"),
+    ("nondeterministic", "a second run in a fresh instance differs from the first", ""),
 ])
 def test_check_finds_the_defects_of_an_fmi3_fmu(tmp_path, defect, text, section):
     fmu = build(dataclasses.replace(ALL_TYPES, defects={defect}), tmp_path)
