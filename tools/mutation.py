@@ -1,6 +1,6 @@
 """Mutation testing with mutmut: plant one-line bugs in the core and the engine, see which no test catches.
 
-    python tools/mutation.py [core|engine|sweep|ssp|structure ...] [--workers N] [--keep DIR] [--report | --again
+    python tools/mutation.py [core|engine|sweep|ssp|structure|compliance ...] [--workers N] [--keep DIR] [--report | --again
         [--changed-only] [--timeouts] [--logic-only]] [--markdown FILE]
 
 Groups (each module mutated against the tests of its own layer):
@@ -15,6 +15,10 @@ Groups (each module mutated against the tests of its own layer):
   process (the SSP features on small native FMUs, the flattening's rules, the object model
   read whole, values and units, the reader's property tests, an execution, FMI 3.0); those
   through the CLI run children, which mutmut does not see;
+- ``compliance``: the checks of ``orchestrator check`` that run in its own process: the archive and the
+  model description (``compliance/package.py``), the comparison with a reference result
+  (``compliance/references.py``, ``crosscheck.py``), against the tests that call them there (the checks that
+  run the FMU do so in child processes, which mutmut does not see);
 - ``structure``: the flattening of a system (``orchestrator/structure.py``), its experiment
   (``experiment.py``), the recording observers (``observer.py``) and the result files
   (``results.py``) against the same kind of in-process tests, those of each of the last three
@@ -76,6 +80,9 @@ GROUPS = {
                       "test_systems", "test_flattening", "test_reader_object_model", "test_experiment", "test_results",
                       "test_recorder", "test_an_execution", "test_algorithm", "test_values_and_units",
                       "test_engine_reader_properties", "test_fmi3", "test_checks")]),
+    "compliance": (["orchestrator/compliance/package.py", "orchestrator/compliance/references.py",
+                    "orchestrator/crosscheck.py"],
+                   ["tests/engine/test_checks_static.py", "tests/engine/test_references.py"]),
 }
 
 

@@ -8,8 +8,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from cfmu import CModel, Var, build
-from orchestrator.compliance.package import FATAL_PACKAGE, check_model_description, check_package
+from cfmu import CModel, Var, build, with_description
+from orchestrator.compliance.package import FATAL_PACKAGE, _topic_of, check_model_description, check_package, runnable_binary
 
 PASS_THROUGH = CModel("Static", [Var("u", causality="input", start=0.0, unit="m"),
                                  Var("y", causality="output", unit="m")],
@@ -73,7 +73,7 @@ def test_a_sound_archive_and_description_have_no_finding(sound):
 
 
 @pytest.mark.parametrize("name", ["/absolute.txt", "../up.txt", "resources/../../up.txt", "resources\\windows.txt",
-                                  "C:/drive.txt"])
+                                  "C:/drive.txt", "a folder:stream/file.txt"])
 def test_an_unsafe_path_is_an_error_naming_it(sound, tmp_path, name):
     version, fmu = sound
     assert package_findings(repacked(fmu, tmp_path, add={name: "x"})) == [
@@ -96,7 +96,8 @@ def test_a_platform_folder_without_the_library_is_an_error(sound_fmus, tmp_path,
         ("error", f"binaries/{folder}/ has no {library}", SECTION[version]["binaries"])]
 
 
-@pytest.mark.parametrize("version, folder", [(2, "x86_64-linux"), (2, "riscv64"), (3, "win64"), (3, "x86_64-plan9")])
+@pytest.mark.parametrize("version, folder", [(2, "x86_64-linux"), (2, "riscv64"), (3, "win64"), (3, "linux"),
+                                             (3, "x86_64-plan9")])
 def test_a_folder_that_names_no_platform_of_the_version_is_left_alone(sound_fmus, tmp_path, version, folder):
     assert package_findings(repacked(sound_fmus[version], tmp_path, add={f"binaries/{folder}/readme.txt": "x"})) == []
 
@@ -129,11 +130,14 @@ def test_what_is_no_fmu_archive_is_one_finding_and_no_description(sound, tmp_pat
     (tmp_path / "cut").mkdir()
     unreadable = repacked(fmu, tmp_path / "cut", drop={"modelDescription.xml"},
                           add={"modelDescription.xml": "<fmiModelDescription"})
-    for path, reason in [(not_zip, "not a zip archive ("), (no_description, "no modelDescription.xml at the root"),
-                         (unreadable, "the model description cannot be read (")]:
+    for path, reason, section in [
+            (not_zip, "not a zip archive (", "FMI 2.0, 2.3; FMI 3.0, 2.5"),
+            (no_description, "no modelDescription.xml at the root", "FMI 2.0, 2.3; FMI 3.0, 2.5.1"),
+            (unreadable, "the model description cannot be read (", "FMI 2.0, 2.2; FMI 3.0, 2.4")]:
         findings, md = check_package(path)
         assert md is None and len(findings) == 1 and findings[0].severity == "error"
         assert findings[0].message.startswith(f"{FATAL_PACKAGE}: {reason}"), findings[0].message
+        assert findings[0].section == section
 
 
 # -- the model description -----------------------------------------------------------------------------------
@@ -195,4 +199,92 @@ def test_outputs_without_dependencies_and_no_inputs_are_no_finding(sound, tmp_pa
 
 def test_only_fmi_2_and_3_are_checked(sound):
     findings = check_model_description(sound[1], SimpleNamespace(fmiVersion="1.0"))
-    assert [(f.severity, f.message) for f in findings] == [("error", "FMI 1.0: only FMI 2.0 and 3.0 FMUs are checked")]
+    assert [(f.severity, f.message, f.section) for f in findings] == [
+        ("error", "FMI 1.0: only FMI 2.0 and 3.0 FMUs are checked", "")]
+
+
+def test_outputs_without_dependencies_five_are_all_named(sound, tmp_path):
+    version, _ = sound
+    outputs = [Var(f"y{i}", causality="output", unit="m") for i in range(1, 6)]
+    undeclared = model(version, variables=[PASS_THROUGH.variables[0], *outputs],
+                       outputs=" ".join(f"V(y{i}) = V(u);" for i in range(1, 6)), dependencies=None)
+    assert [message.split(" declare")[0] for _, message, _ in description_findings(build(undeclared, tmp_path))] == [
+        "output(s) 'y1', 'y2', 'y3', 'y4', 'y5'"]
+
+
+def test_a_declared_type_without_a_unit_gives_none(sound, tmp_path):
+    version, _ = sound
+    typed = model(version, variables=[Var("u", causality="input", start=0.0, declared_type="Length"),
+                                      Var("y", causality="output", declared_type="Length")], types={"Length": {"unit": "m"}})
+    fmu = with_description(build(typed, tmp_path), lambda text: text.replace('name="Length" unit="m"', 'name="Length"')
+                           .replace('<Real unit="m"', '<Real'), tmp_path / "no_unit.fmu")
+    assert description_findings(fmu) == [
+        ("warning", "2 real variable(s) without a unit: 'u', 'y'", SECTION[version]["units"])]
+
+
+def test_a_float32_without_a_unit_counts_in_fmi3(tmp_path):
+    single = model(3, variables=[Var("u", "Float32", causality="input", start=0.0),
+                                 Var("y", causality="output", unit="m")], outputs="V(y) = V(u);")
+    assert description_findings(build(single, tmp_path)) == [
+        ("warning", "1 real variable(s) without a unit: 'u'", SECTION[3]["units"])]
+
+
+# -- the schema and fmpy's validation (FMI 2.0: the same code serves 3.0) --------------------------------------------
+
+def edited(fmu, tmp_path, edit, name="edited"):
+    return with_description(fmu, edit, tmp_path / f"{name}.fmu")
+
+
+def test_a_description_against_the_schema_is_read_and_its_first_five_problems_named(sound_fmus, tmp_path):
+    def seven_unknown_attributes(text):
+        for tag in ("<CoSimulation ", "<UnitDefinitions", "<Unit ", "<DefaultExperiment ", "<ModelVariables",
+                    "<ModelStructure", "<InitialUnknowns"):
+            text = text.replace(tag, tag.rstrip() + ' bogus="1" ', 1)
+        return text
+    fmu = edited(sound_fmus[2], tmp_path, seven_unknown_attributes)
+    findings, md = check_package(fmu)
+    assert findings == [] and md is not None   # read without the schema: the schema is a finding of its own
+    assert description_findings(fmu) == [
+        ("error", f"modelDescription.xml, line 2: not valid FMI 2.0 (Element '{element}', attribute 'bogus': The "
+                  f"attribute 'bogus' is not allowed.)", "FMI 2.0, 2.2")
+        for element in ("CoSimulation", "UnitDefinitions", "Unit", "DefaultExperiment", "ModelVariables")]
+
+
+@pytest.mark.parametrize("edit, finding", [
+    (lambda text: text.replace('name="y"', 'name="u"'),
+     ("error", 'The variable name "u" (line 2) is not unique.', "FMI 2.0, 2.2.7")),
+    (lambda text: text.replace('<Outputs><Unknown index="2" dependencies="1" />', '<Outputs><Unknown index="1" />'),
+     ("error", 'ModelStructure/Outputs must have exactly one entry for each variable with causality="output".',
+      "FMI 2.0, 2.2.8")),
+])
+def test_what_fmpys_validation_finds_past_the_schema_is_an_error_of_its_section(sound_fmus, tmp_path, edit, finding):
+    assert description_findings(edited(sound_fmus[2], tmp_path, edit))[0] == finding
+
+
+@pytest.mark.parametrize("problem, topic", [
+    ("ModelStructure/Outputs must list every output", "structure"),
+    ("the ModelStructure is empty", "structure"),
+    ("the InitialUnknowns are not sorted", "structure"),
+    ("Outputs: index 3 is no output", "structure"),
+    ('The variable name "u" (line 2) is not unique.', "variables"),
+    ("a Variable without a type", "variables"),
+    ('"x" has no start value', "variables"),
+    ("the modelIdentifier is not a C name", "description"),
+])
+def test_fmpys_problems_are_sorted_by_the_section_they_concern(problem, topic):
+    assert _topic_of(problem) == topic
+
+
+def test_a_description_without_co_simulation_is_checked_as_far_as_it_goes(sound_fmus, tmp_path):
+    fmu = edited(sound_fmus[2], tmp_path, lambda text: text.replace("<CoSimulation ", "<ModelExchange "))
+    _, md = check_package(fmu)
+    assert ("info", "not a co-simulation FMU: only the archive and the model description are checked",
+            "FMI 2.0, 2.2.1") in [(f.severity, f.message, f.section) for f in check_model_description(fmu, md)]
+    assert not runnable_binary(fmu, md)
+
+
+def test_the_binary_the_checks_can_run_is_this_platforms_co_simulation_library(sound, tmp_path):
+    version, fmu = sound
+    _, md = check_package(fmu)
+    assert runnable_binary(fmu, md)
+    assert not runnable_binary(repacked(fmu, tmp_path, drop={OWN_BINARY[version]}, add={"sources/Static.c": ""}), md)

@@ -4,12 +4,15 @@ on hand-made signals; the comparison of every kind of column, sample by sample; 
 run on a scripted slave that records what it is given (inputs interpolated or held at each communication
 point, the step from the options, the default experiment or the reference's times, a request to terminate);
 and the warning when two runs differ."""
+import math
+import zipfile
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from orchestrator.compliance.references import REFERENCE_RULES, compare, compare_with_reference, simulate_reference
+from orchestrator.compliance.references import (REFERENCE_RULES, compare, compare_with_reference, find_reference,
+                                                simulate_reference)
 from orchestrator.compliance.slaves import Terminated
 from orchestrator.crosscheck import band_problem
 from orchestrator.results import write_csv, write_options
@@ -60,6 +63,14 @@ def test_with_a_tolerance_every_sample_counts_relative_to_one_plus_the_reference
     assert band_problem(values, reference, 1e-6) == \
         "3 of 4 samples differ by more than 1e-06 (relative), the most by 0.5"
     assert band_problem(np.array([np.nan]), np.array([np.nan]), 1e-6) is None   # NaN where the reference has NaN
+    assert band_problem(np.array([0.5]), np.array([0.0]), 0.5) is None   # at the tolerance exactly: within it
+    assert band_problem(np.array([0.5, 100.1]), np.array([0.0, 100.0]), 1e-6).endswith("the most by 0.5")
+
+
+def test_a_reference_of_a_small_range_has_a_band_of_a_tenth_of_the_range():
+    small = np.linspace(0.0, 0.5, 11)   # range 0.5: +-0.05, not a tenth of the first value
+    assert band_problem(small + 0.04, small) is None
+    assert band_problem(small + 0.06, small).startswith("100.0 % of samples outside the band of +-0.05 ")
 
 
 # -- a result against a reference, column by column ------------------------------------------------------------
@@ -104,6 +115,8 @@ def test_discrete_values_are_held_from_the_last_sample_at_or_before_each_referen
      "w: 'n' (Integer) differs at 1 of 5 samples, first at t = 2 s: 4 instead of 4.5"),
     ("on", [0.0, 0.0, 1.0, 1.0, 1.0], [False, True, True, True, False],   # Booleans written as 0 and 1
      "w: 'on' (Boolean) differs at 2 of 5 samples, first at t = 0.5 s: True instead of False"),
+    ("on", [False, False, True, True, True], [0, 1, 1, 1, 0],   # a result's Booleans as numbers
+     "w: 'on' (Boolean) differs at 2 of 5 samples, first at t = 0.5 s: True instead of False"),
 ])
 def test_a_discrete_column_is_compared_exactly(name, reference_values, result_values, message):
     result = {"time": [0.0, 0.5, 1.0, 1.5, 2.0], name: result_values}
@@ -130,6 +143,7 @@ def test_a_column_the_fmu_lacks_is_a_warning_and_one_not_recorded_a_note():
     assert [(f.severity, f.message) for f in findings] == [
         ("warning", "w: the reference has 'ghost', which the FMU does not have: not compared"),
         ("info", "w: 'x' (Real) is not compared: it is not recorded")]
+    assert [f.section for f in findings] == [REFERENCE_RULES, ""]
 
 
 def test_an_array_is_compared_element_by_element():
@@ -173,7 +187,8 @@ class ScriptedSlave:
         self.values.update(values)
 
     def read(self, names):
-        outputs = {"y": 2.0 * self.values["u"] + self.offset * len(self.steps), "m": self.values["k"]}
+        outputs = {"y": 2.0 * self.values["u"] + (self.offset * len(self.steps) if self.steps else 0.0),
+                   "m": self.values["k"]}
         return {n: outputs[n] for n in names}
 
     def do_step(self, t, h):
@@ -259,3 +274,208 @@ def test_a_reference_that_cannot_be_read_or_is_empty_is_one_error(tmp_path):
         findings = compare_with_reference(tmp_path / "M.fmu", description(), {"result": str(tmp_path / name)},
                                           str(tmp_path), lambda: pytest.fail("nothing to simulate"))
         assert len(findings) == 1 and findings[0].severity == "error" and findings[0].message.startswith(message)
+        assert findings[0].section == REFERENCE_RULES
+
+
+# -- where a reference is found ---------------------------------------------------------------------------------
+
+MD = SimpleNamespace(modelName="Model", coSimulation=SimpleNamespace(modelIdentifier="model_id"))
+
+
+def archive(path, members=()):
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("modelDescription.xml", "<fmiModelDescription/>")
+        for member in members:
+            z.writestr(member, "time\n")
+    return path
+
+
+def test_a_cross_check_reference_given_as_a_file_brings_its_inputs_and_options(tmp_path):
+    for name in ("Anything_ref.csv", "Anything_in.csv", "Anything_ref.opt"):
+        (tmp_path / name).write_text("")
+    assert find_reference(archive(tmp_path / "M.fmu"), MD, tmp_path / "Anything_ref.csv", 1e-6) == {
+        "result": str(tmp_path / "Anything_ref.csv"), "inputs": str(tmp_path / "Anything_in.csv"),
+        "options": str(tmp_path / "Anything_ref.opt"), "kind": "ref", "tolerance": 1e-6}
+
+
+def test_another_file_given_is_an_output_reference_without_companions(tmp_path):
+    for name in ("result.csv", "result_in.csv", "Anything_in.csv"):
+        (tmp_path / name).write_text("")
+    assert find_reference(archive(tmp_path / "M.fmu"), MD, tmp_path / "result.csv") == {
+        "result": str(tmp_path / "result.csv"), "kind": "out", "tolerance": None}
+
+
+@pytest.mark.parametrize("present, found", [
+    (["model_id_out.csv", "Model_out.csv", "model_id_ref.csv", "Model_ref.csv"], "Model_ref.csv"),
+    (["model_id_out.csv", "Model_out.csv", "model_id_ref.csv"], "model_id_ref.csv"),
+    (["model_id_out.csv", "Model_out.csv"], "Model_out.csv"),
+    (["model_id_out.csv"], "model_id_out.csv"),
+])
+def test_the_names_are_tried_cross_check_first_model_name_first(tmp_path, present, found):
+    fmu = archive(tmp_path / "M.fmu")
+    for name in present:
+        (tmp_path / name).write_text("")
+    (tmp_path / "Model_in.csv").write_text("")   # inputs belong to a cross-check reference alone
+    reference = find_reference(fmu, MD, None, 0.5)
+    kind = "ref" if found.endswith("_ref.csv") else "out"
+    assert reference == {"result": str(tmp_path / found), "kind": kind, "tolerance": 0.5,
+                         **({"inputs": str(tmp_path / "Model_in.csv")} if found == "Model_ref.csv" else {})}
+
+
+def test_a_folder_given_is_searched_before_the_fmus_own_and_the_archive(tmp_path):
+    given, beside = tmp_path / "given", tmp_path / "beside"
+    given.mkdir(), beside.mkdir()
+    fmu = archive(beside / "M.fmu", ["extra/refs/Model_ref.csv"])
+    (beside / "Model_out.csv").write_text("")
+    assert find_reference(fmu, MD)["result"] == str(beside / "Model_out.csv")   # beside the FMU before inside it
+    (given / "model_id_out.csv").write_text("")
+    assert find_reference(fmu, MD, given)["result"] == str(given / "model_id_out.csv")
+    assert find_reference(fmu, MD, tmp_path / "empty") == {"result": str(beside / "Model_out.csv"), "kind": "out",
+                                                            "tolerance": None}
+
+
+def test_inside_the_archive_a_reference_is_found_by_its_file_name_in_any_folder(tmp_path):
+    fmu = archive(tmp_path / "M.fmu", ["documentation/Model_out.csv", "extra/x/y/model_id_ref.csv",
+                                       "extra/other/model_id_ref.csv", "extra/Model_out.csv.bak"])
+    assert find_reference(fmu, MD, None, 1e-3) == {"member": "extra/x/y/model_id_ref.csv", "kind": "ref",
+                                                  "tolerance": 1e-3}
+    assert find_reference(archive(tmp_path / "N.fmu", ["Model_out.csv"]), MD) == {
+        "member": "Model_out.csv", "kind": "out", "tolerance": None}   # at the archive's root too
+    assert find_reference(archive(tmp_path / "O.fmu", ["extra/Model_out.csv.bak", "extra/ModelXout.csv"]), MD) is None
+
+
+def test_without_co_simulation_the_model_name_alone_is_tried(tmp_path):
+    (tmp_path / "Model_out.csv").write_text("")
+    md = SimpleNamespace(modelName="Model", coSimulation=None)
+    assert find_reference(archive(tmp_path / "M.fmu"), md)["result"] == str(tmp_path / "Model_out.csv")
+
+
+def test_a_reference_inside_the_archive_is_read_from_where_it_is_unpacked(tmp_path):
+    unpacked = tmp_path / "unzipped"
+    (unpacked / "extra").mkdir(parents=True)
+    write_csv(unpacked / "extra" / "Model_out.csv", reference_of({"y": [0.0, 0.0, 0.0]}, times=[0.0, 1.0, 2.0]))
+    findings = compare_with_reference(tmp_path / "M.fmu", description(1.0),
+                                      {"member": "extra/Model_out.csv", "kind": "out", "tolerance": 1e-9},
+                                      str(unpacked), lambda: ScriptedSlave(description(1.0), offset=1.0))
+    # the offset makes y 1, 2 after the steps: the tolerance given is the one held to, and the message names the member
+    assert [(f.severity, f.message, f.section) for f in findings if f.severity == "error"] == [
+        ("error", "against extra/Model_out.csv: 'y': 2 of 3 samples differ by more than 1e-09 (relative), the most by 2",
+         REFERENCE_RULES)]
+
+
+# -- what each finding cites, and one column's finding never hiding the next's ----------------------------------
+
+def test_every_finding_of_a_comparison_cites_the_cross_check_rules():
+    reference = reference_of({"x": [0.0, 1.0, 2.0, 3.0, 4.0], "v": ["0 1"] * 5, "w": ["a"] * 5, "u": ["0"] * 5})
+    result = {"time": [0.0, 0.5, 1.0], "x": [9.0, 9.0, 9.0], "v": [[0.0, 5.0]] * 3, "w": [[0.0]] * 3,
+              "u": [[0.0, 1.0]] * 3}
+    findings = compare(result, reference, {**TYPES, "w": "Real", "u": "Real"}, None, "w")
+    assert [f.message.split(":")[1].strip() for f in findings] == [
+        "the result covers [0, 1] s, the reference [0, 2] s", "'x'", "'v[2]'", "'w'", "'u' has 2 elements, the reference 1"]
+    assert {f.section for f in findings} == {REFERENCE_RULES}
+
+
+@pytest.mark.parametrize("first", [
+    {"ghost": [0.0] * 5},                       # a column the FMU lacks
+    {"on": [False] * 5},                        # a column not recorded
+    {"x": [0.0, 1.0, 2.0, 3.0, 4.0]},           # a real column that passes
+    {"v": ["0 0"] * 5},                         # an array that passes
+    {"label": ["a"] * 5},                       # a discrete column that passes
+])
+def test_the_columns_after_one_are_still_compared(first):
+    reference = reference_of({**first, "n": [0.0, 1, 2, 3, 4]})
+    result = {"time": [0.0, 0.5, 1.0, 1.5, 2.0], "x": [0.0, 1.0, 2.0, 3.0, 4.0], "v": [[0.0, 0.0]] * 5,
+              "label": ["a"] * 5, "n": [0, 1, 2, 3, 5]}
+    errors = [f.message for f in compare(result, reference, TYPES, None, "w") if f.severity == "error"]
+    assert errors == ["w: 'n' (Integer) differs at 1 of 5 samples, first at t = 2 s: 5 instead of 4"]
+
+
+def test_a_failing_column_before_an_array_keeps_its_finding():
+    reference = reference_of({"n": [0.0, 1, 2, 3, 4], "v": ["0 0"] * 5})
+    result = {"time": [0.0, 0.5, 1.0, 1.5, 2.0], "n": [0, 1, 2, 3, 5], "v": [[0.0, 0.0]] * 5}
+    assert [f.message.split(":")[1].strip() for f in compare(result, reference, TYPES, None, "w")] == ["'n' (Integer) differs at 1 of 5 samples, first at t = 2 s"]
+
+
+def test_a_binary_column_is_compared_as_text():
+    reference = reference_of({"blob": ["0a0b", "0a0b", "ff"]}, times=[0.0, 1.0, 2.0])
+    result = {"time": [0.0, 1.0, 2.0], "blob": ["0a0b", "0a0b", "fe"]}
+    assert [f.message for f in compare(result, reference, {"blob": "Binary"}, None, "w")] == [
+        "w: 'blob' (Binary) differs at 1 of 3 samples, first at t = 2 s: 'fe' instead of 'ff'"]
+
+
+def test_a_reference_time_before_the_results_first_reads_its_first_sample():
+    reference = reference_of({"n": [7.0, 7.0, 8.0]}, times=[0.0, 1.0, 2.0])
+    result = {"time": [0.5, 1.0, 2.0], "n": [7, 7, 8]}
+    assert [f.message for f in compare(result, reference, TYPES, None, "w")] == [
+        "w: the result covers [0.5, 2] s, the reference [0, 2] s"]
+
+
+@pytest.mark.parametrize("late, held", [(5e-9, 3), (2e-8, 2)])
+def test_a_sample_within_a_billionth_of_the_time_scale_counts_as_at_the_reference_time(late, held):
+    # times up to 10 s: a sample 5 ns after a reference time is the one at it, one 20 ns after is not yet
+    result = {"time": [0.0, 2.5, 5.0 + late, 10.0], "n": [1, 2, 3, 4]}
+    reference = reference_of({"n": [1.0, 2.0, 3.0, 4.0]}, times=[0.0, 2.5, 5.0, 10.0])
+    findings = compare(result, reference, TYPES, None, "w")
+    assert findings == [] if held == 3 else \
+        [f.message for f in findings] == ["w: 'n' (Integer) differs at 1 of 4 samples, first at t = 5 s: 2 instead of 3"]
+    short = {"time": [0.0, 0.5, 1.0 + 1.5e-9], "n": [1, 2, 3]}   # times up to 1 s: within 1 ns, not 1.5 ns
+    assert compare(short, reference_of({"n": [1.0, 2.0, 3.0]}, times=[0.0, 0.5, 1.0]), TYPES, None, "w")[0].message \
+        .endswith("first at t = 1 s: 2 instead of 3")
+
+
+@pytest.mark.parametrize("end, short_by, covered", [(10.0, 5e-9, True), (10.0, 9.5e-9, True), (10.0, 2e-8, False),
+                                                     (1.0, 0.9e-9, True), (1.0, 1.5e-9, False)])
+def test_a_result_ending_within_a_billionth_of_the_references_end_covers_it(end, short_by, covered):
+    # of the reference's end, at least of 1 s
+    reference = reference_of({"x": [0.0, 0.0, 0.0]}, times=[0.0, end / 2, end])
+    findings = compare({"time": [0.0, end - short_by], "x": [0.0, 0.0]}, reference, TYPES, None, "w")
+    assert (findings == []) == covered
+
+
+# -- the reference experiment's corner cases ----------------------------------------------------------------------
+
+def test_the_cross_check_inputs_are_fed_to_the_runs(tmp_path):
+    reference = reference_of({"y": [0.0, 0.0, 0.5, 1.0, 1.5]}, times=[0.0, 0.25, 0.5, 0.75, 1.0])
+    paths = {"result": str(write_csv(tmp_path / "M_ref.csv", reference)),
+             "inputs": str(write_csv(tmp_path / "M_in.csv", INPUTS)), "tolerance": 1e-12}
+    made = []
+
+    def new_slave():
+        made.append(ScriptedSlave(description(0.25)))
+        return made[-1]
+
+    assert compare_with_reference(tmp_path / "M.fmu", description(0.25), paths, str(tmp_path), new_slave) == []
+    assert made[0].given[-1] == (0.75, {"u": 0.75, "k": 1.0})
+
+
+def test_a_reference_of_one_row_compares_the_start_values(tmp_path):
+    reference = reference_of({"y": [0.0]}, times=[0.0])
+    made = []
+    findings = compare_with_reference(tmp_path / "M.fmu", description(), {
+        "result": str(write_csv(tmp_path / "M_ref.csv", reference))}, str(tmp_path),
+        lambda: made.append(ScriptedSlave(description())) or made[-1])
+    assert findings == [] and [s.steps for s in made] == [[], []]
+
+
+def test_two_runs_that_both_give_nan_do_not_differ(tmp_path):
+    reference = reference_of({"y": [0.0, 0.0]}, times=[0.0, 1.0])
+    paths = {"result": str(write_csv(tmp_path / "M_ref.csv", reference)), "tolerance": None}
+    findings = compare_with_reference(tmp_path / "M.fmu", description(1.0), paths, str(tmp_path),
+                                      lambda: ScriptedSlave(description(1.0), offset=math.nan))
+    assert not any("not deterministic" in f.message for f in findings)
+    offsets = iter([math.nan, 1.0])   # NaN in one run, a number in the other: they differ
+    findings = compare_with_reference(tmp_path / "M.fmu", description(1.0), paths, str(tmp_path),
+                                      lambda: ScriptedSlave(description(1.0), offset=next(offsets)))
+    assert any("not deterministic" in f.message for f in findings)
+
+
+def test_a_failed_run_of_the_reference_experiment_is_one_error(tmp_path):
+    class Failing(ScriptedSlave):
+        def do_step(self, t, h):
+            raise RuntimeError("fmi2DoStep failed")
+    reference = reference_of({"y": [0.0, 0.0]}, times=[0.0, 1.0])
+    findings = compare_with_reference(tmp_path / "M.fmu", description(1.0), {
+        "result": str(write_csv(tmp_path / "M_ref.csv", reference))}, str(tmp_path), lambda: Failing(description(1.0)))
+    assert [(f.severity, f.message, f.section) for f in findings] == [
+        ("error", "against M_ref.csv: the simulation of the reference experiment failed (fmi2DoStep failed)",
+         REFERENCE_RULES)]
