@@ -223,11 +223,12 @@ def pack_ssp(ssd: str | os.PathLike, target: str | os.PathLike) -> Path:
     files: dict[str, Path] = {}
 
     def relocate(uri: str, base: Path | None = None) -> str:
+        """The URI of a referenced file in the archive, where it is the member ``resources/<its name>``."""
         source = structure.resolve(uri, base)
         arcname = f"resources/{source.name}"
         if files.setdefault(arcname, source) != source:
             raise OrchestratorError(f"{ssd}: two different files are both named '{source.name}'")
-        return arcname
+        return "resources/" + urllib.parse.quote(source.name)   # a '#', '%' or space in a name is no URI's
 
     def bindings(bs, base):
         return tuple(replace(b, source=relocate(b.source, base) if b.source else None,

@@ -3,9 +3,12 @@ structure written out by hand.
 
 The other engine tests run what they read; here the typed object model itself is compared whole
 (dataclass equality: every kept field), so that a value read wrongly and never used by a run, or
-used only by the SSD writer, is seen too.
+used only by the SSD writer, is seen too; and the writer's SSD and .ssp archive read back into the
+structure they were written from.
 """
+import dataclasses
 import nturl2path
+import urllib.parse
 import urllib.request
 import zipfile
 from pathlib import Path
@@ -16,6 +19,7 @@ from orchestrator import OrchestratorError, ssp
 from orchestrator.ssp import (Component, Connection, Connector, DefaultExperiment, Enumeration, LinearTransformation,
                               MappingEntry, MappingTransformation, Parameter, ParameterBinding, ParameterMapping,
                               ParameterSet, System, SystemStructure, read_system, resolve_uri)
+from orchestrator.ssp_writer import pack_ssp, write_ssd
 from orchestrator.units import UnitDefinition
 from ssd_text import HEAD, TAIL
 
@@ -197,6 +201,52 @@ def test_a_document_reads_into_the_structure_it_describes(tmp_path, experiment, 
         assert structure == expected(path, default)
         assert structure.files == (path, tmp_path / "tyres.ssv", tmp_path / "tyres.ssm")
         assert structure.where() == str(path)
+
+
+@pytest.mark.parametrize("experiment, default", [
+    (OSP_EXPERIMENT, DefaultExperiment(0.5, 4.0, 0.01)),
+    ('<ssd:DefaultExperiment stopTime="2"/>', DefaultExperiment(None, 2.0, 0.05)),
+    ("", DefaultExperiment(None, None, 0.05)),
+], ids=["osp-step", "oms-step", "no-experiment"])
+def test_a_structure_written_back_reads_into_the_same_structure(tmp_path, experiment, default):
+    # the SSP writer (orchestrator.ssp_writer.write_ssd): what the reader keeps, it writes, and the step in both
+    # tools' annotations
+    with read_system(write(tmp_path, experiment)) as structure:
+        copy = tmp_path / "copy"
+        copy.mkdir()
+        for name in ("tyres.ssv", "tyres.ssm"):
+            (copy / name).write_bytes((tmp_path / name).read_bytes())
+        written = write_ssd(structure, copy / "rich.ssd")
+    with read_system(written) as again:   # where the two tools' steps differed, both now hold the one a run takes
+        want = expected(written, default)
+        assert again == dataclasses.replace(want, system=dataclasses.replace(want.system, step_size=default.step_size))
+    text = written.read_text()
+    assert ('<osp:FixedStepAlgorithm baseStepSize="{0!r}"/>'.format(default.step_size) in text) and \
+        f'stepSize="{default.step_size!r}"' in text
+
+
+def test_a_packed_archive_holds_every_file_under_a_uri_of_its_name(tmp_path):
+    # names with a space, a '%' and a '#': a member's name is the file's, its URI in the SSD is percent-encoded
+    folder = tmp_path / "models"
+    (folder / "parts").mkdir(parents=True)
+    names = ["tyres v2.fmu", "100%41.fmu", "cab#1.fmu"]
+    for i, name in enumerate(names):
+        (folder / "parts" / name).write_bytes(bytes([i]) * 8)
+    (folder / "set #1.ssv").write_text(SSV)
+    elements = "".join(f'<ssd:Component name="C{i}" source="parts/{urllib.parse.quote(n)}"/>' for i, n in enumerate(names))
+    binding = '<ssd:ParameterBindings><ssd:ParameterBinding source="set%20%231.ssv"/></ssd:ParameterBindings>'
+    ssd = folder / "system.ssd"
+    ssd.write_text(HEAD.format(name="packed", version="1.0")
+                   + f'<ssd:System name="Root">{binding}<ssd:Elements>{elements}</ssd:Elements></ssd:System>' + TAIL)
+    archive = pack_ssp(ssd, tmp_path / "packed.ssp")
+    with zipfile.ZipFile(archive) as z:
+        assert sorted(z.namelist()) == sorted(["SystemStructure.ssd", "resources/set #1.ssv"]
+                                              + [f"resources/{n}" for n in names])
+    with read_system(archive) as structure:
+        for i, component in enumerate(structure.system.elements):
+            assert component.source == "resources/" + urllib.parse.quote(names[i])
+            assert structure.resolve_component(component).read_bytes() == bytes([i]) * 8
+        assert structure.system.bindings[0].parameter_set.name == "tyres"
 
 
 def test_what_a_structure_keeps_for_messages_and_paths(tmp_path):
