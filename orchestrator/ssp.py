@@ -576,8 +576,8 @@ class _SsdReader(_Reader):
                 self.fail(k, f"{owner_name} has two connectors named '{name}'")
             seen.add(name)
             kind, typed = _typed(self, k, f"connector '{owner_name}.{name}'")
-            connectors.append(Connector(name, k.get("kind"), kind, typed.get("unit"), typed.get("name")
-                                        if kind == "Enumeration" else None, self.where(k)))
+            connectors.append(Connector(name, k.get("kind"), kind, typed.get("unit"), typed.get("name") or None
+                                        if kind == "Enumeration" else None, self.where(k)))   # "": no enumeration named
         return tuple(connectors)
 
     def component(self, c) -> Union[Component, System]:

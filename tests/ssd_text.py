@@ -3,7 +3,11 @@ its elements as text."""
 import textwrap
 from pathlib import Path
 
-__all__ = ["HEAD", "TAIL", "ssd", "component", "connectors", "connection", "values", "EXPERIMENT"]
+from lxml import etree
+
+from orchestrator import ssp
+
+__all__ = ["HEAD", "TAIL", "ssd", "component", "connectors", "connection", "values", "EXPERIMENT", "schema_problems"]
 
 HEAD = ('<?xml version="1.0" encoding="UTF-8"?>\n'
         '<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
@@ -44,3 +48,17 @@ def values(*params, units="", version="1.0"):
 
 
 EXPERIMENT = '<ssd:DefaultExperiment startTime="0" stopTime="1"/>'
+
+
+def schema_problems(path: Path) -> list[str]:
+    """What the SSP 1.0 schemas find wrong with a written SSD, its inline parameter sets and mappings included
+    (the SSD's schema takes those as any element)."""
+    document = etree.parse(str(path))
+    problems = [] if ssp._schema("SystemStructureDescription.xsd").validate(document) else \
+        [str(e) for e in ssp._schema("SystemStructureDescription.xsd").error_log]
+    for tag, schema in (("ssv:ParameterSet", "SystemStructureParameterValues.xsd"),
+                        ("ssm:ParameterMapping", "SystemStructureParameterMapping.xsd")):
+        for inline in document.getroot().iterfind(f".//{tag}", ssp.NS):
+            if not ssp._schema(schema).validate(etree.ElementTree(inline)):
+                problems += [str(e) for e in ssp._schema(schema).error_log]
+    return problems

@@ -14,6 +14,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from lxml import etree
 
 from orchestrator import OrchestratorError, ssp
 from orchestrator.ssp import (Component, Connection, Connector, DefaultExperiment, Enumeration, LinearTransformation,
@@ -21,7 +22,7 @@ from orchestrator.ssp import (Component, Connection, Connector, DefaultExperimen
                               ParameterSet, System, SystemStructure, read_system, resolve_uri)
 from orchestrator.ssp_writer import pack_ssp, write_ssd
 from orchestrator.units import UnitDefinition
-from ssd_text import HEAD, TAIL
+from ssd_text import HEAD, TAIL, schema_problems, values
 
 OSP = 'xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"'
 OMS = 'xmlns:oms="https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"'
@@ -225,6 +226,54 @@ def test_a_structure_written_back_reads_into_the_same_structure(tmp_path, experi
         f'stepSize="{default.step_size!r}"' in text
 
 
+MADE = SystemStructure("made", System(
+    "Root",
+    (System("Inner", (Component("A", "a.fmu"),), (Connector("e", "output", "Enumeration"),)),
+     Component("B", "b.fmu", (Connector("mode", "input", "Enumeration", None, "Mode"),
+                              Connector("u", "input", "Real", "twice")),
+               (ParameterBinding(ParameterSet("values", (
+                   Parameter("k", "Real", 2.5, "twice"), Parameter("n", "Integer", 3), Parameter("on", "Boolean", True),
+                   Parameter("label", "String", "a < b"), Parameter("mode", "Enumeration", "fast")),
+                   units=(UnitDefinition("twice", (0, 1, 0, 0, 0, 0, 0, 0), 2.0, 1.0),)), None, "B.",
+                   ParameterMapping((MappingEntry("k", "u", LinearTransformation(2.0, 1.0)),
+                                     MappingEntry("n", "m", MappingTransformation("Integer", ((3, 4),)))))),))),
+    (), (Connection("Inner", "e", "B", "mode"),)),
+    DefaultExperiment(0.0, 2.0, 0.1), units=(UnitDefinition("twice", (0, 1, 0, 0, 0, 0, 0, 0), 2.0, 1.0),),
+    enumerations=(Enumeration("Mode", (("slow", 1), ("fast", 2))),))
+
+
+def test_a_structure_made_in_code_is_written_valid_and_reads_back_the_same(tmp_path):
+    # a system after which a component follows, a connector of no named enumeration, a unit with a factor and an
+    # offset in the SSD and in an inline parameter set, every parameter type, an inline mapping
+    written = write_ssd(MADE, tmp_path / "new" / "folder" / "made.ssd")
+    assert schema_problems(written) == []
+    inner, b = MADE.system.elements
+    binding = b.bindings[0]   # an inline mapping is named by the SSD it is read from
+    b = dataclasses.replace(b, bindings=(dataclasses.replace(binding, mapping=dataclasses.replace(
+        binding.mapping, source=str(written))),))
+    want = dataclasses.replace(MADE, path=written, system=dataclasses.replace(MADE.system, elements=(inner, b),
+                                                                              step_size=0.1))
+    with read_system(written) as again:
+        assert again == want
+    text = written.read_text()
+    assert text.startswith("<?xml version='1.0' encoding='UTF-8'?>\n") and "\n    <ssd:Elements>" in text
+
+
+def test_the_step_is_written_for_both_tools_that_read_one(tmp_path):
+    document = etree.parse(str(write_ssd(MADE, tmp_path / "made.ssd")))
+    namespaces = {**ssp.NS, "oms": ssp.NS["oms"], "osp": ssp.NS["osp"]}
+    osp = document.xpath("/ssd:SystemStructureDescription/ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation"
+                         f"[@type='{ssp.OSP_ANNOTATION}']/osp:Algorithm/osp:FixedStepAlgorithm/@baseStepSize",
+                         namespaces=namespaces)
+    oms = document.xpath(f"/ssd:SystemStructureDescription/ssd:System/ssd:Annotations/ssc:Annotation"
+                         f"[@type='{ssp.OMS_ANNOTATION}']/oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster",
+                         namespaces=namespaces)
+    assert osp == ["0.1"]
+    # as OMSimulator writes it
+    assert [dict(e.attrib) for e in oms] == [{"description": "oms-ma", "stepSize": "0.1", "absoluteTolerance": "0.0001",
+                                              "relativeTolerance": "0.0001"}]
+
+
 def test_a_packed_archive_holds_every_file_under_a_uri_of_its_name(tmp_path):
     # names with a space, a '%' and a '#': a member's name is the file's, its URI in the SSD is percent-encoded
     folder = tmp_path / "models"
@@ -233,20 +282,43 @@ def test_a_packed_archive_holds_every_file_under_a_uri_of_its_name(tmp_path):
     for i, name in enumerate(names):
         (folder / "parts" / name).write_bytes(bytes([i]) * 8)
     (folder / "set #1.ssv").write_text(SSV)
-    elements = "".join(f'<ssd:Component name="C{i}" source="parts/{urllib.parse.quote(n)}"/>' for i, n in enumerate(names))
-    binding = '<ssd:ParameterBindings><ssd:ParameterBinding source="set%20%231.ssv"/></ssd:ParameterBindings>'
+    (folder / "map one.ssm").write_text(SSM)
+    # a referenced SSD in a folder of its own: its component and its binding resolve against that folder
+    (folder / "sub").mkdir()
+    (folder / "sub" / "inner.fmu").write_bytes(b"inner")
+    (folder / "sub" / "inner.ssv").write_text(SSV.replace('name="tyres"', 'name="inner"'))
+    (folder / "sub" / "inner.ssm").write_text(SSM.replace('target="c_alpha"', 'target="inner_c"'))
+    inner_binding = ('<ssd:ParameterBindings><ssd:ParameterBinding source="inner.ssv"><ssd:ParameterMapping '
+                     'source="inner.ssm"/></ssd:ParameterBinding></ssd:ParameterBindings>')
+    (folder / "sub" / "inner.ssd").write_text(
+        HEAD.format(name="inner", version="1.0") + f'<ssd:System name="Inner">{inner_binding}<ssd:Elements>'
+        f'<ssd:Component name="I" source="inner.fmu">{inner_binding}</ssd:Component></ssd:Elements></ssd:System>' + TAIL)
+    inline = values(("k", "Real", "2", ""))   # inline values: nothing to pack
+    elements = "".join(f'<ssd:Component name="C{i}" source="parts/{urllib.parse.quote(n)}">{inline}</ssd:Component>'
+                       for i, n in enumerate(names))
+    elements += '<ssd:Component name="Sub" source="sub/inner.ssd" type="application/x-ssp-definition"/>'
+    binding = ('<ssd:ParameterBindings><ssd:ParameterBinding source="set%20%231.ssv">'
+               '<ssd:ParameterMapping source="map%20one.ssm"/></ssd:ParameterBinding></ssd:ParameterBindings>')
     ssd = folder / "system.ssd"
     ssd.write_text(HEAD.format(name="packed", version="1.0")
                    + f'<ssd:System name="Root">{binding}<ssd:Elements>{elements}</ssd:Elements></ssd:System>' + TAIL)
-    archive = pack_ssp(ssd, tmp_path / "packed.ssp")
+    archive = pack_ssp(ssd, tmp_path / "new" / "folder" / "packed.ssp")
     with zipfile.ZipFile(archive) as z:
-        assert sorted(z.namelist()) == sorted(["SystemStructure.ssd", "resources/set #1.ssv"]
+        assert sorted(z.namelist()) == sorted(["SystemStructure.ssd", "resources/set #1.ssv", "resources/map one.ssm",
+                                               "resources/inner.fmu", "resources/inner.ssv", "resources/inner.ssm"]
                                               + [f"resources/{n}" for n in names])
+        assert {i.compress_type for i in z.infolist()} == {zipfile.ZIP_DEFLATED}
     with read_system(archive) as structure:
-        for i, component in enumerate(structure.system.elements):
-            assert component.source == "resources/" + urllib.parse.quote(names[i])
-            assert structure.resolve_component(component).read_bytes() == bytes([i]) * 8
-        assert structure.system.bindings[0].parameter_set.name == "tyres"
+        *components, sub = structure.system.elements
+        assert [c.source for c in components] == ["resources/" + urllib.parse.quote(n) for n in names]
+        assert [structure.resolve_component(c).read_bytes() for c in components] == [bytes([i]) * 8 for i in range(3)]
+        inner = sub.elements[0]
+        assert structure.resolve_component(inner).read_bytes() == b"inner"
+        for binding in (sub.bindings[0], inner.bindings[0]):
+            assert binding.parameter_set.name == "inner" and binding.mapping.entries[0].target == "inner_c"
+        assert components[0].bindings[0].parameter_set.parameters[0].value == 2.0
+        binding = structure.system.bindings[0]
+        assert binding.parameter_set.name == "tyres" and binding.mapping.entries[0].target == "c_alpha"
 
 
 def test_what_a_structure_keeps_for_messages_and_paths(tmp_path):
