@@ -1,6 +1,6 @@
 """Mutation testing with mutmut: plant one-line bugs in the core and the engine, see which no test catches.
 
-    python tools/mutation.py [core|engine|sweep|ssp|structure|compliance ...] [--workers N] [--keep DIR] [--report | --again
+    python tools/mutation.py [core|engine|sweep|ssp|structure|writer|compliance ...] [--workers N] [--keep DIR] [--report | --again
         [--changed-only] [--timeouts] [--logic-only]] [--markdown FILE]
 
 Groups (each module mutated against the tests of its own layer):
@@ -15,6 +15,8 @@ Groups (each module mutated against the tests of its own layer):
   process (the SSP features on small native FMUs, the flattening's rules, the object model
   read whole, values and units, the reader's property tests, an execution, FMI 3.0); those
   through the CLI run children, which mutmut does not see;
+- ``writer``: the SSP writer (``orchestrator/ssp_writer.py``: SSD, SSV, SSM, ``.ssp`` archives, the flat SSD)
+  against the tests that read what it writes back into the object model, and the flattening's;
 - ``compliance``: the checks of ``orchestrator check`` that run in its own process: the archive and the
   model description (``compliance/package.py``), the comparison with a reference result
   (``compliance/references.py``, ``crosscheck.py``), against the tests that call them there (the checks that
@@ -80,6 +82,9 @@ GROUPS = {
                       "test_systems", "test_flattening", "test_reader_object_model", "test_experiment", "test_results",
                       "test_recorder", "test_an_execution", "test_algorithm", "test_values_and_units",
                       "test_engine_reader_properties", "test_fmi3", "test_checks")]),
+    "writer": (["orchestrator/ssp_writer.py"],
+               [f"tests/engine/{name}.py" for name in (
+                   "test_reader_object_model", "test_engine_reader_properties", "test_flattening")]),
     "compliance": (["orchestrator/compliance/package.py", "orchestrator/compliance/references.py",
                     "orchestrator/crosscheck.py"],
                    ["tests/engine/test_checks_static.py", "tests/engine/test_references.py"]),
