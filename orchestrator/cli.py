@@ -276,6 +276,9 @@ def check_fmus(targets: list[tuple[Path, Path | None]], strict: bool = False, to
     (with ``strict``, also a warning)."""
     from .compliance import as_json, as_text, check_fmu, exit_status
 
+    for _, reference in targets:   # a reference asked for and not there is a typo, not "no reference"
+        if reference is not None and not reference.exists():
+            raise OrchestratorError(f"{reference}: no such reference file or folder (--reference)")
     results = {}
     for fmu, reference in targets:
         findings = check_fmu(fmu, reference, strict=strict, tolerance=tolerance)

@@ -80,6 +80,10 @@ def test_check_command_exit_status_and_json(plain_pythonfmu_fmu):
             "section": "FMI 2.0, 2.2.2"} in report[0]["findings"]
     missing = engine("check", str(plain_pythonfmu_fmu.parent / "nothing.fmu"))
     assert missing.returncode == 2 and missing.stderr.count("\n") == 1 and "nothing.fmu: no such FMU file" in missing.stderr
+    typo = plain_pythonfmu_fmu.parent / "Plain_rfe.csv"
+    no_reference = engine("check", str(plain_pythonfmu_fmu), "--reference", str(typo))
+    assert (no_reference.returncode, no_reference.stdout, no_reference.stderr) == (
+        2, "", f"orchestrator: error: {typo}: no such reference file or folder (--reference)\n")
 
 
 def make_zip(path, names):
