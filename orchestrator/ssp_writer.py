@@ -228,7 +228,7 @@ def pack_ssp(ssd: str | os.PathLike, target: str | os.PathLike) -> Path:
         arcname = f"resources/{source.name}"
         if files.setdefault(arcname, source) != source:
             raise OrchestratorError(f"{ssd}: two different files are both named '{source.name}'")
-        return "resources/" + urllib.parse.quote(source.name)   # a '#', '%' or space in a name is no URI's
+        return "resources/" + _escaped(source.name)
 
     def bindings(bs, base):
         return tuple(replace(b, source=relocate(b.source, base) if b.source else None,
@@ -252,6 +252,13 @@ def pack_ssp(ssd: str | os.PathLike, target: str | os.PathLike) -> Path:
                     raise OrchestratorError(f"{ssd}: referenced file '{source}' not found")
                 z.write(source, arcname)
     return target
+
+
+def _escaped(name: str) -> str:
+    """A file name as the last segment of a URI reference that names it: '%', '#' and '?' escaped, which would
+    make a URI name another file; the rest kept as it is, since OMSimulator takes a component's source as a path
+    and does not decode it (libcosim and this reader decode what is escaped)."""
+    return name.replace("%", "%25").replace("#", "%23").replace("?", "%3F")
 
 
 def write_flat_ssd(structure: SystemStructure, path: str | os.PathLike, strict: bool = False,

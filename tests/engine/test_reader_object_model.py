@@ -275,10 +275,10 @@ def test_the_step_is_written_for_both_tools_that_read_one(tmp_path):
 
 
 def test_a_packed_archive_holds_every_file_under_a_uri_of_its_name(tmp_path):
-    # names with a space, a '%' and a '#': a member's name is the file's, its URI in the SSD is percent-encoded
+    # names with a space, a '%', a '#' and a '?': a member's name is the file's, its URI in the SSD names it
     folder = tmp_path / "models"
     (folder / "parts").mkdir(parents=True)
-    names = ["tyres v2.fmu", "100%41.fmu", "cab#1.fmu"]
+    names = ["tyres v2.fmu", "100%41.fmu", "cab#1.fmu", "what?.fmu"]
     for i, name in enumerate(names):
         (folder / "parts" / name).write_bytes(bytes([i]) * 8)
     (folder / "set #1.ssv").write_text(SSV)
@@ -310,8 +310,10 @@ def test_a_packed_archive_holds_every_file_under_a_uri_of_its_name(tmp_path):
         assert {i.compress_type for i in z.infolist()} == {zipfile.ZIP_DEFLATED}
     with read_system(archive) as structure:
         *components, sub = structure.system.elements
-        assert [c.source for c in components] == ["resources/" + urllib.parse.quote(n) for n in names]
-        assert [structure.resolve_component(c).read_bytes() for c in components] == [bytes([i]) * 8 for i in range(3)]
+        # escaped where a URI would name another file, else as it is (OMSimulator reads a source as a path)
+        assert [c.source for c in components] == ["resources/tyres v2.fmu", "resources/100%2541.fmu",
+                                                  "resources/cab%231.fmu", "resources/what%3F.fmu"]
+        assert [structure.resolve_component(c).read_bytes() for c in components] == [bytes([i]) * 8 for i in range(4)]
         inner = sub.elements[0]
         assert structure.resolve_component(inner).read_bytes() == b"inner"
         for binding in (sub.bindings[0], inner.bindings[0]):
