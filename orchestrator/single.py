@@ -132,6 +132,17 @@ def recorded_outputs(md: ModelDescription, asked: tuple[str, ...] | None, where:
     return list(asked)
 
 
+def _call_of(error: BaseException) -> str:
+    """The FMI function fmpy was calling when ``error`` came out of it (fmpy's ``_call(fname, ...)`` on the way),
+    else "an FMI call"."""
+    name, tb = None, error.__traceback__
+    while tb is not None:
+        if tb.tb_frame.f_code.co_name == "_call":
+            name = tb.tb_frame.f_locals.get("fname") or name
+        tb = tb.tb_next
+    return name if isinstance(name, str) else "an FMI call"
+
+
 def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None = None) -> np.ndarray:
     """Simulate ``fmu`` as ``run`` says; results as a structured array, one row per step.
 
@@ -187,6 +198,13 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
     except SlaveError as e:
         raise RunFailed(f"{fmu}: {e}" + (f" (results up to then in {result_file.partial})" if result_file else "")) \
             from None
+    except SystemError as e:   # an FMU's Python code left an exception set in a call of fmpy's loop (its getters: above)
+        cause = left_by_python(e)
+        if cause is None:
+            raise
+        rows = seen["recorder"].rows if seen["recorder"] is not None else []
+        raise RunFailed(f"{fmu}: {python_failure(_call_of(e), rows[-1][0] if rows else None, cause)}"
+                        + (f" (results up to then in {result_file.partial})" if result_file else "")) from None
     except FMICallException as e:
         reason = log.last_problem() or "no message"
         if seen["recorder"] is None:  # before the first step: the FMU refused what it was given

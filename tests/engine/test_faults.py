@@ -203,11 +203,57 @@ class NoneLater(Fmi2Slave):
 '''
 
 
+# its do_step answers from its fifth step (from t = 0.4 s) with something neither true nor false
+UNDECIDED_LATER_SLAVE = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+
+class Undecided:
+    def __bool__(self):
+        raise ValueError("neither true nor false")
+
+
+class UndecidedLater(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.y = 0.0
+        self.steps = 0
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def do_step(self, t, dt):
+        self.steps += 1
+        self.y = t + dt
+        return Undecided() if self.steps >= 5 else True
+'''
+
+
 @pytest.fixture(scope="module")
 def none_later(tmp_path_factory):
     folder = tmp_path_factory.mktemp("none_later")
     system(folder, build_plain_fmu(folder, "none_later.py", NONE_LATER_SLAVE) / "NoneLater.fmu", "none_later")
     return folder
+
+
+@pytest.fixture(scope="module")
+def undecided_later(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("undecided_later")
+    system(folder, build_plain_fmu(folder, "undecided_later.py", UNDECIDED_LATER_SLAVE) / "UndecidedLater.fmu",
+           "undecided_later")
+    return folder
+
+
+@pytest.mark.parametrize("command, target, who", [("run", "undecided_later.ssd", "C"),
+                                                  ("simulate", "UndecidedLater.fmu", "{folder}/UndecidedLater.fmu")])
+def test_a_step_answer_an_fmus_python_code_cannot_give_is_one_line_and_the_rows_are_kept(undecided_later, tmp_path,
+                                                                                        command, target, who):
+    result = engine(command, str(undecided_later / target), "--stop-time", "1", "--step", "0.1",
+                    "--out", str(tmp_path / ("r.csv" if command == "simulate" else "r")), timeout=120)
+    assert result.returncode == 1 and result.stderr.count("\n") == 1, result.stderr
+    assert result.stderr.startswith(f"orchestrator: error: {who.format(folder=undecided_later)}: fmi2DoStep at t = 0.4 s "
+                                    f"failed in the FMU's Python code (ValueError: neither true nor false) "
+                                    f"(results up to then in "), result.stderr
+    partial = Path(result.stderr.split("results up to then in ")[1].rstrip(")\n"))
+    assert list(read_csv(partial)["time"]) == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4])
 
 
 @pytest.mark.parametrize("command, target, who", [("run", "none_later.ssd", "C"),
