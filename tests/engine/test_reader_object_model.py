@@ -303,6 +303,8 @@ def test_a_packed_archive_holds_every_file_under_a_uri_of_its_name(tmp_path):
     ssd.write_text(HEAD.format(name="packed", version="1.0")
                    + f'<ssd:System name="Root">{binding}<ssd:Elements>{elements}</ssd:Elements></ssd:System>' + TAIL)
     archive = pack_ssp(ssd, tmp_path / "new" / "folder" / "packed.ssp")
+    with zipfile.ZipFile(pack_ssp(ssd, tmp_path / "again.ssp")) as again, zipfile.ZipFile(archive) as first:
+        assert again.namelist() == first.namelist()   # packed into a folder that is there as well
     with zipfile.ZipFile(archive) as z:
         assert sorted(z.namelist()) == sorted(["SystemStructure.ssd", "resources/set #1.ssv", "resources/map one.ssm",
                                                "resources/inner.fmu", "resources/inner.ssv", "resources/inner.ssm"]
