@@ -1,7 +1,8 @@
 """The compliance checks that read an FMU without running it (:mod:`orchestrator.compliance.package`): its
-archive (unsafe paths, a library per platform folder, binaries or sources) and its model description (the FMI
-version, units, the default experiment, output dependencies), FMI 2.0 and 3.0, on native FMUs made here and on
-archives repacked from them; each finding's message and section of the standard."""
+archive (unsafe paths, a library per platform folder, binaries or sources, the binary the other checks can run)
+and its model description (the FMI version, the schema, fmpy's validation, units, the default experiment, output
+dependencies), FMI 2.0 and 3.0, on native FMUs made here and on archives repacked or edited from them; each
+finding's message and section of the standard."""
 import zipfile
 from dataclasses import replace
 from types import SimpleNamespace
@@ -9,7 +10,8 @@ from types import SimpleNamespace
 import pytest
 
 from cfmu import CModel, Var, build, with_description
-from orchestrator.compliance.package import FATAL_PACKAGE, _topic_of, check_model_description, check_package, runnable_binary
+from orchestrator.compliance.package import (FATAL_PACKAGE, _topic_of, check_model_description, check_package,
+                                             runnable_binary)
 
 PASS_THROUGH = CModel("Static", [Var("u", causality="input", start=0.0, unit="m"),
                                  Var("y", causality="output", unit="m")],
