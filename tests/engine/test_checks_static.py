@@ -217,7 +217,8 @@ def test_outputs_without_dependencies_five_are_all_named(sound, tmp_path):
 def test_a_declared_type_without_a_unit_gives_none(sound, tmp_path):
     version, _ = sound
     typed = model(version, variables=[Var("u", causality="input", start=0.0, declared_type="Length"),
-                                      Var("y", causality="output", declared_type="Length")], types={"Length": {"unit": "m"}})
+                                      Var("y", causality="output", declared_type="Length")],
+                  types={"Length": {"unit": "m"}})
     fmu = with_description(build(typed, tmp_path), lambda text: text.replace('name="Length" unit="m"', 'name="Length"')
                            .replace('<Real unit="m"', '<Real'), tmp_path / "no_unit.fmu")
     assert description_findings(fmu) == [

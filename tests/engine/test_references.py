@@ -128,7 +128,8 @@ def test_a_real_column_is_interpolated_at_the_reference_times_and_held_to_the_ba
     result = {"time": [0.0, 2.0], "x": [0.0, 4.0]}   # a straight line through the reference's samples
     assert compare(result, reference_of({"x": [0.0, 1.0, 2.0, 3.0, 4.0]}), TYPES, None, "w") == []
     findings = compare(result, reference_of({"x": [0.0, 1.0, 2.0, 3.0, 5.0]}), TYPES, 1e-9, "w")
-    assert [f.message for f in findings] == ["w: 'x': 1 of 5 samples differ by more than 1e-09 (relative), the most by 1"]
+    assert [f.message for f in findings] == [
+        "w: 'x': 1 of 5 samples differ by more than 1e-09 (relative), the most by 1"]
 
 
 @pytest.mark.parametrize("times, shown", [([0.0, 0.5, 1.0, 1.5], "[0, 1.5]"), ([0.5, 1.0, 1.5, 2.0], "[0.5, 2]")])
@@ -150,7 +151,8 @@ def test_an_array_is_compared_element_by_element():
     reference = reference_of({"v": ["0 10", "1 11", "2 12", "3 13", "4 14"]})
     values = [[0.0, 10.0], [1.0, 11.0], [2.0, 12.0], [3.0, 13.0], [4.0, 99.0]]
     findings = compare({"time": [0.0, 0.5, 1.0, 1.5, 2.0], "v": values}, reference, TYPES, 1e-9, "w")
-    assert [f.message for f in findings] == ["w: 'v[2]': 1 of 5 samples differ by more than 1e-09 (relative), the most by 85"]
+    assert [f.message for f in findings] == [
+        "w: 'v[2]': 1 of 5 samples differ by more than 1e-09 (relative), the most by 85"]
     shorter = reference_of({"v": ["0"] * 5})
     assert [f.message for f in compare({"time": [0.0, 2.0], "v": [[0.0, 1.0]] * 2}, shorter, TYPES, None, "w")] == [
         "w: 'v' has 2 elements, the reference 1"]
@@ -270,7 +272,9 @@ def test_two_runs_that_differ_are_a_warning(tmp_path):
 def test_a_reference_that_cannot_be_read_or_is_empty_is_one_error(tmp_path):
     (tmp_path / "M_ref.csv").write_text('"time","y"\n0.0\n')
     (tmp_path / "E_ref.csv").write_text('"time","y"\n')
-    for name, message in [("M_ref.csv", f"the reference cannot be read: {tmp_path / 'M_ref.csv'}, line 2: 1 values for 2 columns"), ("E_ref.csv", "against E_ref.csv: the reference has no rows")]:
+    for name, message in [("M_ref.csv", f"the reference cannot be read: {tmp_path / 'M_ref.csv'}, line 2: 1 values "
+                                        f"for 2 columns"),
+                          ("E_ref.csv", "against E_ref.csv: the reference has no rows")]:
         findings = compare_with_reference(tmp_path / "M.fmu", description(), {"result": str(tmp_path / name)},
                                           str(tmp_path), lambda: pytest.fail("nothing to simulate"))
         assert len(findings) == 1 and findings[0].severity == "error" and findings[0].message.startswith(message)
@@ -359,7 +363,8 @@ def test_a_reference_inside_the_archive_is_read_from_where_it_is_unpacked(tmp_pa
                                       str(unpacked), lambda: ScriptedSlave(description(1.0), offset=1.0))
     # the offset makes y 1, 2 after the steps: the tolerance given is the one held to, and the message names the member
     assert [(f.severity, f.message, f.section) for f in findings if f.severity == "error"] == [
-        ("error", "against extra/Model_out.csv: 'y': 2 of 3 samples differ by more than 1e-09 (relative), the most by 2",
+        ("error", "against extra/Model_out.csv: 'y': 2 of 3 samples differ by more than 1e-09 (relative), the most "
+                  "by 2",
          REFERENCE_RULES)]
 
 
@@ -371,7 +376,8 @@ def test_every_finding_of_a_comparison_cites_the_cross_check_rules():
               "u": [[0.0, 1.0]] * 3}
     findings = compare(result, reference, {**TYPES, "w": "Real", "u": "Real"}, None, "w")
     assert [f.message.split(":")[1].strip() for f in findings] == [
-        "the result covers [0, 1] s, the reference [0, 2] s", "'x'", "'v[2]'", "'w'", "'u' has 2 elements, the reference 1"]
+        "the result covers [0, 1] s, the reference [0, 2] s", "'x'", "'v[2]'", "'w'",
+        "'u' has 2 elements, the reference 1"]
     assert {f.section for f in findings} == {REFERENCE_RULES}
 
 
@@ -393,7 +399,8 @@ def test_the_columns_after_one_are_still_compared(first):
 def test_a_failing_column_before_an_array_keeps_its_finding():
     reference = reference_of({"n": [0.0, 1, 2, 3, 4], "v": ["0 0"] * 5})
     result = {"time": [0.0, 0.5, 1.0, 1.5, 2.0], "n": [0, 1, 2, 3, 5], "v": [[0.0, 0.0]] * 5}
-    assert [f.message.split(":")[1].strip() for f in compare(result, reference, TYPES, None, "w")] == ["'n' (Integer) differs at 1 of 5 samples, first at t = 2 s"]
+    assert [f.message.split(":")[1].strip() for f in compare(result, reference, TYPES, None, "w")] == [
+        "'n' (Integer) differs at 1 of 5 samples, first at t = 2 s"]
 
 
 def test_a_binary_column_is_compared_as_text():
@@ -417,7 +424,8 @@ def test_a_sample_within_a_billionth_of_the_time_scale_counts_as_at_the_referenc
     reference = reference_of({"n": [1.0, 2.0, 3.0, 4.0]}, times=[0.0, 2.5, 5.0, 10.0])
     findings = compare(result, reference, TYPES, None, "w")
     assert findings == [] if held == 3 else \
-        [f.message for f in findings] == ["w: 'n' (Integer) differs at 1 of 4 samples, first at t = 5 s: 2 instead of 3"]
+        [f.message for f in findings] == [
+            "w: 'n' (Integer) differs at 1 of 4 samples, first at t = 5 s: 2 instead of 3"]
     short = {"time": [0.0, 0.5, 1.0 + 1.5e-9], "n": [1, 2, 3]}   # times up to 1 s: within 1 ns, not 1.5 ns
     assert compare(short, reference_of({"n": [1.0, 2.0, 3.0]}, times=[0.0, 0.5, 1.0]), TYPES, None, "w")[0].message \
         .endswith("first at t = 1 s: 2 instead of 3")
