@@ -23,7 +23,7 @@ from .messages import MessageLog
 from .results import ResultFile
 from .values import REAL_TYPES, convert_value, settable_problem
 
-__all__ = ["SingleRun", "simulate_single", "convert_start_values", "recorded_outputs"]
+__all__ = ["SingleRun", "simulate_single", "convert_start_values", "recorded_outputs", "check_inputs"]
 
 _DTYPES = {"Real": np.float64, "Float64": np.float64, "Float32": np.float32, "Integer": np.int32, "Int8": np.int8,
            "UInt8": np.uint8, "Int16": np.int16, "UInt16": np.uint16, "Int32": np.int32, "UInt32": np.uint32,
@@ -39,7 +39,7 @@ class _Recorder(fmpy.simulation.Recorder):
         fmi3 = md.fmiVersion.startswith("3")
         variables = {v.name: v for v in md.modelVariables}
         names = recorded_outputs(md, None, "") if variableNames is None else variableNames
-        self.order = [variables[n] for n in names if n != "time"]
+        self.order = [variables[n] for n in names]
         self.cols = [("time", np.float64)] + [
             (v.name, _DTYPES.get("Int64" if fmi3 and v.type == "Enumeration" else
                                  "Integer" if v.type == "Enumeration" else v.type, np.float64))
@@ -119,8 +119,8 @@ def convert_start_values(md: ModelDescription, values: dict[str, str], where: st
 
 
 def recorded_outputs(md: ModelDescription, asked: tuple[str, ...] | None, where: str) -> list[str]:
-    """The variables a single run records: those ``asked`` for, or every output that has a value (a clock
-    has none: it ticks)."""
+    """The variables a single run records besides the time: those ``asked`` for (FMI 3.0's independent variable
+    is the time column), or every output that has a value (a clock has none: it ticks)."""
     variables = {v.name: v for v in md.modelVariables}
     if not asked:
         return [v.name for v in md.modelVariables if v.causality == "output" and v.type != "Clock"]
@@ -129,7 +129,19 @@ def recorded_outputs(md: ModelDescription, asked: tuple[str, ...] | None, where:
             raise OrchestratorError(f"{where}: no variable '{name}' to record")
         if variables[name].type == "Clock":
             raise OrchestratorError(f"{where}: '{name}' is a clock: it ticks and has no value to record")
-    return list(asked)
+    return [name for name in asked if variables[name].causality != "independent"]
+
+
+def check_inputs(md: ModelDescription, columns: tuple[str, ...], where: str) -> None:
+    """Refuse a table of inputs whose first column is not time or another column names no input of the FMU (fmpy
+    would print a warning and leave the column out)."""
+    if not columns or columns[0] != "time":
+        raise OrchestratorError(f"{where}: inputs: the first column must be 'time'")
+    inputs = {v.name for v in md.modelVariables if v.causality == "input"}
+    for name in columns[1:]:
+        if name not in inputs:
+            raise OrchestratorError(f"{where}: input column '{name}': the FMU has no input of that name"
+                                    + (f" (its inputs: {', '.join(sorted(inputs))})" if inputs else " (it has none)"))
 
 
 def _call_of(error: BaseException) -> str:
@@ -164,6 +176,8 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
     seen = {"recorder": None, "checked": 0, "not finite": None}
     result_file = None
     outputs = recorded_outputs(md, run.outputs, str(fmu))
+    if run.inputs is not None:
+        check_inputs(md, run.inputs.dtype.names, str(fmu))
     types = {v.name: v.type for v in md.modelVariables}
     real_columns = [(i, name) for i, name in enumerate(outputs, 1) if types[name] in REAL_TYPES]
 

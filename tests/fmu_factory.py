@@ -5,7 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-__all__ = ["build_plain_fmu", "chain_system", "CLOCK_SLAVE", "DOUBLER_SLAVE", "PLAIN_SLAVE"]
+__all__ = ["build_plain_fmu", "chain_system", "CLOCK_SLAVE", "DOUBLER_SLAVE", "PLAIN_SLAVE", "NONE_LATER_SLAVE",
+           "UNDECIDED_LATER_SLAVE"]
 
 
 def build_plain_fmu(folder: Path, script: str, source: str) -> Path:
@@ -95,3 +96,49 @@ def chain_system(folder: Path) -> Path:
         build_plain_fmu(folder, script, source)
     (folder / "chain.ssd").write_text(CHAIN_SSD)
     return folder / "chain.ssd"
+
+
+# its get_real, its own rather than pythonfmu's (which converts), hands over None for y from its fifth step on
+NONE_LATER_SLAVE = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+
+class NoneLater(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.y = 0.0
+        self.steps = 0
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def get_real(self, vrs):
+        return [None if self.steps >= 5 else self.y for _ in vrs]
+
+    def do_step(self, t, dt):
+        self.steps += 1
+        self.y = t + dt
+        return True
+'''
+
+
+# its do_step answers from its fifth step (from t = 0.4 s) with something neither true nor false
+UNDECIDED_LATER_SLAVE = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+
+class Undecided:
+    def __bool__(self):
+        raise ValueError("neither true nor false")
+
+
+class UndecidedLater(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.y = 0.0
+        self.steps = 0
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def do_step(self, t, dt):
+        self.steps += 1
+        self.y = 10.0 * (t + dt)
+        return Undecided() if self.steps >= 5 else True
+'''

@@ -1,6 +1,6 @@
 """Mutation testing with mutmut: plant one-line bugs in the core and the engine, see which no test catches.
 
-    python tools/mutation.py [core|engine|sweep|ssp|structure|writer|compliance ...] [--workers N] [--keep DIR] [--report | --again
+    python tools/mutation.py [core|engine|sweep|ssp|structure|writer|single|compliance ...] [--workers N] [--keep DIR] [--report | --again
         [--changed-only] [--timeouts] [--logic-only]] [--markdown FILE]
 
 Groups (each module mutated against the tests of its own layer):
@@ -17,6 +17,8 @@ Groups (each module mutated against the tests of its own layer):
   through the CLI run children, which mutmut does not see;
 - ``writer``: the SSP writer (``orchestrator/ssp_writer.py``: SSD, SSV, SSM, ``.ssp`` archives, the flat SSD)
   against the tests that read what it writes back into the object model, and the flattening's;
+- ``single``: one FMU simulated alone with fmpy (``orchestrator/single.py``, the ``simulate`` command) against the
+  tests that call it in their own process;
 - ``compliance``: the checks of ``orchestrator check`` that run in its own process: the archive and the
   model description (``compliance/package.py``), the comparison with a reference result
   (``compliance/references.py``, ``crosscheck.py``), against the tests that call them there (the checks that
@@ -85,6 +87,7 @@ GROUPS = {
     "writer": (["orchestrator/ssp_writer.py"],
                [f"tests/engine/{name}.py" for name in (
                    "test_reader_object_model", "test_engine_reader_properties", "test_flattening")]),
+    "single": (["orchestrator/single.py"], ["tests/engine/test_single.py", "tests/engine/test_fmi3.py"]),
     "compliance": (["orchestrator/compliance/package.py", "orchestrator/compliance/references.py",
                     "orchestrator/crosscheck.py"],
                    ["tests/engine/test_checks_static.py", "tests/engine/test_references.py"]),

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from cfmu import CModel, Var, build
-from fmu_factory import PLAIN_SLAVE, build_plain_fmu
+from fmu_factory import NONE_LATER_SLAVE, PLAIN_SLAVE, UNDECIDED_LATER_SLAVE, build_plain_fmu
 from orchestrator.results import read_csv
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -179,52 +179,6 @@ def test_an_interruption_at_any_line_of_writing_loses_no_row_and_writes_none_twi
         np.testing.assert_array_equal(rows["time"], times, err_msg=f"interrupted at line {k}")
         k += 1
     assert interruptions > 20 and len(read_csv(tmp_path / "r.csv")) == 700   # three chunks, each line tried
-
-
-# its get_real, its own rather than pythonfmu's (which converts), hands over None for y from its fifth step on
-NONE_LATER_SLAVE = '''
-from pythonfmu import Fmi2Causality, Fmi2Slave, Real
-
-
-class NoneLater(Fmi2Slave):
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.y = 0.0
-        self.steps = 0
-        self.register_variable(Real("y", causality=Fmi2Causality.output))
-
-    def get_real(self, vrs):
-        return [None if self.steps >= 5 else self.y for _ in vrs]
-
-    def do_step(self, t, dt):
-        self.steps += 1
-        self.y = t + dt
-        return True
-'''
-
-
-# its do_step answers from its fifth step (from t = 0.4 s) with something neither true nor false
-UNDECIDED_LATER_SLAVE = '''
-from pythonfmu import Fmi2Causality, Fmi2Slave, Real
-
-
-class Undecided:
-    def __bool__(self):
-        raise ValueError("neither true nor false")
-
-
-class UndecidedLater(Fmi2Slave):
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.y = 0.0
-        self.steps = 0
-        self.register_variable(Real("y", causality=Fmi2Causality.output))
-
-    def do_step(self, t, dt):
-        self.steps += 1
-        self.y = t + dt
-        return Undecided() if self.steps >= 5 else True
-'''
 
 
 @pytest.fixture(scope="module")
