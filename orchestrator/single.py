@@ -23,7 +23,8 @@ from .messages import MessageLog
 from .results import ResultFile
 from .values import REAL_TYPES, convert_value, settable_problem
 
-__all__ = ["SingleRun", "simulate_single", "convert_start_values", "recorded_outputs", "check_inputs"]
+__all__ = ["SingleRun", "simulate_single", "convert_start_values", "recorded_outputs", "check_inputs",
+           "unknown_inputs"]
 
 _DTYPES = {"Real": np.float64, "Float64": np.float64, "Float32": np.float32, "Integer": np.int32, "Int8": np.int8,
            "UInt8": np.uint8, "Int16": np.int16, "UInt16": np.uint16, "Int32": np.int32, "UInt32": np.uint32,
@@ -132,16 +133,22 @@ def recorded_outputs(md: ModelDescription, asked: tuple[str, ...] | None, where:
     return [name for name in asked if variables[name].causality != "independent"]
 
 
+def unknown_inputs(md: ModelDescription, columns: tuple[str, ...]) -> list[str]:
+    """The columns of a table of inputs, after its time, that name no input of the FMU."""
+    inputs = {v.name for v in md.modelVariables if v.causality == "input"}
+    return [name for name in columns[1:] if name not in inputs]
+
+
 def check_inputs(md: ModelDescription, columns: tuple[str, ...], where: str) -> None:
     """Refuse a table of inputs whose first column is not time or another column names no input of the FMU (fmpy
     would print a warning and leave the column out)."""
     if not columns or columns[0] != "time":
         raise OrchestratorError(f"{where}: inputs: the first column must be 'time'")
-    inputs = {v.name for v in md.modelVariables if v.causality == "input"}
-    for name in columns[1:]:
-        if name not in inputs:
-            raise OrchestratorError(f"{where}: input column '{name}': the FMU has no input of that name"
-                                    + (f" (its inputs: {', '.join(sorted(inputs))})" if inputs else " (it has none)"))
+    unknown = unknown_inputs(md, columns)
+    if unknown:
+        inputs = sorted(v.name for v in md.modelVariables if v.causality == "input")
+        raise OrchestratorError(f"{where}: input column '{unknown[0]}': the FMU has no input of that name"
+                                + (f" (its inputs: {', '.join(inputs)})" if inputs else " (it has none)"))
 
 
 def _call_of(error: BaseException) -> str:

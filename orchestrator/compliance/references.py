@@ -225,6 +225,14 @@ def compare_with_reference(path: Path, md, reference: dict, unzip_dir: str, new_
         return [error(f"the reference cannot be read: {e}", REFERENCE_RULES)]
     if len(expected) == 0:
         return [error(f"{where}: the reference has no rows", REFERENCE_RULES)]
+    findings = []
+    if inputs is not None:
+        from ..single import unknown_inputs
+
+        stray = unknown_inputs(md, inputs.dtype.names)
+        if stray:   # the cross-check rules feed inputs by name; a column of another name feeds nothing
+            findings.append(warning(f"{where}: the inputs' column(s) {', '.join(repr(n) for n in stray)} name no "
+                                    f"input of the FMU: not fed", REFERENCE_RULES))
     times = expected["time"].astype(float)
     experiment = md.defaultExperiment
     start = options.get("StartTime", float(times[0]))
@@ -241,7 +249,6 @@ def compare_with_reference(path: Path, md, reference: dict, unzip_dir: str, new_
             runs.append(simulate_reference(new_slave(), names, start, stop, step, inputs))
         except Exception as e:
             return [error(f"{where}: the simulation of the reference experiment failed ({e})", REFERENCE_RULES)]
-    findings = []
     if any(runs[0][n] != runs[1][n] and not _all_nan_equal(runs[0][n], runs[1][n]) for n in runs[0]):
         findings.append(warning("two simulations of the reference experiment differ: the FMU is not deterministic"))
     return findings + compare(runs[0], expected, {n: v.type for n, v in variables.items()}, reference.get("tolerance"),

@@ -206,8 +206,9 @@ class ScriptedSlave:
 
 
 def description(step=None):
-    return SimpleNamespace(modelVariables=[SimpleNamespace(name=n, type=t) for n, t in
-                                           (("u", "Real"), ("k", "Integer"), ("y", "Real"), ("m", "Integer"))],
+    return SimpleNamespace(modelVariables=[SimpleNamespace(name=n, type=t, causality=c) for n, t, c in
+                                           (("u", "Real", "input"), ("k", "Integer", "input"), ("y", "Real", "output"),
+                                            ("m", "Integer", "output"))],
                            defaultExperiment=None if step is None else SimpleNamespace(stepSize=step))
 
 
@@ -452,7 +453,10 @@ def test_the_cross_check_inputs_are_fed_to_the_runs(tmp_path):
         made.append(ScriptedSlave(description(0.25)))
         return made[-1]
 
-    assert compare_with_reference(tmp_path / "M.fmu", description(0.25), paths, str(tmp_path), new_slave) == []
+    # its column "other" names no input: said, and not fed
+    assert [(f.severity, f.message, f.section) for f in compare_with_reference(
+        tmp_path / "M.fmu", description(0.25), paths, str(tmp_path), new_slave)] == [
+        ("warning", "against M_ref.csv: the inputs' column(s) 'other' name no input of the FMU: not fed", REFERENCE_RULES)]
     assert made[0].given[-1] == (0.75, {"u": 0.75, "k": 1.0})
 
 
