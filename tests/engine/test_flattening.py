@@ -391,8 +391,9 @@ def test_the_flat_ssd_written_says_what_it_left_out_or_with_strict_refuses_it(fo
 
 
 def test_the_flat_ssd_flattens_into_the_same_flat_system(folder, tmp_path):
-    # a way through a sub-system's connector with a unit conversion, one without, a bound enumeration, a binding
-    # of the sub-system: the flat SSD (one level, its FMUs by their qualified names) holds all of it
+    # a way through a sub-system's connector with a unit conversion, a connection's own linear transformation, a
+    # bound enumeration, a binding of the sub-system: the flat SSD (one level, its FMUs by their qualified names)
+    # holds all of it
     inner = (f'<ssd:System name="S">{connectors(("x", "input", "Real", ""))}'
              f'{values(("P.speed", "Real", "5", ""))}<ssd:Elements>{component("P", "Plant")}</ssd:Elements>'
              f'<ssd:Connections>{connection("x", "P.vin")}</ssd:Connections></ssd:System>')

@@ -261,13 +261,12 @@ def test_a_structure_made_in_code_is_written_valid_and_reads_back_the_same(tmp_p
 
 def test_the_step_is_written_for_both_tools_that_read_one(tmp_path):
     document = etree.parse(str(write_ssd(MADE, tmp_path / "made.ssd")))
-    namespaces = {**ssp.NS, "oms": ssp.NS["oms"], "osp": ssp.NS["osp"]}
     osp = document.xpath("/ssd:SystemStructureDescription/ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation"
                          f"[@type='{ssp.OSP_ANNOTATION}']/osp:Algorithm/osp:FixedStepAlgorithm/@baseStepSize",
-                         namespaces=namespaces)
+                         namespaces=ssp.NS)
     oms = document.xpath(f"/ssd:SystemStructureDescription/ssd:System/ssd:Annotations/ssc:Annotation"
                          f"[@type='{ssp.OMS_ANNOTATION}']/oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster",
-                         namespaces=namespaces)
+                         namespaces=ssp.NS)
     assert osp == ["0.1"]
     # as OMSimulator writes it
     assert [dict(e.attrib) for e in oms] == [{"description": "oms-ma", "stepSize": "0.1", "absoluteTolerance": "0.0001",
