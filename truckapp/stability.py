@@ -127,13 +127,8 @@ def verification_config(point: LoopPoint, offset: float, euler: bool, lag: bool 
 
 def linear_prediction(point: LoopPoint, offset: float, steps: int, euler: bool = False) -> np.ndarray:
     """y(k) of the linearized loop from (offset, 0), k = 0..steps."""
-    A = full_loop(point, euler).A
-    x = np.array([offset, 0.0])
-    out = np.empty(steps + 1)
-    for k in range(steps + 1):
-        out[k] = x[0]
-        x = A @ x
-    return out
+    response = control.initial_response(full_loop(point, euler), T=np.arange(steps + 1) * point.step, X0=[offset, 0.0])
+    return np.squeeze(response.outputs)
 
 
 FULL_INATTENTION = {"AssistController.i_p": 1.0}  # the analysis' case: the assistant alone
@@ -151,7 +146,7 @@ def converges(point: LoopPoint, offset: float, duration: float) -> tuple[bool, f
     r = simulate_inattentive(config, duration, point.step)
     lock = config.truck.max_wheel_angle
     hit = bool(np.any(np.abs(r["TruckKinematics.wheel_angle"]) >= lock * (1.0 - 1e-9)))
-    settled = abs(r["AssistController.lateral_error"][-1]) < 0.01 * offset
+    settled = bool(abs(r["AssistController.lateral_error"][-1]) < 0.01 * offset)
     return settled and not hit, float(np.max(np.abs(r["TruckKinematics.wheel_angle"])))
 
 
