@@ -35,6 +35,16 @@ def test_cosimulation_equals_the_plain_loop(built_fmus, name):
                                    rtol=1e-9, atol=1e-9, err_msg=column)
 
 
+def test_cosimulation_from_a_start_time_equals_the_plain_loop_from_it(built_fmus):
+    scenario = SCENARIOS["day_assisted"]   # every model starts from its initial state at 30 s, in both
+    result = cosimulate("day_assisted", stop_time=32.0, start_time=30.0)
+    reference = simulate_system(scenario.config, 32.0, scenario.step, start_time=30.0)
+    assert reference["time"] == pytest.approx(30.0 + scenario.step * np.arange(101), abs=1e-12)
+    for column in reference.dtype.names:
+        np.testing.assert_allclose(result[column].astype(float), reference[column].astype(float),
+                                   rtol=1e-9, atol=1e-9, err_msg=column)
+
+
 def test_set_values_override_the_bindings(built_fmus):
     result = cosimulate("day_assisted", stop_time=2.0, values={"Driver.seed": "3", "AssistController.w_y": "0.2"})
     scenario = SCENARIOS["day_assisted"]

@@ -1,5 +1,6 @@
 """The KPIs of a run, against values worked out by hand."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -32,6 +33,13 @@ def test_kpis_of_a_run_worked_out_by_hand():
     assert k.warnings == 1                                    # raised once, held for two samples
 
 
+def test_a_sample_out_of_lane_counts_one_step_and_a_run_of_one_sample_none():
+    two = result(**{**{n: HAND[n][:2] for n in HAND.dtype.names}, "AssistController.out_of_lane": [True, True]})
+    assert run_kpis(two).time_out_of_lane == pytest.approx(1.0)   # two samples 0.5 s apart
+    one = result(**{**{n: HAND[n][1:2] for n in HAND.dtype.names}})
+    assert one["AssistController.out_of_lane"][0] and run_kpis(one).time_out_of_lane == 0.0
+
+
 def test_a_warning_raised_twice_and_one_at_the_start_count_as_raised():
     k = run_kpis(result(**{**{n: HAND[n] for n in HAND.dtype.names},
                            "Inattention.warning": [True, False, True, False]}))
@@ -47,5 +55,8 @@ def test_kpis_of_another_system_are_none_and_say_what_is_missing():
 
 def test_the_table_shows_each_kpi_of_each_run():
     lines = kpi_table({"hand": run_kpis(HAND)}).splitlines()
-    assert lines[0].split()[:4] == ["run", "RMS", "path", "error"]
+    assert re.split(r"\s{2,}", lines[0]) == ["run", "RMS path error [m]", "max path error [m]", "out of lane [s]",
+                                             "max lat. acc. [m/s2]", "mean i_p", "warnings"]
+    ends = [[m.end() for m in re.finditer(r"\S+(?: \S+)*", line)] for line in lines]
+    assert ends[0][1:] == ends[1][1:]   # each value right-aligned under its head
     assert lines[1].split() == ["hand", "0.255", "0.400", "1.00", "4.00", "0.500", "1"]

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 
 from truckapp.kpi import RunKpis
-from truckapp.study import mean_interval, study_table, summarize, t_quantile, wilson_interval
+from truckapp.study import mean_interval, scene_of, study_table, summarize, t_quantile, wilson_interval
 
 
 @pytest.mark.parametrize("k, n, low, high", [
     (0, 100, 0.0, 0.0370),      # the rule of three's neighbour: 3.7 % at 95 %
+    (100, 100, 0.9630, 1.0),
     (50, 100, 0.4038, 0.5962),
     (10, 20, 0.2993, 0.7007),
 ])
@@ -23,6 +24,12 @@ def test_mean_interval_of_a_known_sample():
     mean, low, high = mean_interval(values)
     half = 2.7764 * math.sqrt(2.5) / math.sqrt(5)  # t(0.975, 4) * s / sqrt(n), t from a printed table
     assert (mean, low, high) == pytest.approx((3.0, 3.0 - half, 3.0 + half), rel=1e-4)
+
+
+def test_a_mean_interval_of_two_values():
+    mean, low, high = mean_interval(np.array([1.0, 3.0]))
+    half = 12.7062 * math.sqrt(2.0) / math.sqrt(2)   # t(0.975, 1) from a printed table, s = sqrt(2)
+    assert (mean, low, high) == pytest.approx((2.0, 2.0 - half, 2.0 + half), rel=1e-5)
 
 
 def t_cdf(x, dof, n=200_000):
@@ -78,3 +85,65 @@ def test_a_group_of_one_run_has_no_interval_of_its_mean():
     (one,) = summarize([row])
     assert study_table([one]).splitlines()[-1] == \
         "| day | on | 1 | 0 | 0.000 [0.000, 0.793] | 0.250 m [-] | 0.250 m | 0.250 m | 0.250 m |"
+
+
+def row(scene, assist, seed, max_path_error=0.1, status="ok"):
+    return {"scene": scene, "AssistController.assist_enabled": assist, "Driver.seed": str(seed), "status": status,
+            **(kpis(0.0, max_path_error) if status == "ok" else {"error": "x"})}
+
+
+def test_groups_come_day_first_then_the_other_scenes_by_name_the_assistant_off_before_on():
+    rows = [row(scene, assist, 1) for scene in ("night", "circuit", "day") for assist in ("1", "false", "True")]
+    order = [(g.scene, g.assistant, g.runs) for g in summarize(rows)]
+    assert order == [("day", "off", 1), ("day", "on", 2), ("circuit", "off", 1), ("circuit", "on", 2),
+                     ("night", "off", 1), ("night", "on", 2)]
+
+
+def test_the_spread_of_the_max_path_error_over_a_group():
+    errors = 0.01 * np.arange(1, 21)   # 0.01 .. 0.20 m, given in another order
+    rows = [row("day", "true", k, e) for k, e in enumerate(np.roll(errors, 7))] + [row("day", "true", 99, status="failed")]
+    (g,) = summarize(rows)
+    # order statistics: median between the 10th and 11th, the 95th percentile 0.05 of the way from the 19th to the 20th
+    assert (g.runs, g.failed) == (20, 1)
+    assert (g.max_error_mean, g.max_error_median, g.max_error_p95, g.max_error_max) == pytest.approx(
+        (0.105, 0.105, 0.19 + 0.05 * 0.01, 0.20), rel=1e-12)
+    assert study_table([g]).splitlines()[-1].endswith("| 0.105 m | 0.191 m | 0.200 m |")
+
+
+def test_the_study_table_is_one_markdown_table_also_after_a_group_without_runs():
+    groups = summarize([row("day", "false", 1, status="failed"), row("day", "true", 1, 0.25)])
+    lines = study_table(groups).splitlines()
+    assert len(lines) == 4 and lines[2].startswith("| day | off | 0 (1 failed) |") and lines[3].startswith("| day | on | 1 |")
+    assert all(line.startswith("| ") or line.startswith("|---") for line in lines) and all(l.endswith("|") for l in lines)
+    cells = [line.count("|") for line in lines]
+    assert cells == [cells[0]] * 4 and lines[1] == "|---" * (cells[0] - 1) + "|"
+    assert [c.strip() for c in lines[0].split("|")[1:-1]] == [
+        "scene", "assistant", "runs", "left the lane", "P(leave lane) [95 % CI]", "max path error: mean [95 % CI]",
+        "median", "p95", "max"]
+
+
+@pytest.mark.parametrize("system, scene", [("day_assisted", "day"), ("night_assisted", "night")])
+def test_the_scene_of_a_system_is_the_road_it_is_bound_to(system, scene):
+    from orchestrator.ssp import read_system
+    from truckapp.systems import SSP_MODELS
+
+    with read_system(SSP_MODELS / f"{system}.ssd") as structure:
+        assert scene_of(structure) == scene
+
+
+def test_the_scene_of_a_system_bound_only_in_a_component_and_of_one_not_bound():
+    import dataclasses
+
+    from truckapp.system import SCENARIOS
+    from truckapp.systems import structure_for
+
+    structure = structure_for("night_assisted", SCENARIOS["night_assisted"])   # the track: a system parameter
+    unbound = dataclasses.replace(structure, system=dataclasses.replace(structure.system, bindings=()))
+    assert scene_of(structure) == "night" and scene_of(unbound) == "day"   # the components' default track
+    shared = structure.system.bindings[0]
+    track = dataclasses.replace(shared, parameter_set=dataclasses.replace(
+        shared.parameter_set, parameters=tuple(p for p in shared.parameter_set.parameters if p.name == "track")))
+    first, *others = unbound.system.elements
+    in_a_component = dataclasses.replace(unbound, system=dataclasses.replace(unbound.system, elements=(
+        dataclasses.replace(first, bindings=(*first.bindings, track)), *others)))   # as SSP files of other writers
+    assert scene_of(in_a_component) == "night"

@@ -1,13 +1,16 @@
 """The application's description of the closed loop: registry, wiring, configuration, tracks."""
+import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from truckapp.build import FMUS
 from truckapp.components import COMPONENTS, component, shared_parameters
-from truckapp.system import CONNECTIONS, EVALUATION_ORDER, SystemConfig, track_values
+from truckapp.system import CONNECTIONS, EVALUATION_ORDER, SystemConfig, simulate_system, track_values
 from truckassist.controller import ControllerParameters
+from truckassist.tracks import track_lane_width
 from truckassist.vehicle import TruckParameters
 
 
@@ -31,6 +34,28 @@ def test_track_values_put_every_reader_of_the_path_on_the_road(tmp_path, monkeyp
     assert float(values["TruckKinematics.theta0"]) == pytest.approx(math.pi / 2, abs=1e-9)
 
 
+def test_track_values_give_an_opendrive_roads_lane_width_to_every_reader_of_it():
+    road = Path(__file__).resolve().parents[1] / "data" / "opendrive" / "curves.xodr"   # its lane: 3.07 m wide
+    values = track_values(str(road))
+    readers = {c.name for c in COMPONENTS if hasattr(c.model.Parameters(), "lane_width")}
+    assert readers and {k for k in values if k.endswith(".lane_width")} == {f"{name}.lane_width" for name in readers}
+    assert [float(values[f"{name}.lane_width"]) for name in readers] == [track_lane_width(str(road))] * len(readers)
+    assert track_lane_width(str(road)) == pytest.approx(3.07)
+    assert values["Driver.track"] == str(road)
+    built_in = track_values("day")   # by its name, and the lane's default width
+    assert built_in["Driver.track"] == "day" and not any(k.endswith(".lane_width") for k in built_in)
+
+
+def test_the_plain_loops_columns_have_the_types_of_the_outputs():
+    result = simulate_system(SystemConfig(), 0.1, 0.02)
+    assert result["time"] == pytest.approx(0.02 * np.arange(6), abs=1e-15)
+    kinds = {bool: "b", int: "i", float: "f"}
+    for c in COMPONENTS:
+        for f in dataclasses.fields(c.model.Outputs):
+            assert result.dtype[f"{c.name}.{f.name}"].kind == kinds[type(f.default)], f"{c.name}.{f.name}"
+    assert result.dtype["Inattention.warning"].kind == "b" and result.dtype["Inattention.warning_count"].kind == "i"
+
+
 def test_the_evaluation_order_follows_from_the_models_feedthrough():
     position = {name: k for k, name in enumerate(EVALUATION_ORDER)}
     assert sorted(EVALUATION_ORDER) == sorted(c.name for c in COMPONENTS)
@@ -50,6 +75,11 @@ def test_the_build_list_and_the_system_config_come_from_the_registry():
     assert changed.truck.wheelbase == 4.0 and changed.controller.w_y == 0.2 and config.truck.wheelbase == 3.70
     with pytest.raises(TypeError, match="unknown component key"):
         SystemConfig(trailer=TruckParameters())
+    assert config == SystemConfig(controller=ControllerParameters(w_y=0.2)) and config != changed and config != 1
+    assert hash(config) == hash(SystemConfig(controller=ControllerParameters(w_y=0.2)))
+    assert repr(config).startswith("SystemConfig(") and "controller=ControllerParameters(" in repr(config)
+    assert eval(repr(config), {"SystemConfig": SystemConfig, **{type(config.of(c.name)).__name__: type(config.of(c.name))
+                                                                 for c in COMPONENTS}}) == config
 
 
 def test_the_facts_several_components_read_are_found_from_their_parameters():
