@@ -1,6 +1,6 @@
 """Mutation testing with mutmut: plant one-line bugs in the core and the engine, see which no test catches.
 
-    python tools/mutation.py [core|engine|sweep|ssp|structure|writer|single|compliance ...] [--workers N] [--keep DIR] [--report | --again
+    python tools/mutation.py [core|engine|sweep|ssp|structure|writer|single|compliance|app ...] [--workers N] [--keep DIR] [--report | --again
         [--changed-only] [--timeouts] [--logic-only]] [--markdown FILE]
 
 Groups (each module mutated against the tests of its own layer):
@@ -23,6 +23,11 @@ Groups (each module mutated against the tests of its own layer):
   model description (``compliance/package.py``), the comparison with a reference result
   (``compliance/references.py``, ``crosscheck.py``), against the tests that call them there (the checks that
   run the FMU do so in child processes, which mutmut does not see);
+- ``app``: the application's closed loop (``truckapp/system.py``: the wiring, the scenarios, the plain loop the
+  co-simulation is checked against), its KPIs (``kpi.py``), the study's statistics (``study.py``) and the
+  stability analysis of section g (``stability.py``) against their tests and those that compare the
+  co-simulation with the plain loop (``test_execution.py``, ``test_timing.py``); the figures are drawn by
+  matplotlib and made by the commands' tests in child processes, which mutmut does not see;
 - ``structure``: the flattening of a system (``orchestrator/structure.py``), its experiment
   (``experiment.py``), the recording observers (``observer.py``) and the result files
   (``results.py``) against the same kind of in-process tests, those of each of the last three
@@ -91,15 +96,18 @@ GROUPS = {
     "compliance": (["orchestrator/compliance/package.py", "orchestrator/compliance/references.py",
                     "orchestrator/crosscheck.py"],
                    ["tests/engine/test_checks_static.py", "tests/engine/test_references.py"]),
+    "app": (["truckapp/kpi.py", "truckapp/stability.py", "truckapp/system.py", "truckapp/study.py"],
+            [f"tests/app/{name}.py" for name in ("test_kpi", "test_stability", "test_system", "test_study",
+                                                 "test_execution", "test_timing")]),
 }
 
 
 def config(only: list[str], tests: list[str]) -> str:
     def listed(items):
         return "[" + ", ".join(f'"{i}"' for i in items) + "]"
-    return ("\n[tool.mutmut]\nsource_paths = [\"truckassist\", \"orchestrator\"]\n"
+    return ("\n[tool.mutmut]\nsource_paths = [\"truckassist\", \"orchestrator\", \"truckapp\"]\n"
             f"only_mutate = {listed(only)}\npytest_add_cli_args_test_selection = {listed(tests)}\n"
-            "pytest_add_cli_args = [\"-p\", \"no:cacheprovider\", \"-q\", \"-x\"]\nalso_copy = [\"tools\", \"fmus\"]\n"
+            "pytest_add_cli_args = [\"-p\", \"no:cacheprovider\", \"-q\", \"-x\"]\nalso_copy = [\"tools\", \"fmus\", \"ssp_models\"]\n"
             # a mutant that loops for ever (a walk without its step) is ended after 5 x the tests' time,
             # not mutmut's default 30 x (hours, over a group)
             "timeout_multiplier = 5.0\n")

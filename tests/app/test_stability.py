@@ -54,7 +54,7 @@ def step_of_the_core(point, y, theta, euler=False):
 
 @pytest.mark.parametrize("euler", [False, True], ids=["exact", "euler"])
 @pytest.mark.parametrize("point", [LoopPoint(), LoopPoint(w=0.2, step=0.05, speed=10.0), LoopPoint(w=0.8, speed=30.0),
-                                   LoopPoint(w=0.5, speed=15.0, a=1.5)])
+                                   LoopPoint(w=0.5, speed=15.0, a=2.5)])
 def test_full_loop_matches_a_numerical_linearization_of_the_core(point, euler):
     eps = 1e-7
     jacobian = np.column_stack([(step_of_the_core(point, eps, 0.0, euler) - step_of_the_core(point, -eps, 0.0, euler)),

@@ -76,7 +76,7 @@ def test_the_build_list_and_the_system_config_come_from_the_registry():
     with pytest.raises(TypeError, match="unknown component key"):
         SystemConfig(trailer=TruckParameters())
     assert config == SystemConfig(controller=ControllerParameters(w_y=0.2)) and config != changed and config != 1
-    assert hash(config) == hash(SystemConfig(controller=ControllerParameters(w_y=0.2)))
+    assert hash(config) == hash(SystemConfig(controller=ControllerParameters(w_y=0.2))) != hash(changed)
     assert repr(config).startswith("SystemConfig(") and "controller=ControllerParameters(" in repr(config)
     assert eval(repr(config), {"SystemConfig": SystemConfig, **{type(config.of(c.name)).__name__: type(config.of(c.name))
                                                                  for c in COMPONENTS}}) == config
