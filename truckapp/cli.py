@@ -255,7 +255,7 @@ def _cmd_study(args) -> int:
     from orchestrator.sweep import SweepSpec
 
     from .build import build_fmus
-    from .study import scene_of, study_figure, study_table, summarize
+    from .study import scene_of, study_table, summarize, write_study_figure
     from .systems import SSP_MODELS
 
     if args.seeds < 1:   # a sweep without seeds would run each configuration once, unseeded
@@ -276,7 +276,7 @@ def _cmd_study(args) -> int:
     results = summarize(rows)
     table = study_table(results)
     (out_dir / "study.md").write_text(table + "\n")
-    figure = study_figure(rows, results, out_dir / "study.png")
+    figure = write_study_figure(rows, results, out_dir / "study.png")
     print()
     print(table)
     print(f"\ntable: {out_dir / 'study.md'}, figure: {figure}")

@@ -41,7 +41,7 @@ from .system import SystemConfig, simulate_system
 
 __all__ = ["paper_model", "error_dependent_pole", "full_loop", "LoopPoint", "StabilityReport", "report",
            "verification_config", "linear_prediction", "simulate_inattentive", "FULL_INATTENTION",
-           "converges", "convergence_limits", "write_figure"]
+           "converges", "convergence_limits", "stability_figure", "write_figure"]
 
 
 def paper_model(w: float, step: float) -> control.TransferFunction:
@@ -171,16 +171,15 @@ def convergence_limits(offset: float = 0.5, speed: float = 20.0, duration: float
     return {"largest_w": float(largest_w), "smallest_step": float(smallest_step), "linear_up_to": linear_up_to}
 
 
-def write_figure(point: LoopPoint, path, offset: float = 0.01) -> None:
-    """Poles against w for both models, and predicted against simulated error decay."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def stability_figure(point: LoopPoint, offset: float = 0.01):
+    """Poles against w for both models, and predicted against simulated error decay from ``offset``
+    (a matplotlib Figure, drawn without pyplot)."""
+    from matplotlib.figure import Figure
 
     ws = np.linspace(0.01, 0.99, 99)
     full = np.array([np.sort(np.abs(control.poles(full_loop(dataclasses.replace(point, w=w))))) for w in ws])
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig = Figure(figsize=(11, 4.2))
+    left, right = fig.subplots(1, 2)
     left.plot(ws, 1.0 - ws, label="paper, eq. 13: 1 - w", color="C0")
     left.plot(ws, full[:, 0], label="full loop, |pole 1|", color="C3")
     left.plot(ws, full[:, 1], label="full loop, |pole 2| (heading)", color="C3", ls="--")
@@ -206,5 +205,9 @@ def write_figure(point: LoopPoint, path, offset: float = 0.01) -> None:
     right.legend(fontsize=8)
     right.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
+
+
+def write_figure(point: LoopPoint, path, offset: float = 0.01) -> None:
+    """:func:`stability_figure` as a PNG."""
+    stability_figure(point, offset).savefig(path, dpi=110)

@@ -18,7 +18,7 @@ import numpy as np
 from .kpi import RunKpis
 
 __all__ = ["GroupResult", "wilson_interval", "mean_interval", "t_quantile", "summarize", "study_table", "study_figure",
-           "scene_of"]
+           "write_study_figure", "scene_of"]
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -123,14 +123,14 @@ def study_table(results: list[GroupResult]) -> str:
     return "\n".join(lines)
 
 
-def study_figure(rows: list[dict], results: list[GroupResult], path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def study_figure(rows: list[dict], results: list[GroupResult]):
+    """The probability of leaving the lane per group with its interval, and the distribution of the max path
+    error per group (a matplotlib Figure, drawn without pyplot)."""
+    from matplotlib.figure import Figure
 
     labels = [f"{g.scene}\nassistant {g.assistant}" for g in results]
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig = Figure(figsize=(11, 4.2))
+    left, right = fig.subplots(1, 2)
     x = np.arange(len(results))
     p = np.array([g.p_leave for g in results])
     err = np.array([[g.p_leave - g.p_low for g in results], [g.p_high - g.p_leave for g in results]])
@@ -150,6 +150,10 @@ def study_figure(rows: list[dict], results: list[GroupResult], path) -> Path:
     right.set_title("distribution of the max path error (whiskers 5-95 %)", fontsize=10)
     right.tick_params(axis="x", labelsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
+
+
+def write_study_figure(rows: list[dict], results: list[GroupResult], path) -> Path:
+    """:func:`study_figure` as a PNG."""
+    study_figure(rows, results).savefig(path, dpi=110)
     return Path(path)

@@ -11,7 +11,8 @@ from orchestrator.execution import RunConfig, simulate
 from orchestrator.observer import Recorder
 from truckassist.controller import AssistController, ControllerInputs
 from truckapp.stability import (FULL_INATTENTION, LoopPoint, convergence_limits, converges, error_dependent_pole,
-                                full_loop, linear_prediction, report, simulate_inattentive, verification_config)
+                                full_loop, linear_prediction, report, simulate_inattentive, stability_figure,
+                                verification_config, write_figure)
 from truckapp.system import Scenario
 from truckassist.vehicle import Truck, TruckInputs, TruckParameters
 
@@ -150,3 +151,34 @@ def test_the_convergence_limits_are_where_convergence_ends():
         return np.max(np.abs(run["AssistController.lateral_error"] - linear_prediction(point, offset, n))) / offset
 
     assert miss(linear_up_to) <= 0.02 < miss(offsets[offsets.index(linear_up_to) + 1])
+
+
+def closed_form_loop(point, w):
+    """The full loop's matrix as the module's docstring writes it (exact arcs)."""
+    c = point.speed * point.step / point.a
+    return np.array([[1.0 - w * (1.0 + c / 2), -point.speed * point.step * c / 2], [-w / point.a, 1.0 - c]])
+
+
+def test_the_stability_figure_shows_both_models_poles_and_the_error_decays(tmp_path):
+    point, offset = LoopPoint(w=0.3, step=0.05, speed=20.0), 0.01
+    figure = stability_figure(point, offset)
+    poles, decay = figure.axes
+    curves = {line.get_label(): line.get_xydata() for axes in figure.axes for line in axes.get_lines()}
+    ws = curves["paper, eq. 13: 1 - w"][:, 0]
+    assert ws == pytest.approx(np.linspace(0.01, 0.99, 99)) and curves["paper, eq. 13: 1 - w"][:, 1] == pytest.approx(1 - ws)
+    moduli = np.array([np.sort(np.abs(np.linalg.eigvals(closed_form_loop(point, w)))) for w in ws])
+    assert curves["full loop, |pole 1|"] == pytest.approx(np.column_stack([ws, moduli[:, 0]]))
+    assert curves["full loop, |pole 2| (heading)"] == pytest.approx(np.column_stack([ws, moduli[:, 1]]))
+    assert [tuple(line.get_ydata()) for line in poles.get_lines() if line.get_label().startswith("_")] == [(1.0, 1.0)]
+    k = np.arange(21)   # the first second at T0 = 0.05 s
+    assert curves["paper: (1 - w)^k"] == pytest.approx(np.column_stack([k * point.step, 1e3 * offset * 0.7 ** k]))
+    linear = [np.linalg.matrix_power(closed_form_loop(point, point.w), n) @ [offset, 0.0] for n in k]
+    assert curves["full loop, linearized"] == pytest.approx(np.column_stack([k * point.step,
+                                                                             1e3 * np.abs(np.array(linear)[:, 0])]))
+    simulated = curves["simulated (exact arcs)"]
+    assert simulated[:, 0] == pytest.approx(k * point.step)
+    assert np.max(np.abs(simulated[:, 1] - 1e3 * np.abs(np.array(linear)[:, 0]))) <= 1e3 * 0.02 * offset
+    assert decay.get_yscale() == "log" and "U = 20 m/s, T0 = 0.05 s, a = 1.5 m" in poles.get_title()
+    assert "from 10 mm, w = 0.3" in decay.get_title()
+    write_figure(point, tmp_path / "stability.png", offset)
+    assert (tmp_path / "stability.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
