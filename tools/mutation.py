@@ -24,10 +24,10 @@ Groups (each module mutated against the tests of its own layer):
   (``compliance/references.py``, ``crosscheck.py``), against the tests that call them there (the checks that
   run the FMU do so in child processes, which mutmut does not see);
 - ``app``: the application's closed loop (``truckapp/system.py``: the wiring, the scenarios, the plain loop the
-  co-simulation is checked against), its KPIs (``kpi.py``), the study's statistics (``study.py``) and the
-  stability analysis of section g (``stability.py``) against their tests and those that compare the
-  co-simulation with the plain loop (``test_execution.py``, ``test_timing.py``); the figures are drawn by
-  matplotlib and made by the commands' tests in child processes, which mutmut does not see;
+  co-simulation is checked against), its KPIs (``kpi.py``), the study's statistics (``study.py``), the
+  stability analysis of section g (``stability.py``) and the figures (``figures.py`` and those of the study
+  and the stability analysis, read back from their matplotlib Figures) against their tests and those that
+  compare the co-simulation with the plain loop (``test_execution.py``, ``test_timing.py``);
 - ``structure``: the flattening of a system (``orchestrator/structure.py``), its experiment
   (``experiment.py``), the recording observers (``observer.py``) and the result files
   (``results.py``) against the same kind of in-process tests, those of each of the last three
@@ -96,9 +96,10 @@ GROUPS = {
     "compliance": (["orchestrator/compliance/package.py", "orchestrator/compliance/references.py",
                     "orchestrator/crosscheck.py"],
                    ["tests/engine/test_checks_static.py", "tests/engine/test_references.py"]),
-    "app": (["truckapp/kpi.py", "truckapp/stability.py", "truckapp/system.py", "truckapp/study.py"],
+    "app": (["truckapp/kpi.py", "truckapp/stability.py", "truckapp/system.py", "truckapp/study.py",
+             "truckapp/figures.py"],
             [f"tests/app/{name}.py" for name in ("test_kpi", "test_stability", "test_system", "test_study",
-                                                 "test_execution", "test_timing")]),
+                                                 "test_figures", "test_execution", "test_timing")]),
 }
 
 
