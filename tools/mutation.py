@@ -180,6 +180,25 @@ def _only_a_separator(removed: list[str], added: list[str]) -> bool:
     return len(removed) == len(added) == 1 and join.sub("J(", removed[0]) == join.sub("J(", added[0])
 
 
+# the functions that draw figures, and what in them is only how a figure looks: the keywords of size, colour,
+# line and font, and the calls that lay it out or label it (its data are tested by reading the Figure back)
+_DRAWERS = re.compile(r"truckapp\.(figures\.|study\.x_(write_)?study_figure|stability\.x_(stability_figure|write_figure))")
+_LOOKS = re.compile(r"\b(figsize|color|ls|lw|fontsize|alpha|capsize|dpi|labelsize|loc|fmt|adjustable|showfliers|"
+                    r"tick_labels|sharex|axis)\s*=\s*(\[?\"\"\s*if\b.*?\belse\s*\"\"[^,\])]*\]?|\([^()]*\)|[^,()]+)\s*,?\s*")
+_LAYOUT = re.compile(r"^\s*(\w+\s*(,\s*\w+)*\s*=\s*)?\w+\.(subplots|inset_axes|set_xlim|set_ylim|set_xlabel|set_ylabel|"
+                     r"suptitle|tick_params|legend|grid)\(")
+
+
+def _only_looks(removed: list[str], added: list[str]) -> bool:
+    """Whether a change in a figure's drawing is only in how it looks (see :data:`_LOOKS`, :data:`_LAYOUT`)."""
+    def plain(line: str) -> str:
+        line = _LOOKS.sub("", _STRING.sub('""', line))
+        return re.sub(r",\s*\)", ")", re.sub(r"\bNone\b", '""', line)).replace(" ", "")
+    if len(removed) == len(added) and all(_LAYOUT.match(r) for r in removed):
+        return True
+    return plain(" ".join(removed)) == plain(" ".join(added))   # lines joined: a call may wrap
+
+
 def load_explanations(path: Path = EXPLANATIONS) -> list[dict]:
     """The survivors explained by hand: ``function`` (``*``: any), ``change`` (a regular expression searched
     in :func:`change_of`; ``A => B`` where the lines removed hold A and those added hold B), ``why``, and
@@ -205,6 +224,8 @@ def kind(mutant: str, diff: str, explanations: list[dict] = ()) -> tuple[str, st
         # a message replaced by None: raise InputError(None), problems.append(None)
         if len(removed) == len(added) == 1 and re.search(r"\((None)\)", added[0]) and _STRING.search(removed[0]):
             return "text", text
+    if _DRAWERS.match(mutant) and removed and _only_looks(removed, added):
+        return "text", "only how the figure looks (sizes, colours, lines, fonts, layout, labels)"
     if len(removed) == len(added) == 1 and _names_a_place(removed[0], added[0]):
         return "text", "only the place a message names (an argument for messages replaced by None)"
     change = change_of(diff)

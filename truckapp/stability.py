@@ -208,6 +208,6 @@ def stability_figure(point: LoopPoint, offset: float = 0.01):
     return fig
 
 
-def write_figure(point: LoopPoint, path, offset: float = 0.01) -> None:
-    """:func:`stability_figure` as a PNG."""
-    stability_figure(point, offset).savefig(path, dpi=110)
+def write_figure(point: LoopPoint, path) -> None:
+    """:func:`stability_figure` (the decay from 10 mm) as a PNG."""
+    stability_figure(point).savefig(path, dpi=110)

@@ -57,6 +57,8 @@ def test_the_warnings_are_shaded_from_each_rise_to_the_next_sample_without_one(r
     figure = fig11_inattention(*runs)
     for axes, run in zip(figure.axes, runs):
         (shade,) = axes.collections
+        assert shade.get_label() == "warning raised"
+        assert all((p.vertices[:, 1].min(), p.vertices[:, 1].max()) == (0.0, 1.0) for p in shade.get_paths())   # i_p's range
         spans = [(path.vertices[:, 0].min(), path.vertices[:, 0].max()) for path in shade.get_paths()]
         raised, t = run["Inattention.warning"], run["time"]
         rises = np.flatnonzero(raised & ~np.r_[False, raised[:-1]])
@@ -102,10 +104,12 @@ def test_the_paths_figure_shows_the_road_ahead_and_each_executed_path_with_a_clo
         assert inset.get_xlim() == pytest.approx((off["TruckKinematics.x"][k] - 8.0, off["TruckKinematics.x"][k] + 8.0))
         assert inset.get_ylim() == pytest.approx((off["TruckKinematics.y"][k] - 8.0, off["TruckKinematics.y"][k] + 8.0))
         assert inset.get_title() == f"close-up at t = {off['time'][k]:.0f} s"
-        assert [line.get_xydata() for line in inset.get_lines()][1] == pytest.approx(shown["executed (point h)"])
+        road_near, executed_near = (line.get_xydata() for line in inset.get_lines())
+        assert road_near == pytest.approx(shown["desired path"]) and executed_near == pytest.approx(shown["executed (point h)"])
 
 
-def test_every_figure_is_written_under_its_name(runs, tmp_path):
-    written = write_figures(*runs, "day", tmp_path / "figures", 0.6)
-    assert [p.name for p in written] == list(FIGURES)
+def test_every_figure_is_written_under_its_name_into_a_new_folder_or_over_the_last(runs, tmp_path):
+    write_figures(*runs, "day", tmp_path / "out" / "figures", 0.6)
+    written = write_figures(*runs, "day", tmp_path / "out" / "figures", 0.6)   # a second main job, same folder
+    assert [p.name for p in written] == list(FIGURES) and all(p.parent == tmp_path / "out" / "figures" for p in written)
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in written)

@@ -175,10 +175,13 @@ def test_the_stability_figure_shows_both_models_poles_and_the_error_decays(tmp_p
     linear = [np.linalg.matrix_power(closed_form_loop(point, point.w), n) @ [offset, 0.0] for n in k]
     assert curves["full loop, linearized"] == pytest.approx(np.column_stack([k * point.step,
                                                                              1e3 * np.abs(np.array(linear)[:, 0])]))
-    simulated = curves["simulated (exact arcs)"]
-    assert simulated[:, 0] == pytest.approx(k * point.step)
+    simulated = curves["simulated (exact arcs)"]   # the plain loop's run, within 2 % of the offset of the linear one
+    run = simulate_inattentive(verification_config(point, offset, euler=False), 3.0, point.step)
+    assert simulated == pytest.approx(np.column_stack([k * point.step,
+                                                       1e3 * np.abs(run["AssistController.lateral_error"][:21])]))
     assert np.max(np.abs(simulated[:, 1] - 1e3 * np.abs(np.array(linear)[:, 0]))) <= 1e3 * 0.02 * offset
     assert decay.get_yscale() == "log" and "U = 20 m/s, T0 = 0.05 s, a = 1.5 m" in poles.get_title()
     assert "from 10 mm, w = 0.3" in decay.get_title()
-    write_figure(point, tmp_path / "stability.png", offset)
+    assert "error decay from 10 mm" in stability_figure(point).axes[1].get_title()   # what the command shows
+    write_figure(point, tmp_path / "stability.png")
     assert (tmp_path / "stability.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -152,23 +152,23 @@ def test_the_scene_of_a_system_bound_only_in_a_component_and_of_one_not_bound():
 def test_the_study_figure_shows_each_groups_probability_interval_and_spread(tmp_path):
     from truckapp.study import study_figure, write_study_figure
 
-    rows = [{**row("day", assist, k), **kpis(1.0 if assist == "false" and k < 6 else 0.0, error)}
-            for assist, errors in (("false", np.linspace(0.1, 1.0, 20)), ("true", np.linspace(0.01, 0.1, 20)))
-            for k, error in enumerate(errors)]
+    spreads = (np.linspace(0.1, 1.0, 101), np.linspace(0.01, 0.1, 101))   # the 95th and 96th percentile runs differ
+    rows = [{**row("day", assist, k), **kpis(1.0 if assist == "false" and k < 30 else 0.0, error)}
+            for assist, errors in zip(("false", "true"), spreads) for k, error in enumerate(errors)]
     groups = summarize(rows)
     bars, boxes = study_figure(rows, groups).axes
-    assert [bar.get_height() for bar in bars.patches] == [0.3, 0.0]   # 6 and 0 of 20 left the lane
+    assert [bar.get_height() for bar in bars.patches] == [30 / 101, 0.0]   # 30 and none of 101 left the lane
     (interval,) = bars.collections
     assert np.array([segment[:, 1] for segment in interval.get_segments()]) == pytest.approx(
-        np.array([wilson_interval(6, 20), wilson_interval(0, 20)]))
+        np.array([wilson_interval(30, 101), wilson_interval(0, 101)]))
     assert [t.get_text() for t in bars.get_xticklabels()] == ["day\nassistant off", "day\nassistant on"]
     lines = boxes.get_lines()   # per box: the box, two whiskers, two caps, the median, the points beyond
-    for k, errors in enumerate((np.linspace(0.1, 1.0, 20), np.linspace(0.01, 0.1, 20))):
+    for k, errors in enumerate(spreads):
         box, _, _, low_cap, high_cap, median, beyond = lines[7 * k: 7 * k + 7]
         assert median.get_ydata()[0] == pytest.approx(np.median(errors))
         p5, p95 = np.percentile(errors, [5, 95])   # the whiskers end at the runs farthest out within these
         assert (low_cap.get_ydata()[0], high_cap.get_ydata()[0]) == (errors[errors >= p5].min(), errors[errors <= p95].max())
         assert (box.get_ydata().min(), box.get_ydata().max()) == pytest.approx(tuple(np.percentile(errors, [25, 75])))
-        assert sorted(beyond.get_ydata()) == pytest.approx([errors[0], errors[-1]])
+        assert sorted(beyond.get_ydata()) == pytest.approx(list(errors[(errors < p5) | (errors > p95)]))
     path = write_study_figure(rows, groups, tmp_path / "study.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
