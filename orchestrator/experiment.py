@@ -64,7 +64,7 @@ def _agreed(values: Mapping[str, float | None]) -> tuple[float | None, str | Non
 
 
 def resolve_experiment(asked: Times, system: Times, fmus: Mapping[str, Times], where: str,
-                       step_noun: str = "macro step") -> Experiment:
+                       one_fmu: bool = False) -> Experiment:
     """The times of a run of ``where`` (a file, for messages).
 
     Parameters
@@ -75,9 +75,12 @@ def resolve_experiment(asked: Times, system: Times, fmus: Mapping[str, Times], w
         The system's default experiment (``Times()`` for a single FMU).
     fmus : mapping of str to Times
         Each FMU's default experiment, by component name.
-    step_noun : str
-        What the step is called in messages ("macro step" of a system, "step" of one FMU).
+    one_fmu : bool
+        The run is of one FMU, not of a system: its messages speak of the FMU and its step, not of a
+        system, its FMUs and their macro step.
     """
+    step_noun, defaults = ("step", "the FMU's default experiment") if one_fmu else \
+        ("macro step", "the FMUs' default experiments")
     values, origin, problems = {}, {}, []
     for field in ("start", "stop", "step"):
         if getattr(asked, field) is not None:
@@ -88,14 +91,14 @@ def resolve_experiment(asked: Times, system: Times, fmus: Mapping[str, Times], w
             continue
         agreed, disagreement = _agreed({name: getattr(t, field) for name, t in fmus.items()})
         if agreed is not None:
-            values[field], origin[field] = agreed, "the FMUs' default experiments"
+            values[field], origin[field] = agreed, defaults
         elif field == "start":
             values[field], origin[field] = 0.0, "default"
         else:
             what = {"stop": "stop time", "step": "step size"}[field]
             values[field], origin[field] = None, "missing"
             reason = (f"the FMUs' default experiments disagree ({disagreement})" if disagreement else
-                      "neither the system nor its FMUs have a default one")
+                      "the FMU has no default one" if one_fmu else "neither the system nor its FMUs have a default one")
             problems.append(f"{where}: no {what}: {reason}; give one")
     start, stop, step = values["start"], values["stop"], values["step"]
     if not math.isfinite(start):

@@ -176,7 +176,7 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
     model = FmuModel(fmu)  # a readable FMI 2.0 or 3.0 co-simulation FMU with a binary for this platform
     md = model.description
     times = resolve_experiment(Times(None, run.stop_time, run.step), Times(), {md.modelName: fmu_times(md)},
-                               str(fmu), step_noun="step").require()
+                               str(fmu), one_fmu=True).require()
     start, stop, step = times.start, times.stop, times.step
     start_values = convert_start_values(md, run.start_values, str(fmu))
     log = MessageLog()

@@ -36,6 +36,9 @@ def test_each_time_comes_from_the_first_that_gives_it(asked, system, fmus, expec
     (Times(), {}, "macro step", [
         "S: no stop time: neither the system nor its FMUs have a default one; give one",
         "S: no step size: neither the system nor its FMUs have a default one; give one"]),
+    (Times(), {"A.fmu": Times()}, "step", [
+        "S: no stop time: the FMU has no default one; give one",
+        "S: no step size: the FMU has no default one; give one"]),
     (Times(step=0.1), {"A": Times(stop=2), "B": Times(stop=3.5)}, "macro step", [
         "S: no stop time: the FMUs' default experiments disagree (A: 2, B: 3.5); give one"]),
     (Times(start=1, stop=1, step=0.1), {}, "macro step", [
@@ -53,16 +56,23 @@ def test_each_time_comes_from_the_first_that_gives_it(asked, system, fmus, expec
     (Times(start=math.nan, stop=math.nan, step=math.nan), {}, "macro step", [
         "S: start time nan s: must be finite", "S: step nan s: the macro step must be positive and finite",
         "S: stop time nan s: must be finite"]),
-], ids=["nothing", "disagreeing FMUs", "stop at start", "stop before start", "zero step", "negative step",
+], ids=["nothing", "one FMU without", "disagreeing FMUs", "stop at start", "stop before start", "zero step", "negative step",
         "infinite step", "nan step", "infinite stop", "infinite start", "all nan"])
 def test_what_cannot_be_had_is_said_in_one_line_each(asked, fmus, step_noun, problems):
     # a system's step is its macro step unless the caller names it otherwise
     experiment = (resolve_experiment(asked, Times(), fmus, "S") if step_noun == "macro step" else
-                  resolve_experiment(asked, Times(), fmus, "S", step_noun))
+                  resolve_experiment(asked, Times(), fmus, "S", one_fmu=True))
     assert list(experiment.problems) == problems
     with pytest.raises(OrchestratorError) as first:
         experiment.require()
     assert str(first.value) == problems[0]
+
+
+def test_one_fmus_times_come_from_its_default_experiment():
+    experiment = resolve_experiment(Times(stop=2.0), Times(), {"A": Times(0.5, 9.0, 0.25)}, "A.fmu", one_fmu=True)
+    assert (experiment.start, experiment.stop, experiment.step) == (0.5, 2.0, 0.25)
+    assert dict(experiment.origin) == {"start": "the FMU's default experiment", "stop": GIVEN,
+                                       "step": "the FMU's default experiment"}
 
 
 def test_a_missing_time_is_none_and_said_missing():
