@@ -37,7 +37,8 @@ def along_time(run, values):
 @pytest.mark.parametrize("draw, columns, scale", [
     (fig12_steering, {"driver": "Driver.steering_wheel_angle", "executed": "TruckKinematics.steering_wheel_angle"},
      180.0 / np.pi),
-    (fig13_speed, {"driver's command u_h": "Driver.u_h", "truck u": "TruckKinematics.u", "limit v_d": "AssistController.v_d"},
+    (fig13_speed, {"driver's command u_h": "Driver.u_h", "truck u": "TruckKinematics.u",
+                   "limit v_d": "AssistController.v_d"},
      3.6),
     (steering_torque, {"device torque": "SteeringFeedback.torque_device",
                        "guidance part": "SteeringFeedback.torque_guidance"}, 1.0),
@@ -58,7 +59,8 @@ def test_the_warnings_are_shaded_from_each_rise_to_the_next_sample_without_one(r
     for axes, run in zip(figure.axes, runs):
         (shade,) = axes.collections
         assert shade.get_label() == "warning raised"
-        assert all((p.vertices[:, 1].min(), p.vertices[:, 1].max()) == (0.0, 1.0) for p in shade.get_paths())   # i_p's range
+        # from 0 to 1, i_p's range
+        assert all((p.vertices[:, 1].min(), p.vertices[:, 1].max()) == (0.0, 1.0) for p in shade.get_paths())
         spans = [(path.vertices[:, 0].min(), path.vertices[:, 0].max()) for path in shade.get_paths()]
         raised, t = run["Inattention.warning"], run["time"]
         rises = np.flatnonzero(raised & ~np.r_[False, raised[:-1]])
@@ -105,7 +107,8 @@ def test_the_paths_figure_shows_the_road_ahead_and_each_executed_path_with_a_clo
         assert inset.get_ylim() == pytest.approx((off["TruckKinematics.y"][k] - 8.0, off["TruckKinematics.y"][k] + 8.0))
         assert inset.get_title() == f"close-up at t = {off['time'][k]:.0f} s"
         road_near, executed_near = (line.get_xydata() for line in inset.get_lines())
-        assert road_near == pytest.approx(shown["desired path"]) and executed_near == pytest.approx(shown["executed (point h)"])
+        assert road_near == pytest.approx(shown["desired path"])
+        assert executed_near == pytest.approx(shown["executed (point h)"])
 
 
 def test_every_figure_is_written_under_its_name_into_a_new_folder_or_over_the_last(runs, tmp_path):

@@ -165,7 +165,8 @@ def test_the_stability_figure_shows_both_models_poles_and_the_error_decays(tmp_p
     poles, decay = figure.axes
     curves = {line.get_label(): line.get_xydata() for axes in figure.axes for line in axes.get_lines()}
     ws = curves["paper, eq. 13: 1 - w"][:, 0]
-    assert ws == pytest.approx(np.linspace(0.01, 0.99, 99)) and curves["paper, eq. 13: 1 - w"][:, 1] == pytest.approx(1 - ws)
+    assert ws == pytest.approx(np.linspace(0.01, 0.99, 99))
+    assert curves["paper, eq. 13: 1 - w"][:, 1] == pytest.approx(1 - ws)
     moduli = np.array([np.sort(np.abs(np.linalg.eigvals(closed_form_loop(point, w)))) for w in ws])
     assert curves["full loop, |pole 1|"] == pytest.approx(np.column_stack([ws, moduli[:, 0]]))
     assert curves["full loop, |pole 2| (heading)"] == pytest.approx(np.column_stack([ws, moduli[:, 1]]))

@@ -167,7 +167,8 @@ def test_the_study_figure_shows_each_groups_probability_interval_and_spread(tmp_
         box, _, _, low_cap, high_cap, median, beyond = lines[7 * k: 7 * k + 7]
         assert median.get_ydata()[0] == pytest.approx(np.median(errors))
         p5, p95 = np.percentile(errors, [5, 95])   # the whiskers end at the runs farthest out within these
-        assert (low_cap.get_ydata()[0], high_cap.get_ydata()[0]) == (errors[errors >= p5].min(), errors[errors <= p95].max())
+        assert low_cap.get_ydata()[0] == errors[errors >= p5].min()
+        assert high_cap.get_ydata()[0] == errors[errors <= p95].max()
         assert (box.get_ydata().min(), box.get_ydata().max()) == pytest.approx(tuple(np.percentile(errors, [25, 75])))
         assert sorted(beyond.get_ydata()) == pytest.approx(list(errors[(errors < p5) | (errors > p95)]))
     path = write_study_figure(rows, groups, tmp_path / "study.png")
