@@ -40,7 +40,8 @@ with what it changed and why it stays. ``--markdown docs/mutation.md`` writes th
 the page the README links to.
 
 Each survivor is sorted by what it changed (:func:`kind`): ``text`` (only the wording of a
-message or a description, or the place a message names), ``import time`` (code that runs
+message or a description, or the place a message names, or only how a figure looks: its sizes,
+colours, lines, fonts, layout and labels), ``import time`` (code that runs
 while the modules are imported: the ``*_field`` and ``quantity`` declarations and the
 ``record`` decorator; mutmut's runner imports the code before it switches a mutant on, so
 these mutants are never active, and what they declare is held by the application's tests of
