@@ -122,7 +122,7 @@ def test_with_lag_and_lock_a_large_gain_hits_the_lock():
 def test_the_verification_runs_at_the_analysis_speed_and_without_a_lock_unless_asked():
     point = LoopPoint(w=0.6, step=0.02, speed=15.0)   # from 0.5 m: far from the linear range
     locked = simulate_inattentive(verification_config(point, 0.5, euler=False, lag=True, lock=True), 4.0, point.step)
-    # U throughout, as the linearization takes it (eq. 10 adds w_x e_x / T0 along the road: 0.13 % at most here)
+    # U throughout, as the linearization takes it (eq. 10's command of point h moves it by 0.13 % at most here)
     assert locked["TruckKinematics.u"] == pytest.approx(np.full(len(locked), point.speed), rel=2e-3)
     free = simulate_inattentive(verification_config(point, 0.5, euler=False), 4.0, point.step)
     lock = TruckParameters().max_wheel_angle
