@@ -17,6 +17,7 @@ import pytest
 from cfmu import CModel, Var, build, with_description
 from orchestrator import OrchestratorError
 from orchestrator.execution import Execution, RunConfig
+from orchestrator.instance import FmuModel
 from orchestrator.observer import Observer, Recorder
 from orchestrator.ssp import read_system
 from ssd_text import component, connection, connectors, ssd, values
@@ -479,3 +480,20 @@ def test_other_threads_run_while_a_native_fmu_steps(tmp_path, prepared, fmi_vers
         ticker.join()
     assert steps == 5
     assert ticks[0] > 5 * steps
+
+
+# -- an FMU that fails --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("fmi_version, real", [(2, "Real"), (3, "Float64")])
+def test_an_instance_that_answered_an_error_is_still_terminated_and_freed(tmp_path, prepared, monkeypatch,
+                                                                          fmi_version, real):
+    # after fmi2Error (fmi3Error) the instance must be freed (or reset); only after Fatal may nothing be called
+    failing = CModel("Failing", [Var("y", real, causality="output")], outputs="V(y) = t;", dependencies={"y": []},
+                     fmi_version=fmi_version, defects={"do-step-error"})
+    build(failing, tmp_path)
+    made, instantiate = [], FmuModel.instantiate
+    monkeypatch.setattr(FmuModel, "instantiate", lambda model, name: made.append(instantiate(model, name)) or made[-1])
+    execution = prepared(system(tmp_path, component("F", "Failing")), stop_time=1.0, step=0.1)
+    with pytest.raises(OrchestratorError, match=r"F: fmi[23]DoStep returned error at t = 0.5 s"):
+        execution.run()
+    assert [i.state for i in made] == ["freed"] and execution.instances == []
