@@ -46,14 +46,21 @@ def test_track_values_give_an_opendrive_roads_lane_width_to_every_reader_of_it()
     assert built_in["Driver.track"] == "day" and not any(k.endswith(".lane_width") for k in built_in)
 
 
-def test_the_plain_loops_columns_have_the_types_of_the_outputs():
-    result = simulate_system(SystemConfig(), 0.1, 0.02)
-    assert result["time"] == pytest.approx(0.02 * np.arange(6), abs=1e-15)
+@pytest.fixture(scope="module")
+def short_run():
+    return simulate_system(SystemConfig(), 0.1, 0.02)
+
+
+def test_the_plain_loop_has_a_row_per_communication_point(short_run):
+    assert short_run["time"] == pytest.approx(0.02 * np.arange(6), abs=1e-15)
+    assert short_run.dtype["Inattention.warning"].kind == "b" and short_run.dtype["Inattention.warning_count"].kind == "i"
+
+
+@pytest.mark.parametrize("name", [c.name for c in COMPONENTS])
+def test_the_plain_loops_columns_have_the_types_of_the_outputs(short_run, name):
     kinds = {bool: "b", int: "i", float: "f"}
-    for c in COMPONENTS:
-        for f in dataclasses.fields(c.model.Outputs):
-            assert result.dtype[f"{c.name}.{f.name}"].kind == kinds[type(f.default)], f"{c.name}.{f.name}"
-    assert result.dtype["Inattention.warning"].kind == "b" and result.dtype["Inattention.warning_count"].kind == "i"
+    fields = dataclasses.fields(component(name).model.Outputs)
+    assert [short_run.dtype[f"{name}.{f.name}"].kind for f in fields] == [kinds[type(f.default)] for f in fields]
 
 
 def test_the_evaluation_order_follows_from_the_models_feedthrough():
