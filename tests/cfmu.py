@@ -6,8 +6,10 @@ of the kind tools export. A :class:`CModel` is a list of variables and two C fra
 the outputs (and other calculated variables) from inputs, parameters and states, before every get; ``step``
 advances the states over [t, t + h] and may return another status (``return fmi2Discard;``). In the
 fragments ``V(name)`` is a variable (a ``char[256]`` for Strings), ``t`` and ``h`` the step, ``m`` the
-instance (``m->v.stop`` the stop time the importer gave, NAN when it gave none). :func:`build` writes the C
-file (the FMI 2.0 API implemented here, with state checks, FMU state and serialization), compiles it with
+instance (``m->v.stop`` the stop time the importer gave, NAN when it gave none; ``m->no_set_prior`` the
+noSetFMUStatePriorToCurrentPoint of the step being taken). :func:`build` writes the C file (the FMI 2.0 API
+implemented here, with state checks, FMU state and serialization; like an FMU that drops its history, it
+refuses to set a state from before a step that promised none would be), compiles it with
 the system C compiler (once per process for the same C text: many test modules build the same models) and
 zips it with its model description.
 
@@ -94,8 +96,17 @@ EXPORT {p}Status {p}Get{St}({I} c, {p}{S}* state) {{
     return {p}OK;
 }}
 EXPORT {p}Status {p}Set{St}({I} c, {p}{S} state) {{
+    Model* m = c;
+    double at = ((Values*)state)->time;
+    if (at < m->promised - 1e-9) {{   /* what an FMU that frees its history may do: it kept nothing before */
+        char text[200];
+        snprintf(text, sizeof text, "{p}Set{St} to t = %g, before t = %g, where {p}DoStep was told that no "
+                 "state before it would be set", at, m->promised);
+        say(m, {p}Error, text);
+        return {p}Error;
+    }}
 #ifndef DEFECT_SET_STATE_IGNORED
-    memcpy(&((Model*)c)->v, state, sizeof(Values));
+    memcpy(&m->v, state, sizeof(Values));
 #endif
     return {p}OK;
 }}
@@ -129,8 +140,12 @@ def fmu_state_functions(fmi_version: int) -> str:
     return _FMU_STATE.format(p="fmi3", I="fmi3Instance", S="FMUState", St="FMUState", Deserialize="Deserialize")
 
 
-# the defects of doStep (see DEFECTS): the same C in FMI 2.0 and 3.0 but for the names
+# the start of doStep: the promise of noSetFMUStatePriorToCurrentPoint kept (FMU state refuses to go back
+# before it; a fragment reads it as m->no_set_prior), then the defects of doStep (see DEFECTS); the same C
+# in FMI 2.0 and 3.0 but for the names
 _STEP_DEFECTS = r'''
+    m->no_set_prior = noSetPrior;
+    if (noSetPrior && t > m->promised) m->promised = t;
 #ifdef DEFECT_DO_STEP_ERROR
     if (t >= 0.5 - 1e-9) {{ say(m, {p}Error, "the step is refused"); return {p}Error; }}
 #endif
@@ -145,7 +160,7 @@ _STEP_DEFECTS = r'''
 
 
 def step_defects(fmi_version: int) -> str:
-    """The C of the doStep defects for FMI ``fmi_version`` (2 or 3)."""
+    """The C of doStep's start (its promise kept, then its defects) for FMI ``fmi_version`` (2 or 3)."""
     return _STEP_DEFECTS.format(p=f"fmi{fmi_version}")
 
 
@@ -253,6 +268,8 @@ typedef struct {
     fmi2CallbackFunctions cb;
     char name[128];
     double first_step;
+    int no_set_prior;   /* this step's noSetFMUStatePriorToCurrentPoint */
+    double promised;    /* the latest step that had it: no FMU state before it may be set */
 } Model;
 
 static int alive = 0;   /* instances alive, for DEFECT_SHARED_STATE */
@@ -286,6 +303,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     strncpy(m->name, name, sizeof m->name - 1);
     set_defaults(m);
     m->v.phase = INSTANTIATED;
+    m->promised = -INFINITY;
     alive++;
     made++;
     return m;
@@ -330,6 +348,7 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c) {
 #endif
     m->v.phase = INSTANTIATED;
     m->v.terminated = 0;
+    m->promised = -INFINITY;   /* a new simulation run */
     return fmi2OK;
 }
 

@@ -61,6 +61,8 @@ typedef struct {
     fmi3LogMessageCallback log;
     fmi3InstanceEnvironment env;
     double first_step;
+    int no_set_prior;   /* this step's noSetFMUStatePriorToCurrentPoint */
+    double promised;    /* the latest step that had it: no FMU state before it may be set */
 } Model;
 
 typedef struct { int type; int index; int count; } Slot;
@@ -98,6 +100,7 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String toke
     m->env = env;
     set_defaults(m);
     m->v.phase = INSTANTIATED;
+    m->promised = -INFINITY;
     alive++;
     made++;
     return m;
@@ -135,6 +138,7 @@ EXPORT fmi3Status fmi3Reset(fmi3Instance c) {
 #endif
     m->v.phase = INSTANTIATED;
     m->v.terminated = 0;
+    m->promised = -INFINITY;   /* a new simulation run */
     return fmi3OK;
 }
 

@@ -77,6 +77,7 @@ class CheckedSlave:
                              if v.causality == "input" and v.type in _REAL_INPUTS[self.version]]
         self.messages: list[str] = []
         self._variables = {v.name: v for v in md.modelVariables}
+        self._states_held = 0   # FMU states gotten and not freed: one may be set again, so no step promises not to
 
     # -- life cycle --------------------------------------------------------------------
     def instantiate(self) -> None:
@@ -120,15 +121,18 @@ class CheckedSlave:
     def do_step(self, t: float, h: float) -> None:
         """One step of ``h`` from ``t``; :class:`Terminated`, with the time the FMU got to, when it asks
         to stop there (its outputs are those of that time)."""
+        # noSetFMUStatePriorToCurrentPoint: true only while no state is held that could take the FMU back
+        # before t (FMI 2.0 4.2.2, FMI 3.0 4.2.1); an FMU may drop its history on that promise
+        no_set_prior = self._states_held == 0
         if self.version == "3":
-            _, terminate, _, reached = self.fmu.doStep(t, h)
+            _, terminate, _, reached = self.fmu.doStep(t, h, no_set_prior)
             if terminate:
                 raise Terminated(reached)
             return
         from fmpy.fmi1 import FMICallException
 
         try:
-            self.fmu.doStep(t, h)
+            self.fmu.doStep(t, h, no_set_prior)
         except FMICallException as e:
             if e.status == 2 and self._asks_to_terminate():
                 try:
@@ -221,19 +225,24 @@ class CheckedSlave:
 
     # -- FMU state ---------------------------------------------------------------------
     def get_state(self):
-        return self.fmu.getFMUState() if self.version == "3" else self.fmu.getFMUstate()
+        state = self.fmu.getFMUState() if self.version == "3" else self.fmu.getFMUstate()
+        self._states_held += 1
+        return state
 
     def set_state(self, state) -> None:
         (self.fmu.setFMUState if self.version == "3" else self.fmu.setFMUstate)(state)
 
     def free_state(self, state) -> None:
         (self.fmu.freeFMUState if self.version == "3" else self.fmu.freeFMUstate)(state)
+        self._states_held -= 1
 
     def serialize(self, state) -> bytes:
         return (self.fmu.serializeFMUState if self.version == "3" else self.fmu.serializeFMUstate)(state)
 
     def deserialize(self, blob: bytes):
-        return (self.fmu.deserializeFMUState if self.version == "3" else self.fmu.deSerializeFMUstate)(blob)
+        state = (self.fmu.deserializeFMUState if self.version == "3" else self.fmu.deSerializeFMUstate)(blob)
+        self._states_held += 1
+        return state
 
 
 def same_rows(a: list, b: list) -> bool:

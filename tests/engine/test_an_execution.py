@@ -497,3 +497,17 @@ def test_an_instance_that_answered_an_error_is_still_terminated_and_freed(tmp_pa
     with pytest.raises(OrchestratorError, match=r"F: fmi[23]DoStep returned error at t = 0.5 s"):
         execution.run()
     assert [i.state for i in made] == ["freed"] and execution.instances == []
+
+
+# -- what the steps promise ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_every_step_promises_that_no_earlier_state_will_be_set(tmp_path, prepared, fmi_version):
+    # the engine never goes back, so each doStep says noSetFMUStatePriorToCurrentPoint: an FMU may then drop
+    # the history it would keep for a rollback (the C FMU's output is the flag of its last step)
+    promising = CModel("Promising", [Var("promised", "Boolean", "output", initial="exact", start=False)],
+                       step="V(promised) = m->no_set_prior;", dependencies={"promised": []}, fmi_version=fmi_version)
+    build(promising, tmp_path)
+    recorder = Recorder()
+    assert prepared(system(tmp_path, component("P", "Promising")), step=0.25).run([recorder]) == 4
+    assert recorder.result["P.promised"].tolist() == [False, True, True, True, True]
