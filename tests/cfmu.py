@@ -51,6 +51,7 @@ DEFECTS = {
     "shared-state": "the outputs depend on how many other instances are alive (a variable shared by all)",
     "variable-step-refused": "claims canHandleVariableCommunicationStepSize, refuses a step of another size",
     "set-state-ignored": "fmi2SetFMUstate returns fmi2OK and changes nothing",
+    "get-state-refused": "claims canGetAndSetFMUstate, fmi2GetFMUstate returns fmi2Error (and logs nothing)",
     "nondeterministic": "the outputs depend on how many instances the process has made (a count never reset)",
 }
 
@@ -91,6 +92,9 @@ class CModel:
 # FMU state and its serialization: the same C in FMI 2.0 and 3.0 but for the names
 _FMU_STATE = r'''
 EXPORT {p}Status {p}Get{St}({I} c, {p}{S}* state) {{
+#ifdef DEFECT_GET_STATE_REFUSED
+    return {p}Error;
+#endif
     if (*state == NULL) *state = malloc(sizeof(Values));
     memcpy(*state, &((Model*)c)->v, sizeof(Values));
     return {p}OK;

@@ -45,16 +45,19 @@ class Context:
         self.baseline: list | None = None
         self.stopped_at: float | None = None
         self.instances = 0
+        self.messages: list[str] = []   # what every instance of the checks logged, in order
+        self.check_began = 0            # where in it the check under way began
 
     def slave(self) -> CheckedSlave:
         self.instances += 1
-        return CheckedSlave(self.md, self.unzip_dir, f"check{self.instances}", self.step)
+        return CheckedSlave(self.md, self.unzip_dir, f"check{self.instances}", self.step, self.messages)
 
     def report(self, finding: Finding) -> None:
         _emit({"finding": asdict(finding)})
 
-    def call_failed(self, what: str, e: Exception, slave: CheckedSlave | None = None, topic: str = "status") -> None:
-        logged = f"; the FMU logged: {slave.messages[-1]}" if slave is not None and slave.messages else ""
+    def call_failed(self, what: str, e: Exception, topic: str = "status") -> None:
+        """An error for a call that failed, with the last message the FMU logged in this check, if any."""
+        logged = f"; the FMU logged: {self.messages[-1]}" if len(self.messages) > self.check_began else ""
         cause = left_by_python(e)
         said = str(e).rstrip('.') if cause is None else \
             f"in the FMU's Python code ({type(cause).__name__}: {cause})"
@@ -88,17 +91,17 @@ def life_cycle(c: Context) -> None:
     try:
         slave.instantiate()
     except Exception as e:
-        c.call_failed("instantiation failed", e, slave, "instantiate")
+        c.call_failed("instantiation failed", e, "instantiate")
         return
     try:
         slave.initialize()
     except Exception as e:
-        c.call_failed("initialization failed", e, slave, "initialize")
+        c.call_failed("initialization failed", e, "initialize")
         return
     try:
         rows, stopped_at = slave.run(API_STEPS)
     except Exception as e:
-        c.call_failed(f"stepping failed at t = {slave.time(slave.k):g} s", e, slave, "do step")
+        c.call_failed(f"stepping failed at t = {slave.time(slave.k):g} s", e, "do step")
         return
     if stopped_at is not None:
         c.report(info(f"the FMU asked to terminate at t = {stopped_at:g} s; the runs compared end there",
@@ -113,7 +116,7 @@ def life_cycle(c: Context) -> None:
         slave.terminate()
         slave.free()
     except Exception as e:
-        c.call_failed("terminating or freeing the instance failed", e, slave, "initialize")
+        c.call_failed("terminating or freeing the instance failed", e, "initialize")
         return
     c.baseline, c.stopped_at = rows, stopped_at
 
@@ -177,7 +180,7 @@ def fmu_state(c: Context) -> None:
     try:
         again, stopped_again = slave.run(30)
     except Exception as e:
-        c.call_failed("after setting a state got earlier, the run fails", e, slave, "state")
+        c.call_failed("after setting a state got earlier, the run fails", e, "state")
         return
     differs = difference(ahead, stopped_ahead, again, stopped_again, c.step)
     if differs:
@@ -213,7 +216,7 @@ def serialized_state(c: Context) -> None:
     try:
         again, stopped_again = other.run(30)
     except Exception as e:
-        c.call_failed(f"after restoring a serialized state into {where}, the run fails", e, other, "state")
+        c.call_failed(f"after restoring a serialized state into {where}, the run fails", e, "state")
         return
     differs = difference(ahead, stopped_ahead, again, stopped_again, c.step)
     if differs:
@@ -239,7 +242,7 @@ def variable_step(c: Context) -> None:
             break
         except Exception as e:
             c.call_failed(f"a step of {h:g} s at t = {t:g} s, after steps of other sizes, failed, though the FMU "
-                          f"claims canHandleVariableCommunicationStepSize", e, slave, "capabilities")
+                          f"claims canHandleVariableCommunicationStepSize", e, "capabilities")
             break
         t += h
     slave.terminate()
@@ -350,6 +353,7 @@ def main(argv=None) -> int:
             if compares and context.baseline is None:
                 context.report(info(f"{name}: not checked, the first run did not complete"))
                 continue
+            context.check_began = len(context.messages)
             try:
                 check(context)
             except Exception as e:   # an FMI call failing where the sequence is legal

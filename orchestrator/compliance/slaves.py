@@ -49,7 +49,7 @@ def _size(variable, md) -> int:
 class CheckedSlave:
     """One co-simulation instance for the checks: instantiate, initialize, step, read, reset, state."""
 
-    def __init__(self, md, unzip_dir: str, name: str, step: float):
+    def __init__(self, md, unzip_dir: str, name: str, step: float, messages: list[str] | None = None):
         self.md = md
         self.version = md.fmiVersion[0]
         self.step = step
@@ -75,7 +75,7 @@ class CheckedSlave:
                               for _, n, name in refs for i in range(n)]
         self._real_inputs = [(v.valueReference, _size(v, md), v.type) for v in md.modelVariables
                              if v.causality == "input" and v.type in _REAL_INPUTS[self.version]]
-        self.messages: list[str] = []
+        self.messages: list[str] = [] if messages is None else messages   # what it logs is appended
         self._variables = {v.name: v for v in md.modelVariables}
         self._states_held = 0   # FMU states gotten and not freed: one may be set again, so no step promises not to
 

@@ -4,12 +4,14 @@ standard leaves to the FMU (capability flags, a request to terminate) is respect
 every type and from every place are compared."""
 import dataclasses
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from cfmu import DEFECTS, CModel, Var, build
 from orchestrator.compliance import check_fmu
+from orchestrator.compliance.runtime import Context
 from orchestrator.results import write_csv
 
 STEP, STOP = 0.1, 1.0
@@ -112,7 +114,8 @@ BROKEN = {
     "unsafe-path": ("error", "unsafe path in the archive: '../outside.txt'", "FMI 2.0, 2.3"),
     "output-exact-without-start": ("error", "start", "FMI 2.0, 2.2.7"),
     "nan-output": ("warning", "output 'y' became nan at t = 0.5 s", ""),
-    "do-step-error": ("error", "stepping failed at t = 0.5 s", "FMI 2.0, 4.2.2"),
+    "do-step-error": ("error", "stepping failed at t = 0.5 s: fmi2DoStep failed with status 3 (error); the FMU "
+                               "logged: the step is refused", "FMI 2.0, 4.2.2"),
     "crash-in-do-step": ("error", "the FMU ended the checking process (signal SIGSEGV) during: life cycle",
                          "FMI 2.0, 2.1.3"),
     "shared-state": ("error", "two instances in one process do not keep separate state", "FMI 2.0, 4.3.1"),
@@ -120,6 +123,9 @@ BROKEN = {
                               "FMI 2.0, 4.3.1"),
     "set-state-ignored": ("error", "after setting a state got earlier, the run does not continue as it did from there",
                           "FMI 2.0, 2.1.8"),
+    # a call failing in a check, not where the check expects it: the check's name and the call
+    "get-state-refused": ("error", "FMU state: an FMI call failed: fmi2GetFMUstate failed with status 3 (error)",
+                          "FMI 2.0, 2.1.3"),
     "nondeterministic": ("warning", "a second run in a fresh instance differs from the first (the outputs first differ "
                                     "after step 1 (t = 0.1 s from the start)): the FMU is not deterministic", ""),
     "no-state-checks": ("warning", "fmi2DoStep before initialization returned OK", "FMI 2.0, 4.2.4"),
@@ -138,6 +144,28 @@ def test_a_broken_fmu_is_caught(tmp_path, defect):
     findings = check_fmu(built(tmp_path, _variant({defect}), analytic_reference()), strict=True)
     assert any(f.severity == severity and text in f.message and f.section == section for f in findings), \
         "\n".join(map(str, findings))
+
+
+def test_a_failed_call_is_told_with_the_last_message_the_fmu_logged_in_the_same_check(tmp_path):
+    description = SimpleNamespace(fmiVersion="2.0", coSimulation=None)
+    context, told = Context(tmp_path / "F.fmu", description, str(tmp_path), STEP, None), []
+    context.report = told.append
+    context.messages.append("said in an earlier check")
+    context.check_began = len(context.messages)
+    context.call_failed("FMU state: an FMI call failed", RuntimeError("fmi2GetFMUstate failed"))
+    context.messages.extend(["first", "last"])
+    context.call_failed("FMU state: an FMI call failed", RuntimeError("fmi2GetFMUstate failed"), "state")
+    assert [(f.message, f.section) for f in told] == [
+        ("FMU state: an FMI call failed: fmi2GetFMUstate failed", "FMI 2.0, 2.1.3"),
+        ("FMU state: an FMI call failed: fmi2GetFMUstate failed; the FMU logged: last", "FMI 2.0, 2.1.8")]
+
+
+def test_what_the_fmu_logged_in_an_earlier_check_is_not_told_as_the_cause_of_a_later_failure(tmp_path):
+    # the life cycle's instance ("check1") logs at its first step; the FMU state check's call fails silently
+    chatty = _variant({"get-state-refused"}, name="Chatty", step=SOUND.step + '\n    if (t == 0.0 && '
+                      'strcmp(m->name, "check1") == 0) say(m, fmi2Warning, "a first step");')
+    failed = [f.message for f in check_fmu(built(tmp_path, chatty, analytic_reference())) if f.severity == "error"]
+    assert failed[0] == "FMU state: an FMI call failed: fmi2GetFMUstate failed with status 3 (error)"
 
 
 def test_an_fmu_that_crashes_on_a_wrong_call_still_gets_every_other_check(tmp_path):
