@@ -9,7 +9,8 @@ fragments ``V(name)`` is a variable (a ``char[256]`` for Strings), ``t`` and ``h
 instance (``m->v.stop`` the stop time the importer gave, NAN when it gave none; ``m->no_set_prior`` the
 noSetFMUStatePriorToCurrentPoint of the step being taken). :func:`build` writes the C file (the FMI 2.0 API
 implemented here, with state checks, FMU state and serialization; like an FMU that drops its history, it
-refuses to set a state from before a step that promised none would be), compiles it with
+refuses to set a state from before a step that promised none would be, and it answers fmi2Terminated only
+after a discarded step, as the standard allows), compiles it with
 the system C compiler (once per process for the same C text: many test modules build the same models) and
 zips it with its model description.
 
@@ -274,6 +275,7 @@ typedef struct {
     double first_step;
     int no_set_prior;   /* this step's noSetFMUStatePriorToCurrentPoint */
     double promised;    /* the latest step that had it: no FMU state before it may be set */
+    int discarded;      /* the last fmi2DoStep returned fmi2Discard */
 } Model;
 
 static int alive = 0;   /* instances alive, for DEFECT_SHARED_STATE */
@@ -407,6 +409,7 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     compute_outputs(m, t);
     fmi2Status status = model_step(m, t, h);
     if (status <= fmi2Warning) m->v.time = t + h;
+    m->discarded = status == fmi2Discard;
     return status;
 }
 #endif
@@ -421,8 +424,13 @@ EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi
 EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer* value) { return fmi2Discard; }
 #ifndef DEFECT_NO_GET_BOOLEAN_STATUS
 EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* value) {
+    Model* m = c;
     if (s != fmi2Terminated) return fmi2Discard;
-    *value = ((Model*)c)->v.terminated;
+    if (!m->discarded) {   /* the standard allows the question only then */
+        say(m, fmi2Error, "fmi2GetBooleanStatus(fmi2Terminated) is allowed only after fmi2DoStep returned fmi2Discard");
+        return fmi2Error;
+    }
+    *value = m->v.terminated;
     return fmi2OK;
 }
 #endif

@@ -494,7 +494,8 @@ def test_an_instance_that_answered_an_error_is_still_terminated_and_freed(tmp_pa
     made, instantiate = [], FmuModel.instantiate
     monkeypatch.setattr(FmuModel, "instantiate", lambda model, name: made.append(instantiate(model, name)) or made[-1])
     execution = prepared(system(tmp_path, component("F", "Failing")), stop_time=1.0, step=0.1)
-    with pytest.raises(OrchestratorError, match=r"F: fmi[23]DoStep returned error at t = 0.5 s"):
+    # the reason is the FMU's (FMI 2.0 allows asking fmi2Terminated only after fmi2Discard: the C FMU refuses)
+    with pytest.raises(OrchestratorError, match=r"^F: fmi[23]DoStep returned error at t = 0.5 s \(the step is refused\)$"):
         execution.run()
     assert [i.state for i in made] == ["freed"] and execution.instances == []
 
