@@ -324,7 +324,10 @@ def _cmd_simulate(args) -> int:
         raise OrchestratorError(f"--out {out}: is a folder; give the result file's name")
     output_folder(out.parent)
     run = SingleRun(stop_time=args.stop_time, step=args.step, start_values=parse_assignments(args.set), inputs=inputs)
-    result = simulate_single(args.fmu, run, out)
+    notes = []
+    result = simulate_single(args.fmu, run, out, notes)
+    for note in notes:
+        print(f"orchestrator: note: {note}", file=sys.stderr)
     print(f"{len(result) - 1} steps to t = {result['time'][-1]:g} s: {out}")
     return 0
 

@@ -77,16 +77,27 @@ class _Recorder(fmpy.simulation.Recorder):
         self.rows.append(tuple(row))
 
 
+_MISSING_INPUT = "Warning: missing input for variable"   # what fmpy prints for each input a table leaves out
+
+
+def _print_but_missing_inputs(*args, **kwargs):
+    """print, but for fmpy's line per input a table leaves out (:func:`simulate_single` says that once)."""
+    if not (args and isinstance(args[0], str) and args[0].startswith(_MISSING_INPUT)):
+        print(*args, **kwargs)
+
+
 class _Recording:
     """Within it, fmpy's simulation loop builds :class:`_Recorder` instead of its own (it builds its
-    recorder by name); outside, fmpy is as it was."""
+    recorder by name) and prints no line for an input the table leaves out; outside, fmpy is as it was."""
 
     def __enter__(self):
         self._original = fmpy.simulation.Recorder
         fmpy.simulation.Recorder = _Recorder
+        fmpy.simulation.print = _print_but_missing_inputs   # found before the builtin by fmpy's module
 
     def __exit__(self, *exc):
         fmpy.simulation.Recorder = self._original
+        del fmpy.simulation.print
         return False
 
 
@@ -139,6 +150,12 @@ def unknown_inputs(md: ModelDescription, columns: tuple[str, ...]) -> list[str]:
     return [name for name in columns[1:] if name not in inputs]
 
 
+def inputs_left_out(md: ModelDescription, columns: tuple[str, ...]) -> list[str]:
+    """The FMU's inputs that a table of inputs has no column for: they keep their start values."""
+    given = set(columns[1:])
+    return [v.name for v in md.modelVariables if v.causality == "input" and v.name not in given]
+
+
 def check_inputs(md: ModelDescription, columns: tuple[str, ...], where: str) -> None:
     """Refuse a table of inputs whose first column is not time or another column names no input of the FMU (fmpy
     would print a warning and leave the column out)."""
@@ -162,8 +179,12 @@ def _call_of(error: BaseException) -> str:
     return name if isinstance(name, str) else "an FMI call"
 
 
-def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None = None) -> np.ndarray:
+def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None = None,
+                    notes: list[str] | None = None) -> np.ndarray:
     """Simulate ``fmu`` as ``run`` says; results as a structured array, one row per step.
+
+    What the run does that the caller may not expect (inputs a table of inputs leaves out keep their
+    start values) is appended to ``notes``.
 
     With ``csv_path`` the rows are also written as the run goes
     (:class:`~orchestrator.results.ResultFile`): the file when it ends normally, its
@@ -185,6 +206,9 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
     outputs = recorded_outputs(md, run.outputs, str(fmu))
     if run.inputs is not None:
         check_inputs(md, run.inputs.dtype.names, str(fmu))
+        left_out = inputs_left_out(md, run.inputs.dtype.names)
+        if left_out and notes is not None:
+            notes.append(f"{fmu}: inputs without a column in the table keep their start values: {', '.join(left_out)}")
     types = {v.name: v.type for v in md.modelVariables}
     real_columns = [(i, name) for i, name in enumerate(outputs, 1) if types[name] in REAL_TYPES]
 

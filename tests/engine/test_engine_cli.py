@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cfmu import CModel, Var, build
 from fmu_factory import PLAIN_SLAVE, build_plain_fmu, chain_system
 from orchestrator.compliance import check_fmu, check_package
 from orchestrator.results import read_csv
@@ -54,6 +55,19 @@ def test_run_without_a_step_is_one_line_naming_what_is_missing(chain, tmp_path):
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1
     assert "chain.ssd: no step size: neither the system nor its FMUs have a default one; give one" in result.stderr
+
+
+def test_simulate_says_once_on_standard_error_which_inputs_a_table_leaves_out(tmp_path):
+    fmu = build(CModel("Pair", [Var("u", causality="input", start=0.0), Var("w", causality="input", start=0.0),
+                                Var("v", causality="input", start=0.0), Var("y", causality="output")],
+                       outputs="V(y) = V(u) + V(w) + V(v);", dependencies={"y": ["u", "w", "v"]}), tmp_path)
+    table = tmp_path / "in.csv"
+    table.write_text('"time","w"\n0,1\n1,1\n')
+    result = engine("simulate", str(fmu), "--input", str(table), "--out", str(tmp_path / "r.csv"))
+    assert result.returncode == 0, result.stderr
+    assert result.stdout == f"10 steps to t = 1 s: {tmp_path / 'r.csv'}\n"
+    assert result.stderr == (f"orchestrator: note: {fmu}: inputs without a column in the table keep their start "
+                             f"values: u, v\n")
 
 
 def test_finds_the_problems_of_a_default_pythonfmu_build(plain_pythonfmu_fmu):

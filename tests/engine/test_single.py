@@ -55,6 +55,26 @@ def test_inputs_are_fed_from_a_table(ramp):
     assert list(result["y"]) == pytest.approx([0.0, 0.25, 1.0, 1.75, 2.5], abs=1e-12)
 
 
+# y = u + w
+SUM = CModel("Sum", [Var("u", causality="input", start=0.0), Var("w", causality="input", start=0.5),
+                     Var("y", causality="output")], outputs="V(y) = V(u) + V(w);", dependencies={"y": ["u", "w"]},
+             stop_time=1.0, step_size=0.5)
+
+
+@pytest.mark.parametrize("columns, left_out, y", [(("time", "u"), "w", 1.0 + 0.5), (("time", "w"), "u", 0.0 + 1.0),
+                                                  (("time", "u", "w"), None, 1.0 + 1.0)])
+def test_an_input_a_table_leaves_out_keeps_its_start_value_and_is_told_once(tmp_path, capsys, columns, left_out, y):
+    fmu = build(SUM, tmp_path)
+    inputs = np.array([(0.0,) + (1.0,) * (len(columns) - 1)], dtype=[(name, "f8") for name in columns])   # all 1
+    notes = []
+    result = simulate_single(fmu, SingleRun(inputs=inputs), notes=notes)
+    assert list(result["y"]) == [y] * 3
+    assert notes == ([] if left_out is None else [f"{fmu}: inputs without a column in the table keep their start "
+                                                  f"values: {left_out}"])
+    assert capsys.readouterr().out == ""   # not fmpy's line per input as well
+    assert not hasattr(fmpy.simulation, "print")   # fmpy prints as before outside the run
+
+
 def test_the_csv_holds_the_rows_of_the_result(ramp, tmp_path):
     result = simulate_single(ramp, SingleRun(), tmp_path / "out" / "r.csv")
     written = read_csv(tmp_path / "out" / "r.csv")
