@@ -460,8 +460,7 @@ class Fmu3Instance(FmuInstance):
         md = self.model.description
         fmu = FMU3Slave(guid=md.guid, unzipDirectory=self.model.unzip_dir,
                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
-        name = self.name.encode("utf-8")
-        self._logger = lambda env, status, category, message: self.log(env, name, status, category, message)
+        self._logger = self.log.fmi3_logger(self.name)
         try:
             fmu.instantiate(loggingOn=True, logMessage=self._logger)
         except Exception:

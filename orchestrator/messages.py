@@ -30,6 +30,12 @@ class MessageLog:
         name = instance_name.decode("utf-8", "replace") if isinstance(instance_name, bytes) else str(instance_name)
         self.messages.append((name, STATUS_NAMES.get(int(status), str(status)), text))
 
+    def fmi3_logger(self, instance_name: str):
+        """The callback for FMI 3.0's ``logMessage``, which passes no instance name: its messages are kept as
+        those of ``instance_name``."""
+        name = instance_name.encode("utf-8")
+        return lambda environment, status, category, message: self(environment, name, status, category, message)
+
     def of_status(self, status: str) -> list[tuple[str, str]]:
         """(instance, text) of every message logged with ``status`` ("warning", "error", ...)."""
         return [(name, text.strip()) for name, s, text in self.messages if s == status]

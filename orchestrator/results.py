@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_csv", "read_csv", "read_options", "write_options", "RESULT_DTYPES", "ResultFile", "partial_path"]
+__all__ = ["write_csv", "read_csv", "read_options", "write_options", "RESULT_DTYPES", "ResultFile", "partial_path",
+           "is_number"]
 
 RESULT_DTYPES = {"Boolean": "?", "Integer": "i8", "Enumeration": "i8", "String": "O"}
 """numpy dtype of a recorded column by FMI type (Reals and the rest: float64)."""
@@ -244,7 +245,7 @@ def read_csv(path: str | os.PathLike) -> np.ndarray:
             numeric.append([_number(row[j]) for row in body])
         except ValueError:
             if j == 0:
-                line = next(i for i, row in enumerate(body, start=2) if not _is_number(row[0]))
+                line = next(i for i, row in enumerate(body, start=2) if not is_number(row[0]))
                 raise ValueError(f"{path}, line {line}: time '{body[line - 2][0]}' is not a number") from None
             numeric.append(None)
     data = np.empty(len(body), dtype=[(n, "f8" if values is not None else "O") for n, values in zip(names, numeric)])
@@ -255,7 +256,8 @@ def read_csv(path: str | os.PathLike) -> np.ndarray:
     return data
 
 
-def _is_number(text: str) -> bool:
+def is_number(text: str) -> bool:
+    """Whether a CSV value reads as a number: a number's text, or a Boolean's ("true", "false", any case)."""
     try:
         _number(text)
         return True

@@ -20,7 +20,7 @@ from . import OrchestratorError, RunFailed
 from .experiment import Times, fmu_times, resolve_experiment
 from .instance import FmuModel, SlaveError, left_by_python, python_failure
 from .messages import MessageLog
-from .results import ResultFile
+from .results import ResultFile, is_number
 from .values import REAL_TYPES, convert_value, settable_problem
 
 __all__ = ["SingleRun", "simulate_single", "convert_start_values", "recorded_outputs", "check_inputs",
@@ -156,9 +156,14 @@ def inputs_left_out(md: ModelDescription, columns: tuple[str, ...]) -> list[str]
     return [v.name for v in md.modelVariables if v.causality == "input" and v.name not in given]
 
 
-def check_inputs(md: ModelDescription, columns: tuple[str, ...], where: str) -> None:
-    """Refuse a table of inputs whose first column is not time or another column names no input of the FMU (fmpy
-    would print a warning and leave the column out)."""
+_NOT_FROM_A_TABLE = {"String", "Binary", "Clock"}   # fmpy's table of inputs sets numbers and Booleans only
+
+
+def check_inputs(md: ModelDescription, table: np.ndarray, where: str) -> None:
+    """Refuse a table of inputs that fmpy would misread: its first column not time, another column naming no
+    input of the FMU (fmpy would print a warning and leave the column out), an input it cannot set from a
+    column (a String, Binary or clock, an array), or a value in a column that is not a number."""
+    columns = table.dtype.names
     if not columns or columns[0] != "time":
         raise OrchestratorError(f"{where}: inputs: the first column must be 'time'")
     unknown = unknown_inputs(md, columns)
@@ -166,6 +171,19 @@ def check_inputs(md: ModelDescription, columns: tuple[str, ...], where: str) -> 
         inputs = sorted(v.name for v in md.modelVariables if v.causality == "input")
         raise OrchestratorError(f"{where}: input column '{unknown[0]}': the FMU has no input of that name"
                                 + (f" (its inputs: {', '.join(inputs)})" if inputs else " (it has none)"))
+    variables = {v.name: v for v in md.modelVariables}
+    for name in columns[1:]:
+        variable = variables[name]
+        if variable.type in _NOT_FROM_A_TABLE:
+            raise OrchestratorError(f"{where}: input column '{name}': a {variable.type} input cannot be fed from a "
+                                    f"table of inputs (numbers and Booleans only); give it a start value instead")
+        if getattr(variable, "dimensions", None):
+            raise OrchestratorError(f"{where}: input column '{name}': an array input cannot be fed from a table of "
+                                    f"inputs (one value per column)")
+        if table.dtype[name] == object:   # read_csv's column of text: not all its values are numbers
+            k = next((k for k, text in enumerate(table[name]) if not is_number(str(text))), 0)
+            raise OrchestratorError(f"{where}: input column '{name}': '{table[name][k]}' at t = {table['time'][k]:g} "
+                                    f"s is not a number")
 
 
 def _call_of(error: BaseException) -> str:
@@ -201,11 +219,13 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
     start, stop, step = times.start, times.stop, times.step
     start_values = convert_start_values(md, run.start_values, str(fmu))
     log = MessageLog()
+    fmi3 = md.fmiVersion.startswith("3")
+    logger = log.fmi3_logger(md.coSimulation.modelIdentifier) if fmi3 else log   # fmpy's instance name
     seen = {"recorder": None, "checked": 0, "not finite": None}
     result_file = None
     outputs = recorded_outputs(md, run.outputs, str(fmu))
     if run.inputs is not None:
-        check_inputs(md, run.inputs.dtype.names, str(fmu))
+        check_inputs(md, run.inputs, str(fmu))
         left_out = inputs_left_out(md, run.inputs.dtype.names)
         if left_out and notes is not None:
             notes.append(f"{fmu}: inputs without a column in the table keep their start values: {', '.join(left_out)}")
@@ -230,7 +250,7 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
             result_file = ResultFile(csv_path, ["time", *outputs])
         with _Recording():
             result = fmpy.simulate_fmu(model.unzip_dir, start_time=start, stop_time=stop, step_size=step,
-                                       output_interval=step, start_values=start_values, input=run.inputs, logger=log,
+                                       output_interval=step, start_values=start_values, input=run.inputs, logger=logger,
                                        debug_logging=True, output=outputs, step_finished=stream)
         if seen["recorder"] is not None:
             stream(None, seen["recorder"])
@@ -259,7 +279,8 @@ def simulate_single(fmu: str | Path, run: SingleRun, csv_path: str | Path | None
     except Exception as e:  # fmpy raises a plain Exception when fmi2Instantiate returns no instance
         if seen["recorder"] is not None or "instantiate" not in str(e):
             raise
-        raise OrchestratorError(f"{fmu}: fmi2Instantiate failed ({log.last_problem() or e})") from None
+        instantiate = "fmi3InstantiateCoSimulation" if fmi3 else "fmi2Instantiate"
+        raise OrchestratorError(f"{fmu}: {instantiate} failed ({log.last_problem() or e})") from None
     finally:
         if result_file is not None and not result_file.path.exists():
             if seen["recorder"] is not None:

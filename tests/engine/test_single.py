@@ -110,6 +110,32 @@ def test_a_table_of_inputs_naming_no_input_is_refused(ramp, columns, message):
     assert str(refused.value) == message.format(fmu=ramp)
 
 
+# the inputs fmpy cannot set from a table's column: y = u + n, the String and the array feed nothing
+MIXED = CModel("Mixed", [Var("u", "Float64", causality="input", start=0.0), Var("n", "Int32", causality="input", start=0),
+                         Var("s", "String", causality="input", start=""),
+                         Var("w", "Float64", causality="input", start=0.0, dimensions=(3,)),
+                         Var("y", "Float64", causality="output")],
+               outputs="V(y) = V(u) + V(n);", dependencies={"y": ["u", "n"]}, stop_time=1.0, step_size=0.5,
+               fmi_version=3)
+
+
+@pytest.mark.parametrize("column, values, message", [
+    ("u", ["1", "abc", "2"], "input column 'u': 'abc' at t = 0.5 s is not a number"),
+    ("n", ["true", "1", "many"], "input column 'n': 'many' at t = 1 s is not a number"),   # a Boolean's text reads
+    ("s", ["a", "b", "c"], "input column 's': a String input cannot be fed from a table of inputs (numbers and "
+                           "Booleans only); give it a start value instead"),
+    ("w", [1.0, 2.0, 3.0], "input column 'w': an array input cannot be fed from a table of inputs (one value per "
+                           "column)"),
+])
+def test_a_column_that_fmpy_would_misread_is_refused_naming_it(tmp_path, column, values, message):
+    fmu = build(MIXED, tmp_path)
+    kind = "f8" if isinstance(values[0], float) else "O"
+    inputs = np.array(list(zip([0.0, 0.5, 1.0], values)), dtype=[("time", "f8"), (column, kind)])
+    with pytest.raises(OrchestratorError) as refused:
+        simulate_single(fmu, SingleRun(inputs=inputs))
+    assert str(refused.value) == f"{fmu}: {message}" and not isinstance(refused.value, RunFailed)
+
+
 def test_what_is_no_fmu_file_is_refused(tmp_path):
     with pytest.raises(OrchestratorError, match="no such FMU file"):
         simulate_single(tmp_path / "none.fmu", SingleRun())
@@ -194,12 +220,18 @@ def test_a_nan_from_the_start_ends_the_run_at_its_first_row(tmp_path):
         simulate_single(build(nan, tmp_path), SingleRun())
 
 
-@pytest.mark.parametrize("defect, message", [
-    ("do-step-error", "fmi2DoStep failed (the step is refused)"),   # what the FMU logged
-    ("nan-output", "y became nan at t = 0.5 s"),
+# RAMP in FMI 3.0's types
+RAMP3 = dataclasses.replace(RAMP, name="Ramp3", fmi_version=3, variables=[
+    dataclasses.replace(v, type={"Real": "Float64", "Integer": "Int32"}.get(v.type, v.type)) for v in RAMP.variables])
+
+
+@pytest.mark.parametrize("model, defect, message", [
+    (RAMP, "do-step-error", "fmi2DoStep failed (the step is refused)"),   # what the FMU logged
+    (RAMP3, "do-step-error", "fmi3DoStep failed (the step is refused)"),   # FMI 3.0's logger has no instance name
+    (RAMP, "nan-output", "y became nan at t = 0.5 s"),
 ])
-def test_a_failure_without_a_csv_names_no_partial_file(tmp_path, defect, message):
-    fmu = build(dataclasses.replace(RAMP, defects={defect}), tmp_path)
+def test_a_failure_without_a_csv_names_no_partial_file(tmp_path, model, defect, message):
+    fmu = build(dataclasses.replace(model, defects={defect}), tmp_path)
     with pytest.raises(RunFailed) as failed:
         simulate_single(fmu, SingleRun())
     assert str(failed.value) == f"{fmu}: {message}"
@@ -218,11 +250,13 @@ def test_a_first_step_refused_is_refused_input_not_a_failure_midway(tmp_path):
     assert str(refused.value) == f"{fmu}: fmi2DoStep failed (no message)" and not isinstance(refused.value, RunFailed)
 
 
-def test_an_fmu_that_cannot_be_instantiated_says_what_it_logged(tmp_path):
-    fmu = build(dataclasses.replace(RAMP, defects={"wrong-guid"}), tmp_path)
+@pytest.mark.parametrize("model, message", [(RAMP, "fmi2Instantiate failed (wrong GUID or type)"),
+                                            (RAMP3, "fmi3InstantiateCoSimulation failed (wrong instantiation token)")])
+def test_an_fmu_that_cannot_be_instantiated_says_what_it_logged(tmp_path, model, message):
+    fmu = build(dataclasses.replace(model, defects={"wrong-guid"}), tmp_path)
     with pytest.raises(OrchestratorError) as refused:
         simulate_single(fmu, SingleRun())
-    assert str(refused.value) == f"{fmu}: fmi2Instantiate failed (wrong GUID or type)"
+    assert str(refused.value) == f"{fmu}: {message}"
 
 
 @pytest.fixture(scope="module")
