@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["write_csv", "read_csv", "read_options", "write_options", "RESULT_DTYPES", "ResultFile", "partial_path",
-           "is_number"]
+           "not_a_number"]
 
 RESULT_DTYPES = {"Boolean": "?", "Integer": "i8", "Enumeration": "i8", "String": "O"}
 """numpy dtype of a recorded column by FMI type (Reals and the rest: float64)."""
@@ -245,7 +245,7 @@ def read_csv(path: str | os.PathLike) -> np.ndarray:
             numeric.append([_number(row[j]) for row in body])
         except ValueError:
             if j == 0:
-                line = next(i for i, row in enumerate(body, start=2) if not is_number(row[0]))
+                line = next(i for i, row in enumerate(body, start=2) if not _is_number(row[0]))
                 raise ValueError(f"{path}, line {line}: time '{body[line - 2][0]}' is not a number") from None
             numeric.append(None)
     data = np.empty(len(body), dtype=[(n, "f8" if values is not None else "O") for n, values in zip(names, numeric)])
@@ -256,13 +256,21 @@ def read_csv(path: str | os.PathLike) -> np.ndarray:
     return data
 
 
-def is_number(text: str) -> bool:
-    """Whether a CSV value reads as a number: a number's text, or a Boolean's ("true", "false", any case)."""
+def _is_number(text: str) -> bool:
     try:
         _number(text)
         return True
     except ValueError:
         return False
+
+
+def not_a_number(table: np.ndarray, name: str) -> str | None:
+    """Where column ``name`` of a :func:`read_csv` table holds text that is not a number, said in words
+    ("'abc' at t = 1 s is not a number"); None when it holds numbers (and Booleans) only."""
+    if table.dtype[name] != object:
+        return None
+    k = next((k for k, text in enumerate(table[name]) if not _is_number(str(text))), 0)
+    return f"'{table[name][k]}' at t = {table['time'][k]:g} s is not a number"
 
 
 def write_options(path: str | os.PathLike, start_time: float, stop_time: float, step_size: float,

@@ -20,7 +20,7 @@ from . import OrchestratorError, RunFailed
 from .experiment import Times, fmu_times, resolve_experiment
 from .instance import FmuModel, SlaveError, left_by_python, python_failure
 from .messages import MessageLog
-from .results import ResultFile, is_number
+from .results import ResultFile, not_a_number
 from .values import REAL_TYPES, convert_value, settable_problem
 
 __all__ = ["SingleRun", "simulate_single", "convert_start_values", "recorded_outputs", "check_inputs",
@@ -180,10 +180,9 @@ def check_inputs(md: ModelDescription, table: np.ndarray, where: str) -> None:
         if getattr(variable, "dimensions", None):
             raise OrchestratorError(f"{where}: input column '{name}': an array input cannot be fed from a table of "
                                     f"inputs (one value per column)")
-        if table.dtype[name] == object:   # read_csv's column of text: not all its values are numbers
-            k = next((k for k, text in enumerate(table[name]) if not is_number(str(text))), 0)
-            raise OrchestratorError(f"{where}: input column '{name}': '{table[name][k]}' at t = {table['time'][k]:g} "
-                                    f"s is not a number")
+        text = not_a_number(table, name)
+        if text:
+            raise OrchestratorError(f"{where}: input column '{name}': {text}")
 
 
 def _call_of(error: BaseException) -> str:

@@ -29,6 +29,7 @@ __all__ = ["find_reference", "compare_with_reference", "REFERENCE_RULES"]
 
 REFERENCE_RULES = "FMI cross-check rules"
 _REAL = {"Real", "Float64", "Float32"}
+_TEXT = {"String", "Binary"}   # the types whose inputs a table gives as text
 
 
 def _candidates(md) -> list[tuple[str, str]]:
@@ -227,8 +228,15 @@ def compare_with_reference(path: Path, md, reference: dict, unzip_dir: str, new_
         return [error(f"{where}: the reference has no rows", REFERENCE_RULES)]
     findings = []
     if inputs is not None:
+        from ..results import not_a_number
         from ..single import unknown_inputs
 
+        variables = {v.name: v for v in md.modelVariables}
+        for name in inputs.dtype.names[1:]:
+            text = not_a_number(inputs, name) if variables.get(name) and variables[name].type not in _TEXT else None
+            if text:
+                return [error(f"the reference cannot be read: {Path(reference['inputs']).name}: input column "
+                              f"'{name}': {text}", REFERENCE_RULES)]
         stray = unknown_inputs(md, inputs.dtype.names)
         if stray:   # the cross-check rules feed inputs by name; a column of another name feeds nothing
             findings.append(warning(f"{where}: the inputs' column(s) {', '.join(repr(n) for n in stray)} name no "

@@ -460,6 +460,34 @@ def test_the_cross_check_inputs_are_fed_to_the_runs(tmp_path):
     assert made[0].given[-1] == (0.75, {"u": 0.75, "k": 1.0})
 
 
+@pytest.mark.parametrize("column, text, message", [
+    ("u", "abc", "input column 'u': 'abc' at t = 1 s is not a number"),
+    ("k", "tru", "input column 'k': 'tru' at t = 1 s is not a number"),   # a Boolean's text, mistyped
+])
+def test_inputs_that_are_no_numbers_are_the_references_fault_not_a_failed_simulation(tmp_path, column, text, message):
+    (tmp_path / "M_in.csv").write_text(f'"time","{column}"\n0,true\n1,{text}\n')
+    paths = {"result": str(write_csv(tmp_path / "M_ref.csv", reference_of({"y": [0.0, 0.0]}, times=[0.0, 1.0]))),
+             "inputs": str(tmp_path / "M_in.csv")}
+    made = []
+    findings = compare_with_reference(tmp_path / "M.fmu", description(1.0), paths, str(tmp_path),
+                                      lambda: made.append(ScriptedSlave(description(1.0))) or made[-1])
+    assert [(f.severity, f.message, f.section) for f in findings] == [
+        ("error", f"the reference cannot be read: M_in.csv: {message}", REFERENCE_RULES)]
+    assert made == []   # nothing run
+
+
+def test_a_string_inputs_text_is_fed_as_it_is(tmp_path):
+    md = description(1.0)
+    md.modelVariables.append(SimpleNamespace(name="label", type="String", causality="input"))
+    (tmp_path / "M_in.csv").write_text('"time","label"\n0,abc\n1,def\n')
+    paths = {"result": str(write_csv(tmp_path / "M_ref.csv", reference_of({"y": [0.0, 0.0]}, times=[0.0, 1.0]))),
+             "inputs": str(tmp_path / "M_in.csv")}
+    made = []
+    assert compare_with_reference(tmp_path / "M.fmu", md, paths, str(tmp_path),
+                                  lambda: made.append(ScriptedSlave(md)) or made[-1]) == []
+    assert [given["label"] for _, given in made[0].given] == ["abc", "abc"]   # held from t = 0 to the step
+
+
 def test_a_reference_of_one_row_compares_the_start_values(tmp_path):
     reference = reference_of({"y": [0.0]}, times=[0.0])
     made = []
