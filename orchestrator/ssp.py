@@ -26,6 +26,7 @@ The step of the default experiment is read from the OSP annotation libcosim read
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 import shutil
@@ -457,20 +458,42 @@ def _value(reader: _Reader, kind: str, typed, what: str):
     return convert_value(_local(typed), text, where)   # an SSP 2.0 Int64 by its own width, not as SSP 1.0's Integer
 
 
-def _units(node) -> tuple[Unit, ...]:
+def _number(reader: _Reader, node, attribute: str, kind: str = "Real"):
+    """A number attribute of ``node`` read as the SSP type ``kind`` (libxml2's schema check lets some text
+    through that is no number: 2E, 1e+); a Real must be finite (a factor, an offset). None when it is absent."""
+    text = node.get(attribute)
+    if text is None:
+        return None
+    where = f"{reader.where(node)}: {_local(node)} {attribute}"
+    value = convert_value(kind, text, where)
+    if kind == "Real" and not math.isfinite(value):
+        raise OrchestratorError(f"{where}: '{text}' is not a finite number")
+    return value
+
+
+def _units(reader: _Reader, node) -> tuple[Unit, ...]:
     if node is None:
         return ()
     units = []
     for u in node.findall("ssc:Unit", NS):
         base = u.find("ssc:BaseUnit", NS)
-        units.append(UnitDefinition.from_base(u.get("name"), dict(base.attrib) if base is not None else {}))
+        numbers = {} if base is None else {
+            name: _number(reader, base, name, "Real" if name in ("factor", "offset") else "Integer")
+            for name in base.attrib}
+        units.append(UnitDefinition.from_base(u.get("name"), numbers))
     return tuple(units)
 
 
-def _enumerations(node) -> tuple[Enumeration, ...]:
+def _enumerations(reader: _Reader, node) -> tuple[Enumeration, ...]:
     if node is None:
         return ()
-    return tuple(Enumeration(e.get("name"), tuple((i.get("name"), int(i.get("value"))) for i in e.findall("ssc:Item", NS)))
+    def value(item):
+        number = _number(reader, item, "value", "Integer")
+        if number is None:   # SSP 2.0 files are read without the schema that requires it
+            reader.fail(item, f"item '{item.get('name')}' has no value")
+        return number
+
+    return tuple(Enumeration(e.get("name"), tuple((i.get("name"), value(i)) for i in e.findall("ssc:Item", NS)))
                  for e in node.findall("ssc:Enumeration", NS))
 
 
@@ -481,7 +504,7 @@ def _parameter_set(reader: _Reader, node) -> ParameterSet:
         kind, typed = _typed(reader, p, f"parameter '{name}'")
         parameters.append(Parameter(name, kind, _value(reader, kind, typed, f"parameter '{name}'"), typed.get("unit"),
                                     reader.where(p)))
-    return ParameterSet(node.get("name"), tuple(parameters), reader.shown, _units(node.find("ssv:Units", NS)))
+    return ParameterSet(node.get("name"), tuple(parameters), reader.shown, _units(reader, node.find("ssv:Units", NS)))
 
 
 def read_ssv(path: str | os.PathLike, shown: str | None = None) -> ParameterSet:
@@ -490,16 +513,20 @@ def read_ssv(path: str | os.PathLike, shown: str | None = None) -> ParameterSet:
     return _parameter_set(reader, reader.parse("SystemStructureParameterValues.xsd", "ParameterSet"))
 
 
-def _transformation(node) -> Transformation | None:
+def _transformation(reader: _Reader, node) -> Transformation | None:
     for child in _children(node):
         name = _local(child)
         if name == "LinearTransformation":
-            return LinearTransformation(float(child.get("factor", "1")), float(child.get("offset", "0")))
+            factor, offset = _number(reader, child, "factor"), _number(reader, child, "offset")
+            return LinearTransformation(1.0 if factor is None else factor, 0.0 if offset is None else offset)
         if name in ("BooleanMappingTransformation", "IntegerMappingTransformation", "EnumerationMappingTransformation"):
             kind = name[:-len("MappingTransformation")]
-            kind_of = {"Boolean": lambda v: v.lower() in ("true", "1"), "Integer": int, "Enumeration": str}[kind]
-            table = tuple((kind_of(e.get("source")), kind_of(e.get("target"))) for e in _children(child)
-                          if _local(e) == "MapEntry")
+            entries = [e for e in _children(child) if _local(e) == "MapEntry"]
+            if kind == "Integer":
+                table = tuple((_number(reader, e, "source", kind), _number(reader, e, "target", kind)) for e in entries)
+            else:
+                kind_of = {"Boolean": lambda v: v.lower() in ("true", "1"), "Enumeration": str}[kind]
+                table = tuple((kind_of(e.get("source")), kind_of(e.get("target"))) for e in entries)
             return MappingTransformation(kind, table)
     return None
 
@@ -507,7 +534,7 @@ def _transformation(node) -> Transformation | None:
 def _mapping(reader: _Reader, node) -> ParameterMapping:
     entries = []
     for e in node.findall("ssm:MappingEntry", NS):
-        entries.append(MappingEntry(e.get("source"), e.get("target"), _transformation(e),
+        entries.append(MappingEntry(e.get("source"), e.get("target"), _transformation(reader, e),
                                     e.get("suppressUnitConversion") == "true"))
     return ParameterMapping(tuple(entries), reader.shown)
 
@@ -630,7 +657,7 @@ class _SsdReader(_Reader):
         for k in node.findall("ssd:Connections/ssd:Connection", NS):
             # an empty element is the system itself, as a missing one (OMSimulator writes startElement="")
             connections.append(Connection(k.get("startElement") or None, k.get("startConnector"),
-                                          k.get("endElement") or None, k.get("endConnector"), _transformation(k),
+                                          k.get("endElement") or None, k.get("endConnector"), _transformation(self, k),
                                           k.get("suppressUnitConversion") == "true", self.where(k)))
         return System(name, tuple(elements), self.connectors(node, f"system '{name}'"), tuple(connections),
                       self.bindings(node), node.get("description"), self.oms_step(node), self.where(node),
@@ -671,8 +698,8 @@ def read_ssd(path: str | os.PathLike, shown: str | None = None, display=str) -> 
     experiment = reader.experiment(root)
     if experiment.step_size is None and system.step_size is not None:
         experiment = replace(experiment, step_size=system.step_size)
-    return SystemStructure(root.get("name"), system, experiment, path, _units(root.find("ssd:Units", NS)),
-                           _enumerations(root.find("ssd:Enumerations", NS)), root.get("version"),
+    return SystemStructure(root.get("name"), system, experiment, path, _units(reader, root.find("ssd:Units", NS)),
+                           _enumerations(reader, root.find("ssd:Enumerations", NS)), root.get("version"),
                            tuple(dict.fromkeys(reader.files)))
 
 

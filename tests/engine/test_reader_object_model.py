@@ -487,6 +487,33 @@ def test_a_time_of_the_default_experiment_that_is_no_number_is_named_with_its_pl
     assert str(refused.value) == f"{path}, line {line}: {message}"
 
 
+@pytest.mark.parametrize("version, file, old, new, message", [
+    # libxml2 takes these for xs:double, Python's float does not
+    ("1.0", "rich.ssd", 'factor="3.6"', 'factor="3.6E"', "LinearTransformation factor: '3.6E' is not a valid Real"),
+    ("1.0", "rich.ssd", 'factor="0.2777777777777778"', 'factor="1e+"', "BaseUnit factor: '1e+' is not a valid Real"),
+    ("1.0", "tyres.ssm", 'factor="0.5"', 'factor="0.5e"', "LinearTransformation factor: '0.5e' is not a valid Real"),
+    # xs:double has them; a conversion cannot use them
+    ("1.0", "rich.ssd", 'offset="-1"', 'offset="-INF"', "LinearTransformation offset: '-INF' is not a finite number"),
+    ("1.0", "tyres.ssv", 'factor="1000"', 'factor="NaN"', "BaseUnit factor: 'NaN' is not a finite number"),
+    # SSP 2.0 files are read without a schema
+    ("2.0", "rich.ssd", '<ssc:Item name="off" value="0"/>', '<ssc:Item name="off" value="none"/>',
+     "Item value: 'none' is not a valid Integer"),
+    ("2.0", "rich.ssd", '<ssc:Item name="off" value="0"/>', '<ssc:Item name="off"/>', "item 'off' has no value"),
+    ("2.0", "rich.ssd", 's="-1" factor', 's="-1.5" factor', "BaseUnit s: '-1.5' is not a valid Integer"),
+])
+def test_a_number_of_a_unit_transformation_or_enumeration_that_is_none_is_named_with_its_place(
+        tmp_path, version, file, old, new, message):
+    path = write(tmp_path, "", version)
+    edited = tmp_path / file
+    text = edited.read_text()
+    assert text.count(old) == 1
+    edited.write_text(text.replace(old, new))
+    line = next(i for i, row in enumerate(edited.read_text().splitlines(), 1) if new in row)
+    with pytest.raises(OrchestratorError) as refused:
+        read_system(path).close()
+    assert str(refused.value).endswith(f"{file}, line {line}: {message}"), str(refused.value)
+
+
 def test_a_bad_step_of_omsimulators_annotation_is_named_with_its_place(tmp_path):
     path = write(tmp_path, "")
     path.write_text(path.read_text().replace('stepSize="0.05"', 'stepSize="fast"'))
