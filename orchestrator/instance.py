@@ -223,8 +223,8 @@ class FmuInstance:
             when = f" at t = {self.time:g} s" if self.time is not None else ""
             reason = self.log.last_problem() or "no message"
             fatal = status == 4
-            if fatal:
-                self.state = "fatal"
+            if status >= 3:   # after fmi2Error only free or reset may follow (FMI 2.0 2.1.3, FMI 3.0 2.2.4)
+                self.state = "fatal" if fatal else "error"
             raise SlaveError(f"{self.name}: {call} returned {STATUS_NAMES.get(status, status)}{when} ({reason})", fatal)
 
     def _python_failure(self, call: str, error: Exception) -> SlaveError:
@@ -411,16 +411,17 @@ class FmuInstance:
         self.time = None
 
     def free(self) -> None:
-        """Terminate and free; never raises.
+        """Terminate (once initialized and not failed) and free; never raises.
 
-        After fmi2Fatal nothing may be called (FMI 2.0, 2.1.3): the instance is left
-        as it is. (pythonfmu has then already destroyed its Python object; freeing it
-        again corrupts the interpreter.)
+        fmi2Terminate is allowed only after initialization and before an fmi2Error, after
+        which the instance may only be freed; after fmi2Fatal nothing may be called (FMI
+        2.0, 2.1.3; FMI 3.0, 2.2.4): the instance is left as it is. (pythonfmu has then
+        already destroyed its Python object; freeing it again corrupts the interpreter.)
         """
         if self.state in ("created", "freed", "fatal"):
             return
         try:
-            if self.state in ("initializing", "stepping"):
+            if self.state == "stepping":
                 self.fmu.terminate()
         except Exception:
             pass

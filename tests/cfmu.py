@@ -152,14 +152,18 @@ _STEP_DEFECTS = r'''
     m->no_set_prior = noSetPrior;
     if (noSetPrior && t > m->promised) m->promised = t;
 #ifdef DEFECT_DO_STEP_ERROR
-    if (t >= 0.5 - 1e-9) {{ say(m, {p}Error, "the step is refused"); return {p}Error; }}
+    if (t >= 0.5 - 1e-9) {{ say(m, {p}Error, "the step is refused"); m->v.phase = FAILED; return {p}Error; }}
 #endif
 #ifdef DEFECT_CRASH_IN_DO_STEP
     if (t >= 0.5 - 1e-9) *(volatile int*)0 = 0;
 #endif
 #ifdef DEFECT_VARIABLE_STEP_REFUSED
     if (m->first_step == 0.0) m->first_step = h;
-    else if (fabs(h - m->first_step) > 1e-12) {{ say(m, {p}Error, "the step size changed"); return {p}Error; }}
+    else if (fabs(h - m->first_step) > 1e-12) {{
+        say(m, {p}Error, "the step size changed");
+        m->v.phase = FAILED;
+        return {p}Error;
+    }}
 #endif
 '''
 
@@ -255,7 +259,7 @@ typedef struct {
 } fmi2CallbackFunctions;
 #define EXPORT __attribute__((visibility("default")))
 
-enum { INSTANTIATED, INITIALIZING, STEPPING, TERMINATED };
+enum { INSTANTIATED, INITIALIZING, STEPPING, TERMINATED, FAILED };   /* FAILED: after fmi2Error, only free or reset */
 
 typedef struct {
     double r[NR + 1];
@@ -342,7 +346,7 @@ EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 
 EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
     Model* m = c;
-    if (!allowed(m, (1 << STEPPING) | (1 << INITIALIZING), "fmi2Terminate")) return fmi2Error;
+    if (!allowed(m, 1 << STEPPING, "fmi2Terminate")) return fmi2Error;   /* not in initialization mode */
     m->v.phase = TERMINATED;
     return fmi2OK;
 }
@@ -409,6 +413,7 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     compute_outputs(m, t);
     fmi2Status status = model_step(m, t, h);
     if (status <= fmi2Warning) m->v.time = t + h;
+    if (status == fmi2Error) m->v.phase = FAILED;
     m->discarded = status == fmi2Discard;
     return status;
 }

@@ -42,7 +42,7 @@ typedef enum { fmi3OK, fmi3Warning, fmi3Discard, fmi3Error, fmi3Fatal } fmi3Stat
 typedef void (*fmi3LogMessageCallback)(fmi3InstanceEnvironment, fmi3Status, fmi3String, fmi3String);
 #define EXPORT __attribute__((visibility("default")))
 
-enum { INSTANTIATED, INITIALIZING, STEPPING, TERMINATED };
+enum { INSTANTIATED, INITIALIZING, STEPPING, TERMINATED, FAILED };   /* FAILED: after fmi3Error, only free or reset */
 
 typedef struct {
     double r[NR + 1];
@@ -127,7 +127,7 @@ EXPORT fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
 EXPORT fmi3Status fmi3EnterStepMode(fmi3Instance c) { return fmi3OK; }
 EXPORT fmi3Status fmi3Terminate(fmi3Instance c) {
     Model* m = c;
-    if (!allowed(m, (1 << STEPPING) | (1 << INITIALIZING), "fmi3Terminate")) return fmi3Error;
+    if (!allowed(m, 1 << STEPPING, "fmi3Terminate")) return fmi3Error;   /* not in initialization mode */
     m->v.phase = TERMINATED;
     return fmi3OK;
 }
@@ -234,6 +234,7 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance c, double t, double h, bool noSetPrior
     compute_outputs(m, t);
     fmi3Status status = model_step(m, t, h);
     if (status <= fmi3Warning) m->v.time = t + h;
+    if (status == fmi3Error) m->v.phase = FAILED;
     *lastSuccessfulTime = m->v.time;
     *terminateSimulation = m->v.terminated != 0;
     return status;

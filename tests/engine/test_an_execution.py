@@ -145,6 +145,18 @@ def test_an_observer_that_cannot_prepare_ends_the_ones_before_and_nothing_is_ins
     assert log.end == (0, raised.value) and execution.instances == []
 
 
+@pytest.fixture
+def instances_made(monkeypatch):
+    """The instances the executions of a test make, in order (they keep their FMUs' messages when freed)."""
+    made, instantiate = [], FmuModel.instantiate
+    monkeypatch.setattr(FmuModel, "instantiate", lambda model, name: made.append(instantiate(model, name)) or made[-1])
+    return made
+
+
+def errors_logged(instance) -> list[str]:
+    return [text for _, status, text in instance.log.messages if status == "error"]
+
+
 def test_an_output_not_finite_at_the_start_fails_the_initialization_at_the_start_time(folder, prepared):
     log = Log()
     execution = prepared(system(folder, component("N", "NanAtOnce")), start_time=0.5, stop_time=1.0, step=0.1)
@@ -430,6 +442,14 @@ def test_an_input_without_start_must_be_connected_or_given_a_value(folder, prepa
         assert list(recorder.result["A.y"]) == [outcome] * 3
 
 
+def test_instances_left_in_initialization_mode_are_freed_without_being_terminated(folder, prepared, instances_made):
+    # k_a k_b = 3 also in initialization mode: the exchange there diverges, before fmi2ExitInitializationMode
+    with pytest.raises(OrchestratorError, match=r"did not converge at t = 0 s"):
+        prepared(loop(folder), step=0.5).run()
+    assert [i.state for i in instances_made] == ["freed", "freed"]
+    assert [errors_logged(i) for i in instances_made] == [[], []]   # fmi2Terminate is not allowed there
+
+
 def test_a_loop_that_diverges_once_initialized_fails_the_initialization_at_the_start_time(folder, prepared):
     # in initialization mode y_A = 1, y_B = 0 at once; after it k_a k_b = 3: the exchange before the first step diverges
     path = system(folder, component("A", "Phased", bindings=values(("k", "Real", 2, ""), ("c", "Real", 1, ""))) +
@@ -485,19 +505,20 @@ def test_other_threads_run_while_a_native_fmu_steps(tmp_path, prepared, fmi_vers
 # -- an FMU that fails --------------------------------------------------------------------------
 
 @pytest.mark.parametrize("fmi_version, real", [(2, "Real"), (3, "Float64")])
-def test_an_instance_that_answered_an_error_is_still_terminated_and_freed(tmp_path, prepared, monkeypatch,
-                                                                          fmi_version, real):
-    # after fmi2Error (fmi3Error) the instance must be freed (or reset); only after Fatal may nothing be called
+def test_an_instance_that_answered_an_error_is_freed_without_being_terminated(tmp_path, prepared, instances_made,
+                                                                             fmi_version, real):
+    # after fmi2Error (fmi3Error) the instance may only be freed (or reset): the C FMU refuses anything else, with a
+    # message; only after Fatal may nothing be called
     failing = CModel("Failing", [Var("y", real, causality="output")], outputs="V(y) = t;", dependencies={"y": []},
                      fmi_version=fmi_version, defects={"do-step-error"})
     build(failing, tmp_path)
-    made, instantiate = [], FmuModel.instantiate
-    monkeypatch.setattr(FmuModel, "instantiate", lambda model, name: made.append(instantiate(model, name)) or made[-1])
+    made = instances_made
     execution = prepared(system(tmp_path, component("F", "Failing")), stop_time=1.0, step=0.1)
     # the reason is the FMU's (FMI 2.0 allows asking fmi2Terminated only after fmi2Discard: the C FMU refuses)
     with pytest.raises(OrchestratorError, match=r"^F: fmi[23]DoStep returned error at t = 0.5 s \(the step is refused\)$"):
         execution.run()
     assert [i.state for i in made] == ["freed"] and execution.instances == []
+    assert errors_logged(made[0]) == ["the step is refused"]
 
 
 # -- what the steps promise ------------------------------------------------------------------------
