@@ -181,6 +181,7 @@ def fmu_state(c: Context) -> None:
         again, stopped_again = slave.run(30)
     except Exception as e:
         c.call_failed("after setting a state got earlier, the run fails", e, "state")
+        _abandon(slave, e)
         return
     differs = difference(ahead, stopped_ahead, again, stopped_again, c.step)
     if differs:
@@ -217,6 +218,7 @@ def serialized_state(c: Context) -> None:
         again, stopped_again = other.run(30)
     except Exception as e:
         c.call_failed(f"after restoring a serialized state into {where}, the run fails", e, "state")
+        _abandon(other, e)
         return
     differs = difference(ahead, stopped_ahead, again, stopped_again, c.step)
     if differs:
@@ -243,10 +245,18 @@ def variable_step(c: Context) -> None:
         except Exception as e:
             c.call_failed(f"a step of {h:g} s at t = {t:g} s, after steps of other sizes, failed, though the FMU "
                           f"claims canHandleVariableCommunicationStepSize", e, "capabilities")
-            break
+            _abandon(slave, e)
+            return
         t += h
     slave.terminate()
     slave.free()
+
+
+def _abandon(slave: CheckedSlave, failure: Exception) -> None:
+    """Free an instance whose call failed, as the standard allows after fmi2Error: without terminating it (and
+    after fmi2Fatal, not at all)."""
+    if getattr(failure, "status", None) != 4:
+        slave.free()
 
 
 def reload(c: Context) -> None:

@@ -160,6 +160,15 @@ def test_a_failed_call_is_told_with_the_last_message_the_fmu_logged_in_the_same_
         ("FMU state: an FMI call failed: fmi2GetFMUstate failed; the FMU logged: last", "FMI 2.0, 2.1.8")]
 
 
+def test_a_refused_step_is_one_error_the_instance_then_freed_without_a_terminate_the_standard_forbids(tmp_path):
+    # after fmi2Error only fmi2FreeInstance or fmi2Reset may follow: the C FMU refuses fmi2Terminate then, and a
+    # check that called it would report that refusal as a second error of the FMU's
+    findings = check_fmu(built(tmp_path, _variant({"variable-step-refused"}), analytic_reference()))
+    assert [f.message.split(": fmi2")[0] for f in findings if f.severity == "error"] == [
+        "a step of 0.1 s at t = 0.05 s, after steps of other sizes, failed, though the FMU claims "
+        "canHandleVariableCommunicationStepSize"]
+
+
 def test_what_the_fmu_logged_in_an_earlier_check_is_not_told_as_the_cause_of_a_later_failure(tmp_path):
     # the life cycle's instance ("check1") logs at its first step; the FMU state check's call fails silently
     chatty = _variant({"get-state-refused"}, name="Chatty", step=SOUND.step + '\n    if (t == 0.0 && '
