@@ -310,10 +310,8 @@ class FmuInstance:
         self._text_out = self._text_group(self.text_output_names, setter=False)
 
     def attach_values(self, in_values: np.ndarray, out_values: np.ndarray) -> None:
-        """Keep the numbers in these arrays from now on (views of an execution's store), with their
-        current values."""
-        in_values[:] = self.in_values if len(self.in_values) == len(in_values) else 0.0
-        out_values[:] = self.out_values if len(self.out_values) == len(out_values) else 0.0
+        """Keep the numbers in these arrays from now on (views of an execution's store, made of zeros when
+        the instance is wired, before initialization)."""
         self.in_values, self.out_values = in_values, out_values
         self._in_groups = self._group(self.input_names, in_values, setter=True)
         self._out_groups = self._group(self.output_names, out_values, setter=False)

@@ -52,12 +52,15 @@ SPEAKER = CModel("Speaker", [Var("u", causality="input", start=0.0), Var("word",
                  outputs='snprintf(V(word), 256, "%g", V(u));', dependencies={"word": ["u"]})
 LISTENER = CModel("Listener", [Var("heard", "String", "input", start=""), Var("count", causality="output")],
                   outputs="V(count) = 2.0;", dependencies={"count": []})
+# a String output in UTF-8 ("été"), then a byte that is no UTF-8
+UTF8 = CModel("Utf8", [Var("word", "String", "output")], outputs='strcpy(V(word), "\\xc3\\xa9t\\xc3\\xa9 \\xff");',
+              dependencies={"word": []})
 # y = k u + c once initialized, y = c in initialization mode: a loop of two converges there and may diverge after
 PHASED = CModel("Phased", AFFINE.variables, outputs="V(y) = (m->v.phase == STEPPING ? V(k) : 0.0) * V(u) + V(c);",
                 dependencies={"y": ["u"]})
 # the stop time the importer gave at setup (NAN if none)
 STOP_SEEN = CModel("StopSeen", [Var("stop", causality="output")], outputs="V(stop) = m->v.stop;", dependencies={})
-MODELS = (PHASED, STOP_SEEN, CAREFUL, SPEAKER, LISTENER, CLOCK, AFFINE, INTEGRATOR, NAN_LATER, NAN_AT_ONCE, HUGE, ENDING, COUNTER, INT_COPY, TIMELESS)
+MODELS = (UTF8, PHASED, STOP_SEEN, CAREFUL, SPEAKER, LISTENER, CLOCK, AFFINE, INTEGRATOR, NAN_LATER, NAN_AT_ONCE, HUGE, ENDING, COUNTER, INT_COPY, TIMELESS)
 
 
 @pytest.fixture(scope="module")
@@ -197,6 +200,20 @@ def test_kept_instances_are_reset_for_the_next_run_not_made_again(folder, prepar
     assert list(first.result["I.x"]) == list(second.result["I.x"]) == [0.0, 0.25, 0.5, 0.75, 1.0]
     execution.run([Recorder()])
     assert execution.instances == []   # not kept unless asked
+
+
+def test_an_instance_reset_is_back_where_it_was_instantiated_and_is_freed_without_being_terminated(folder):
+    model = FmuModel(folder / "Integrator.fmu")
+    instance = model.instantiate("I")
+    instance.setup(0.0, 1.0)
+    instance.enter_initialization()
+    instance.exit_initialization()
+    instance.do_step(0.0, 0.5)
+    instance.reset()
+    assert (instance.state, instance.time) == ("instantiated", None)
+    instance.free()   # fmi2Terminate is not allowed in the instantiated state: the C FMU would say so
+    assert instance.state == "freed" and errors_logged(instance) == []
+    model.close()
 
 
 def test_kept_instances_serve_runs_that_record_otherwise_without_being_made_again(folder, prepared):
@@ -396,6 +413,12 @@ def test_a_string_connection_feeds_at_once_whatever_the_fmu_declares(folder, pre
     recorder = Recorder(["Speaker.word", "Listener.count"])
     execution.run([recorder])
     assert list(recorder.result["Speaker.word"]) == ["2", "2", "2"]
+
+
+def test_a_string_output_is_read_as_utf8_and_a_byte_that_is_none_as_the_replacement_character(folder, prepared):
+    recorder = Recorder()
+    prepared(system(folder, component("W", "Utf8")), step=0.5).run([recorder])
+    assert list(recorder.result["W.word"]) == ["\u00e9t\u00e9 \ufffd"] * 3
 
 
 # -- what an execution gives the FMUs, and what it asks of them ---------------------------------------------
