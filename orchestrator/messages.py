@@ -41,9 +41,10 @@ class MessageLog:
         return [(name, text.strip()) for name, s, text in self.messages if s == status]
 
     def last_problem(self) -> str | None:
-        """The text of the last error or fatal message, without pythonfmu's wrapping."""
+        """The text of the last discard, error or fatal message (a call refused says why with its own status),
+        without pythonfmu's wrapping."""
         for _, status, text in reversed(self.messages):
-            if status in ("error", "fatal"):
+            if status in ("discard", "error", "fatal"):
                 last = text.strip().splitlines()[-1].strip()
                 match = _PY_EXCEPTION.match(last)
                 return match.group(2) if match else last

@@ -4,7 +4,8 @@ the tests.
 The engine is generic, so its tests need FMUs that nobody here wrapped with the project's glue: native ones,
 of the kind tools export. A :class:`CModel` is a list of variables and two C fragments: ``outputs`` computes
 the outputs (and other calculated variables) from inputs, parameters and states, before every get; ``step``
-advances the states over [t, t + h] and may return another status (``return fmi2Discard;``). In the
+advances the states over [t, t + h] and may return another status (``return fmi2Discard;``), and
+``set_check``, run after numbers are set, may too. In the
 fragments ``V(name)`` is a variable (a ``char[256]`` for Strings), ``t`` and ``h`` the step, ``m`` the
 instance (``m->v.stop`` the stop time the importer gave, NAN when it gave none; ``m->no_set_prior`` the
 noSetFMUStatePriorToCurrentPoint of the step being taken). :func:`build` writes the C file (the FMI 2.0 API
@@ -79,6 +80,7 @@ class CModel:
     variables: list[Var]
     outputs: str = ""
     step: str = ""
+    set_check: str = ""                 # after a number is set: may return another status (return fmi2Discard;)
     dependencies: dict[str, list[str]] | None = None   # output -> inputs; None: no attribute (depends on all)
     units: dict[str, dict] = field(default_factory=dict)        # name -> BaseUnit attributes
     types: dict[str, dict] = field(default_factory=dict)        # enumeration -> {item: value}; real type -> {"unit": u}
@@ -211,7 +213,8 @@ def model_functions(model: CModel, fmi_version: int, first_real_output: str | No
                      f"#ifdef DEFECT_NONDETERMINISTIC\n    {first_real_output} += 1e-3 * made;\n#endif\n")
     return [f"static void compute_outputs(Model* m, double t) {{\n    (void)t;\n{model.outputs}\n{tampering}}}",
             f"static {p}Status model_step(Model* m, double t, double h) {{\n    (void)t; (void)h;\n{model.step}\n"
-            f"    return {p}OK;\n}}"]
+            f"    return {p}OK;\n}}",
+            f"static {p}Status set_check(Model* m) {{\n    (void)m;\n{model.set_check}\n    return {p}OK;\n}}"]
 
 
 def add_units_and_experiment(root: Element, model: CModel, type_definition) -> None:
@@ -289,6 +292,7 @@ static int made = 0;    /* instances made, for DEFECT_NONDETERMINISTIC */
 static void set_defaults(Model* m);
 static void compute_outputs(Model* m, double t);
 static fmi2Status model_step(Model* m, double t, double h);
+static fmi2Status set_check(Model* m);
 
 static void say(Model* m, fmi2Status status, const char* text) {  /* text without '%': it is the format */
     if (m->cb.logger) m->cb.logger(m->cb.componentEnvironment, m->name, status, "log", text);
@@ -375,7 +379,7 @@ EXPORT fmi2Status fmi2Set##KIND(fmi2Component c, const fmi2ValueReference vr[], 
     Model* m = c;                                                                                             \
     if (!allowed(m, SETTABLE, "fmi2Set" #KIND)) return fmi2Error;                                             \
     for (size_t k = 0; k < n; k++) { if (vr[k] >= N_##FIELD) return fmi2Error; m->v.FIELD[vr[k]] = value[k]; } \
-    return fmi2OK;                                                                                            \
+    return set_check(m);                                                                                      \
 }
 #define N_r NR
 #define N_i NI

@@ -76,6 +76,7 @@ static int made = 0;    /* instances made, for DEFECT_NONDETERMINISTIC */
 static void set_defaults(Model* m);
 static void compute_outputs(Model* m, double t);
 static fmi3Status model_step(Model* m, double t, double h);
+static fmi3Status set_check(Model* m);
 
 static void say(Model* m, fmi3Status status, const char* text) {
     if (m->log) m->log(m->env, status, "log", text);
@@ -173,7 +174,7 @@ EXPORT fmi3Status fmi3Set##NAME(fmi3Instance c, const fmi3ValueReference vr[], s
             STORE(s, e, values[k++]);                                                                         \
         }                                                                                                     \
     }                                                                                                         \
-    return k == nv ? fmi3OK : fmi3Error;                                                                      \
+    return k == nv ? set_check(m) : fmi3Error;                                                                \
 }
 /* a slot's storage by its type: r for floats, i for integers and enumerations, b for Booleans */
 #define STORED(s, e) (s.type <= T_Float32 ? m->v.r[s.index + e] : s.type <= T_Enumeration ? (double)m->v.i[s.index + e] \

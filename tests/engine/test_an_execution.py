@@ -528,6 +528,24 @@ def test_other_threads_run_while_a_native_fmu_steps(tmp_path, prepared, fmi_vers
 # -- an FMU that fails --------------------------------------------------------------------------
 
 @pytest.mark.parametrize("fmi_version, real", [(2, "Real"), (3, "Float64")])
+def test_an_input_the_fmu_discards_ends_the_run_naming_it(tmp_path, prepared, fmi_version, real):
+    # FMI 2.0 2.1.3 allows fmi2Discard from fmi2SetReal: "the master has to decide if the simulation run can be
+    # continued"; this master does not continue (an input the FMU did not take would be silently wrong)
+    build(CLOCK, tmp_path)
+    p = f"fmi{fmi_version}"
+    fussy = CModel("Fussy", [Var("u", real, causality="input", start=0.0), Var("y", real, causality="output")],
+                   outputs="V(y) = V(u);", dependencies={"y": ["u"]}, fmi_version=fmi_version,
+                   set_check=f'if (V(u) > 0.3) {{ say(m, {p}Discard, "u above 0.3 is not taken"); return {p}Discard; }}')
+    build(fussy, tmp_path)
+    log = Log()
+    with pytest.raises(OrchestratorError) as failed:
+        prepared(system(tmp_path, component("C", "Clock") + component("F", "Fussy"), connection("C.y", "F.u")),
+                 step=0.25).run([log])
+    assert str(failed.value) == f"F: {p}Set{real} returned discard at t = 0.5 s (u above 0.3 is not taken)"
+    assert [k for k, _ in log.points] == [0, 1]
+
+
+@pytest.mark.parametrize("fmi_version, real", [(2, "Real"), (3, "Float64")])
 def test_an_instance_that_answered_an_error_is_freed_without_being_terminated(tmp_path, prepared, instances_made,
                                                                              fmi_version, real):
     # after fmi2Error (fmi3Error) the instance may only be freed (or reset): the C FMU refuses anything else, with a
