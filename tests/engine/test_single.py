@@ -11,7 +11,7 @@ from cfmu import CModel, Var, build, with_description
 from fmu_factory import NONE_LATER_SLAVE, UNDECIDED_LATER_SLAVE, build_plain_fmu
 from orchestrator import OrchestratorError, RunFailed
 from orchestrator.results import read_csv
-from orchestrator.single import SingleRun, _call_of, simulate_single
+from orchestrator.single import SingleRun, _call_of, _print_but_missing_inputs, simulate_single
 
 # y = k t + u; n counts the steps; on = y > 1; label says so
 RAMP = CModel("Ramp", [Var("u", causality="input", start=0.0), Var("k", causality="parameter", start=1.0),
@@ -73,6 +73,18 @@ def test_an_input_a_table_leaves_out_keeps_its_start_value_and_is_told_once(tmp_
                                                   f"values: {left_out}"])
     assert capsys.readouterr().out == ""   # not fmpy's line per input as well
     assert not hasattr(fmpy.simulation, "print")   # fmpy prints as before outside the run
+
+
+@pytest.mark.parametrize("args, kwargs, printed", [
+    (('Warning: missing input for variable "w"',), {}, ""),   # held back: simulate_single says it once
+    (("Warning: something else",), {}, "Warning: something else\n"),
+    (("a", 2), {"sep": "-", "end": "!\n"}, "a-2!\n"),
+    ((3,), {}, "3\n"),
+    ((), {}, "\n"),
+])
+def test_fmpys_other_lines_are_printed_as_they_were_during_a_run(capsys, args, kwargs, printed):
+    _print_but_missing_inputs(*args, **kwargs)
+    assert capsys.readouterr().out == printed
 
 
 def test_the_csv_holds_the_rows_of_the_result(ramp, tmp_path):
