@@ -514,6 +514,31 @@ def test_a_number_of_a_unit_transformation_or_enumeration_that_is_none_is_named_
     assert str(refused.value).endswith(f"{file}, line {line}: {message}"), str(refused.value)
 
 
+INTEGER_SSM = ('<?xml version="1.0"?>\n<ssm:ParameterMapping xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructure'
+               'ParameterMapping" xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="2.0">\n'
+               '<ssm:MappingEntry source="gear" target="n"><ssc:IntegerMappingTransformation>\n'
+               '<ssc:MapEntry source="{source}" target="{target}"/>\n'
+               '</ssc:IntegerMappingTransformation></ssm:MappingEntry></ssm:ParameterMapping>\n')
+
+
+@pytest.mark.parametrize("source, target, message", [
+    ("1", "-2", None),
+    ("1.5", "2", "MapEntry source: '1.5' is not a valid Integer"),
+    ("1", "2.5", "MapEntry target: '2.5' is not a valid Integer"),
+])
+def test_an_integer_mapping_reads_integers_and_names_what_is_none(tmp_path, source, target, message):
+    path = tmp_path / "m.ssm"
+    path.write_text(INTEGER_SSM.format(source=source, target=target))   # SSP 2.0: no schema to refuse them first
+    if message is None:
+        (entry,) = ssp.read_ssm(path).entries
+        assert entry.transformation == MappingTransformation("Integer", ((1, -2),))
+        assert [type(v) for v in entry.transformation.table[0]] == [int, int]
+    else:
+        with pytest.raises(OrchestratorError) as refused:
+            ssp.read_ssm(path)
+        assert str(refused.value) == f"{path}, line 4: {message}"
+
+
 def test_a_bad_step_of_omsimulators_annotation_is_named_with_its_place(tmp_path):
     path = write(tmp_path, "")
     path.write_text(path.read_text().replace('stepSize="0.05"', 'stepSize="fast"'))
