@@ -41,7 +41,7 @@ from typing import Union
 from lxml import etree
 
 from . import OrchestratorError
-from .units import UnitDefinition
+from .units import BASE_UNITS, UnitDefinition
 from .values import convert_value
 
 __all__ = [
@@ -477,9 +477,9 @@ def _units(reader: _Reader, node) -> tuple[Unit, ...]:
     units = []
     for u in node.findall("ssc:Unit", NS):
         base = u.find("ssc:BaseUnit", NS)
-        numbers = {} if base is None else {
+        numbers = {} if base is None else {   # the exponents and the affine map (another attribute means nothing)
             name: _number(reader, base, name, "Real" if name in ("factor", "offset") else "Integer")
-            for name in base.attrib}
+            for name in base.attrib if name in BASE_UNITS or name in ("factor", "offset")}
         units.append(UnitDefinition.from_base(u.get("name"), numbers))
     return tuple(units)
 

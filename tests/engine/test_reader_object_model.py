@@ -514,6 +514,15 @@ def test_a_number_of_a_unit_transformation_or_enumeration_that_is_none_is_named_
     assert str(refused.value).endswith(f"{file}, line {line}: {message}"), str(refused.value)
 
 
+def test_a_base_unit_attribute_ssp_does_not_define_is_left_as_it_is(tmp_path):
+    path = write(tmp_path, "", "2.0")   # SSP 2.0: no schema to refuse it
+    path.write_text(path.read_text().replace('s="-1" factor', 's="-1" future="x" factor'))
+    structure = read_system(path)
+    (kmh,) = [u for u in structure.units if u.name == "km/h"]
+    assert (kmh.factor, kmh.exponents[:3]) == (0.2777777777777778, (0, 1, -1))
+    structure.close()
+
+
 INTEGER_SSM = ('<?xml version="1.0"?>\n<ssm:ParameterMapping xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructure'
                'ParameterMapping" xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="2.0">\n'
                '<ssm:MappingEntry source="gear" target="n"><ssc:IntegerMappingTransformation>\n'
