@@ -122,9 +122,10 @@ def test_a_table_of_inputs_naming_no_input_is_refused(ramp, columns, message):
     assert str(refused.value) == message.format(fmu=ramp)
 
 
-# the inputs fmpy cannot set from a table's column: y = u + n, the String and the array feed nothing
+# the inputs fmpy cannot set from a table's column: y = u + n, the String, the Binary and the array feed nothing
 MIXED = CModel("Mixed", [Var("u", "Float64", causality="input", start=0.0), Var("n", "Int32", causality="input", start=0),
                          Var("s", "String", causality="input", start=""),
+                         Var("bin", "Binary", causality="input", start="00"),
                          Var("w", "Float64", causality="input", start=0.0, dimensions=(3,)),
                          Var("y", "Float64", causality="output")],
                outputs="V(y) = V(u) + V(n);", dependencies={"y": ["u", "n"]}, stop_time=1.0, step_size=0.5,
@@ -136,6 +137,8 @@ MIXED = CModel("Mixed", [Var("u", "Float64", causality="input", start=0.0), Var(
     ("n", ["true", "1", "many"], "input column 'n': 'many' at t = 1 s is not a number"),   # a Boolean's text reads
     ("s", ["a", "b", "c"], "input column 's': a String input cannot be fed from a table of inputs (numbers and "
                            "Booleans only); give it a start value instead"),
+    ("bin", ["00", "01", "ff"], "input column 'bin': a Binary input cannot be fed from a table of inputs (numbers "
+                                "and Booleans only); give it a start value instead"),
     ("w", [1.0, 2.0, 3.0], "input column 'w': an array input cannot be fed from a table of inputs (one value per "
                            "column)"),
 ])
