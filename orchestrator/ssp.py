@@ -89,8 +89,8 @@ class Enumeration:
 class Connector:
     name: str
     kind: str                    # input, output, parameter, calculatedParameter, inout
-    type: str                    # Real, Integer, Boolean, String, Enumeration, Binary
-    unit: str | None = None
+    type: str | None             # Real, Integer, Boolean, String, Enumeration, Binary; None: not declared (the
+    unit: str | None = None      # FMU variable's, or for a system's connector that of what it joins: flatten)
     enumeration: str | None = None
     where: str = field(default="", compare=False)   # file and line, for messages
 
@@ -438,7 +438,7 @@ def _children(node):
 
 
 def _typed(reader: _Reader, node, what: str) -> tuple[str, etree._Element]:
-    """The SSP type (Real, Integer, ...) of a connector or parameter, and the element that carries it."""
+    """The SSP type (Real, Integer, ...) of a parameter, and the element that carries it."""
     for child in _children(node):
         kind = TYPES.get(_local(child))
         if kind is not None:
@@ -602,7 +602,11 @@ class _SsdReader(_Reader):
             if name in seen:
                 self.fail(k, f"{owner_name} has two connectors named '{name}'")
             seen.add(name)
-            kind, typed = _typed(self, k, f"connector '{owner_name}.{name}'")
+            typed = next((child for child in _children(k) if _local(child) in TYPES), None)
+            if typed is None:   # optional in SSP 1.0 and 2.0: the type of what the connector stands for
+                connectors.append(Connector(name, k.get("kind"), None, where=self.where(k)))
+                continue
+            kind = TYPES[_local(typed)]
             connectors.append(Connector(name, k.get("kind"), kind, typed.get("unit"), typed.get("name") or None
                                         if kind == "Enumeration" else None, self.where(k)))   # "": no enumeration named
         return tuple(connectors)

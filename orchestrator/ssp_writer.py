@@ -120,6 +120,8 @@ def _write_connectors(parent, connectors) -> None:
     node = etree.SubElement(parent, _q("ssd", "Connectors"))
     for k in connectors:
         connector = etree.SubElement(node, _q("ssd", "Connector"), name=k.name, kind=k.kind)
+        if k.type is None:   # declared without a type, written without one
+            continue
         attrs = {"unit": k.unit} if k.unit and k.type == "Real" else {}
         if k.type == "Enumeration":
             attrs = {"name": k.enumeration or ""}

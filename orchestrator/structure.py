@@ -105,6 +105,7 @@ class _Node:
     inbound: list = field(default_factory=list)    # (source node name, connection, system prefix)
     declared_type: object = None        # the FMU variable's (an enumeration's gives values by name)
     value_type: str | None = None       # the FMI type its values are set as (UInt8, ...; an FMI 3.0 enumeration: Int64)
+    where: str = ""                     # a system connector's file and line
 
 
 @dataclass(frozen=True)
@@ -313,7 +314,7 @@ _KIND_MATCH = {"input": {"input"}, "output": {"output"}, "parameter": {"paramete
 
 def _check_declared(connector: Connector, variable, component: str, path: Path) -> None:
     where = connector.where
-    if not _compatible(connector.type, fmu_type(variable)):
+    if connector.type is not None and not _compatible(connector.type, fmu_type(variable)):
         raise OrchestratorError(f"{where}: connector '{component}.{connector.name}' is declared {connector.type}, "
                                 f"but the FMU ({path.name}) has {with_article(variable.type)}")
     allowed = _KIND_MATCH.get(connector.kind)
@@ -342,7 +343,7 @@ def flatten(structure: SystemStructure, load: Callable[[Path], object], strict: 
             own = prefix + element.name + "." if depth > 0 else ""
             systems.append((element, own, depth))
             for k in element.connectors:
-                nodes[own + k.name] = _Node(own + k.name, k.type, k.unit, k.kind)
+                nodes[own + k.name] = _Node(own + k.name, k.type, k.unit, k.kind, where=k.where)
             continue
         qualified = prefix + element.name
         path = structure.resolve_component(element)
@@ -375,6 +376,7 @@ def flatten(structure: SystemStructure, load: Callable[[Path], object], strict: 
     for system, own, _ in systems:
         for connection in system.connections:
             _connect(system, own, connection, nodes, components)
+    _type_undeclared(nodes)
     assignments = _assignments(structure, systems, components, nodes, loose)
     return FlatSystem(structure, components, nodes, units, assignments, notes)
 
@@ -445,6 +447,43 @@ def _connect(system: System, own: str, connection: Connection, nodes, components
     if dst.inbound:
         raise OrchestratorError(f"{where}: '{dst.name}' is fed twice (also by '{dst.inbound[0][0]}')")
     dst.inbound.append((src.name, connection, own))
+
+
+def _type_undeclared(nodes: dict[str, _Node]) -> None:
+    """Give the system connectors that declare no type the type of the connectors they are joined to.
+
+    SSP lets a connector leave its type out (the schemas' ``GTypeChoice`` with ``minOccurs="0"``): an FMU's then
+    has its variable's (which is what its node holds already), a system's "the types of connected underlying
+    connectors ... if unambiguous". Connected untyped connectors are taken together; Integer and Enumeration
+    count as one (they may be connected), and a group joined to nothing typed keeps no type."""
+    joined: dict[str, set[str]] = {}
+    for node in nodes.values():
+        for source, _, _ in node.inbound:
+            joined.setdefault(node.name, set()).add(source)
+            joined.setdefault(source, set()).add(node.name)
+    done: set[str] = set()
+    for node in nodes.values():
+        if node.type is not None or node.name in done:
+            continue
+        group, types, todo = [], set(), [node.name]
+        while todo:
+            name = todo.pop()
+            if name in done:
+                continue
+            done.add(name)
+            group.append(nodes[name])
+            for other in joined.get(name, ()):
+                if nodes[other].type is None:
+                    todo.append(other)
+                else:
+                    types.add(nodes[other].type)
+        if len(types) > 1 and not types <= _NUMBERED:
+            raise OrchestratorError(f"{node.where}: connector '{node.name}' declares no type, and the connectors it is "
+                                    f"joined to have several ({', '.join(sorted(types))}): declare its type")
+        if types:
+            kind = "Integer" if types == _NUMBERED else types.pop()
+            for untyped in group:
+                untyped.type = kind
 
 
 def _assignments(structure: SystemStructure, systems, components, nodes,

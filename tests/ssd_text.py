@@ -28,8 +28,9 @@ def component(name, fmu, connectors="", bindings=""):
 
 
 def connectors(*items):
-    return "<ssd:Connectors>" + "".join(f'<ssd:Connector name="{n}" kind="{k}"><ssc:{t}{attrs}/></ssd:Connector>'
-                                        for n, k, t, attrs in items) + "</ssd:Connectors>"
+    """(name, kind, type, attributes of the type's element) each; a type of None declares none."""
+    return "<ssd:Connectors>" + "".join(f'<ssd:Connector name="{n}" kind="{k}">' + (f"<ssc:{t}{attrs}/>" if t else "")
+                                        + "</ssd:Connector>" for n, k, t, attrs in items) + "</ssd:Connectors>"
 
 
 def connection(start, end, inner=""):

@@ -228,7 +228,8 @@ def test_a_structure_written_back_reads_into_the_same_structure(tmp_path, experi
 
 MADE = SystemStructure("made", System(
     "Root",
-    (System("Inner", (Component("A", "a.fmu"),), (Connector("e", "output", "Enumeration"),)),
+    (System("Inner", (Component("A", "a.fmu"),), (Connector("e", "output", "Enumeration"),
+                                                  Connector("spare", "input", None))),
      Component("B", "b.fmu", (Connector("mode", "input", "Enumeration", None, "Mode"),
                               Connector("u", "input", "Real", "twice")),
                (ParameterBinding(ParameterSet("values", (
@@ -243,8 +244,8 @@ MADE = SystemStructure("made", System(
 
 
 def test_a_structure_made_in_code_is_written_valid_and_reads_back_the_same(tmp_path):
-    # a system after which a component follows, a connector of no named enumeration, a unit with a factor and an
-    # offset in the SSD and in an inline parameter set, every parameter type, an inline mapping
+    # a system after which a component follows, a connector of no named enumeration, one of no type, a unit with a
+    # factor and an offset in the SSD and in an inline parameter set, every parameter type, an inline mapping
     written = write_ssd(MADE, tmp_path / "new" / "folder" / "made.ssd")
     assert schema_problems(written) == []
     inner, b = MADE.system.elements

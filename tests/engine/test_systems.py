@@ -328,6 +328,45 @@ def test_connectors_are_checked_against_the_fmu(folder, declared, message):
         run(path, step=0.5)
 
 
+@pytest.mark.parametrize("version", ["1.0", "2.0"])
+def test_connectors_that_declare_no_type_take_the_type_of_what_they_join(folder, version):
+    # the schemas make the type optional: an FMU's connector has its variable's, a system's that of the connectors
+    # it is joined to; here every connector declares none, and the Real that Sub.in carries takes a transformation
+    # (x 2 + 1), which needs Real connectors; "spare" is joined to nothing and stays without a type
+    untyped = [(name, kind, None, "") for name, kind in (("k", "parameter"), ("in", "input"), ("out", "output"))]
+    inner = f'''
+      <ssd:System name="Sub">
+        {connectors(*untyped)}
+        <ssd:Elements>{component("G", "Gain", connectors(("u", "input", None, ""), ("y", "output", None, "")))}</ssd:Elements>
+        <ssd:Connections>{connection("k", "G.k")}{connection("in", "G.u")}{connection("G.y", "out")}</ssd:Connections>
+      </ssd:System>'''
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      {connectors(("gain", "parameter", None, ""), ("result", "output", None, ""), ("spare", "input", None, ""))}
+      {values(("gain", "Real", "3.0", ""), version=version)}
+      <ssd:Elements>{component("Clock", "Clock")}{inner}</ssd:Elements>
+      <ssd:Connections>
+        {connection("gain", "Sub.k")}{connection("Sub.out", "result")}
+        {connection("Clock.y", "Sub.in", '<ssc:LinearTransformation factor="2" offset="1"/>')}
+      </ssd:Connections>
+    </ssd:System>{EXPERIMENT}''', version=version)
+    result = run(path, step=0.25)
+    np.testing.assert_array_equal(result["result"], 3.0 * (2.0 * np.arange(5) * 0.25 + 1.0))
+
+
+def test_a_connector_without_a_type_joined_to_two_types_is_refused_naming_it(folder):
+    path = ssd(folder, f'''
+    <ssd:System name="Root">
+      {connectors(("p", "parameter", None, ""))}
+      <ssd:Elements>{component("G", "Gain")}{component("Gear", "Gear")}</ssd:Elements>
+      <ssd:Connections>{connection("p", "G.k")}{connection("p", "Gear.mode")}</ssd:Connections>
+    </ssd:System>{EXPERIMENT}''')
+    with pytest.raises(OrchestratorError, match="^" + re.escape(f"{path}, line 5: connector 'p' declares no type, and "
+                                                                "the connectors it is joined to have several "
+                                                                "(Enumeration, Real): declare its type") + "$"):
+        run(path, step=0.5)
+
+
 def test_an_input_fed_twice_is_an_error(folder):
     path = ssd(folder, f'''
     <ssd:System name="Root">
@@ -622,8 +661,6 @@ def test_broken_or_unsupported_content_is_named_with_its_place(tmp_path, body, m
 
 # read without a schema, so the reader's own checks are all there is
 @pytest.mark.parametrize("body, message", [
-    ('<ssd:System name="s"><ssd:Connectors><ssd:Connector name="x" kind="input"/></ssd:Connectors></ssd:System>',
-     "line 3: connector 'system 's'.x' has no type"),
     ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu">'
      + values(("k", "Real", "1", ""), version="2.0")
      .replace(' value="1"', '') + '</ssd:Component></ssd:Elements></ssd:System>', "line 3: parameter 'k': no value"),
