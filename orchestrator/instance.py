@@ -37,6 +37,9 @@ _CTYPES = {"Real": (c_double, np.float64, "Real"), "Integer": (c_int, np.int32, 
 _FMI2_TERMINATED = 3  # fmi2StatusKind: fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated
 
 
+EXACT_INTEGER = 2 ** 53   # the integers a double holds exactly, and so the engine's store of numbers
+
+
 class SlaveError(RunFailed):
     """An FMU call failed, or an output is not finite."""
 
@@ -187,6 +190,7 @@ class FmuInstance:
         self._bind_do_step()
         self._in_groups: list = []
         self._out_groups: list = []
+        self._wide_outputs: list = []   # (buffer, names) of the 64-bit integer outputs (FMI 3.0)
         self._text_in = self._text_out = None
 
     def _instantiate(self):
@@ -315,6 +319,11 @@ class FmuInstance:
         self.in_values, self.out_values = in_values, out_values
         self._in_groups = self._group(self.input_names, in_values, setter=True)
         self._out_groups = self._group(self.output_names, out_values, setter=False)
+        first, self._wide_outputs = 0, []
+        for _, _, buffer, _, _ in self._out_groups:
+            if buffer.dtype in (np.int64, np.uint64):
+                self._wide_outputs.append((buffer, self.output_names[first:first + len(buffer)]))
+            first += len(buffer)
 
     def set_inputs(self) -> None:
         for function, arguments, buffer, converted, call in self._in_groups:
@@ -339,6 +348,13 @@ class FmuInstance:
                 self._check(status, call)
             if converted is not None:
                 converted[:] = buffer
+        for buffer, names in self._wide_outputs:
+            beyond = (buffer > EXACT_INTEGER) | (buffer < -EXACT_INTEGER)
+            if beyond.any():
+                j = int(np.argmax(beyond))
+                raise SlaveError(f"{self.name}.{names[j]} = {buffer[j]} at t = {self.time:g} s: beyond 2^53, the "
+                                 f"largest integer the engine passes on and records exactly (it holds numbers as "
+                                 f"doubles)")
         if self._text_out is not None:
             function, arguments, values, call = self._text_out
             try:

@@ -155,7 +155,7 @@ EXPORT fmi3Status fmi3Get##NAME(fmi3Instance c, const fmi3ValueReference vr[], s
         if (!type_is(s.type, T_##NAME)) return fmi3Error;                                                     \
         for (int e = 0; e < s.count; e++) {                                                                   \
             if (k >= nv) return fmi3Error;                                                                    \
-            values[k++] = (CT)(s.type == T_Time ? m->v.time : STORED(s, e));                                  \
+            values[k++] = s.type == T_Time ? (CT)m->v.time : STORED(s, e, CT);                                \
         }                                                                                                     \
     }                                                                                                         \
     return k == nv ? fmi3OK : fmi3Error;   /* nValues must be the number of values, as FMI 3.0 has it */      \
@@ -176,9 +176,10 @@ EXPORT fmi3Status fmi3Set##NAME(fmi3Instance c, const fmi3ValueReference vr[], s
     }                                                                                                         \
     return k == nv ? set_check(m) : fmi3Error;                                                                \
 }
-/* a slot's storage by its type: r for floats, i for integers and enumerations, b for Booleans */
-#define STORED(s, e) (s.type <= T_Float32 ? m->v.r[s.index + e] : s.type <= T_Enumeration ? (double)m->v.i[s.index + e] \
-                      : (double)m->v.b[s.index + e])
+/* a slot's storage by its type: r for floats, i for integers and enumerations, b for Booleans; read as the
+   getter's type CT, each branch on its own (not through a double, which would round a 64-bit integer) */
+#define STORED(s, e, CT) (s.type <= T_Float32 ? (CT)m->v.r[s.index + e] : s.type <= T_Enumeration                 \
+                          ? (CT)m->v.i[s.index + e] : (CT)m->v.b[s.index + e])
 #define STORE(s, e, x) do { if (s.type <= T_Float32) m->v.r[s.index + e] = (double)(x);                          \
                             else if (s.type <= T_Enumeration) m->v.i[s.index + e] = (long long)(x);              \
                             else m->v.b[s.index + e] = (x) ? 1 : 0; } while (0)

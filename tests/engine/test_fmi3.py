@@ -288,3 +288,69 @@ def test_an_fmu_without_a_co_simulation_interface_is_named_for_what_it_has(tmp_p
     with pytest.raises(OrchestratorError) as refused:
         simulate_single(fmu, SingleRun(), tmp_path / "r.csv")
     assert str(refused.value) == f"{fmu}: {kind} FMU; only FMI 2.0 and 3.0 co-simulation FMUs are supported"
+
+
+# -- 64-bit integers: the engine holds numbers as doubles, exact up to 2^53 ---------------------------------------
+
+# W counts up from its parameter by one a step, as an Int64 and a UInt64; E echoes an Int64 input
+COUNTER64 = CModel("Counter64", [Var("base", "Int64", "parameter", start=0), Var("ubase", "UInt64", "parameter", start=0),
+                                 Var("signed", "Int64", "output"), Var("unsigned", "UInt64", "output")],
+                   outputs="V(signed) = V(base) + (long long)(t * 10.0 + 0.5);"
+                           " V(unsigned) = V(ubase) + (unsigned long long)(t * 10.0 + 0.5);",
+                   dependencies={"signed": [], "unsigned": []}, stop_time=0.5, step_size=STEP, fmi_version=3)
+ECHO64 = CModel("Echo64", [Var("u", "Int64", causality="input", start=0), Var("y", "Int64", causality="output")],
+                outputs="V(y) = V(u);", dependencies={"y": ["u"]}, stop_time=0.5, step_size=STEP, fmi_version=3)
+
+
+@pytest.fixture(scope="module")
+def counting64(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("wide")
+    build(COUNTER64, folder)
+    build(ECHO64, folder)
+    return ssd(folder, '''\
+        <ssd:System name="Root">
+          <ssd:Elements><ssd:Component name="W" source="Counter64.fmu"/><ssd:Component name="E" source="Echo64.fmu"/>
+          </ssd:Elements>
+          <ssd:Connections><ssd:Connection startElement="W" startConnector="signed" endElement="E" endConnector="u"/>
+          </ssd:Connections>
+        </ssd:System>''', name="wide")
+
+
+def run_counting(path, values):
+    recorder = Recorder()
+    with read_system(path) as system:
+        execution = Execution(system, RunConfig(step=STEP, values=values))
+        try:
+            execution.run([recorder])
+            return recorder.result, None
+        except OrchestratorError as e:   # RunFailed once stepping, else a failed initialization
+            return recorder.result, str(e)
+        finally:
+            execution.close()
+
+
+@pytest.mark.parametrize("values", [{"W.base": str(2 ** 53 - 5), "W.ubase": str(2 ** 53 - 5)},
+                                    {"W.base": str(-2 ** 53)}], ids=["up to 2^53", "down to -2^53"])
+def test_64_bit_integers_up_to_2_53_are_exchanged_and_recorded_exactly(counting64, values):
+    result, failed = run_counting(counting64, values)
+    base = int(values["W.base"])
+    assert failed is None and [int(v) for v in result["E.y"]] == [base + k for k in range(6)]
+    assert [int(v) for v in result["W.signed"]] == [base + k for k in range(6)]
+
+
+@pytest.mark.parametrize("variable, base, at, value", [
+    ("W.base", 2 ** 53 - 2, 0.3, 2 ** 53 + 1),              # 2^53 + 1 would pass on as 2^53
+    ("W.base", -2 ** 63, 0.0, -2 ** 63),
+    ("W.ubase", 2 ** 64 - 8, 0.0, 2 ** 64 - 8),             # as a double 2^64, which a UInt64 cannot take: 0
+], ids=["beyond 2^53", "the least Int64", "near the largest UInt64"])
+def test_a_64_bit_integer_beyond_2_53_stops_the_run_naming_it_and_keeps_the_rows_before(counting64, variable, base,
+                                                                                          at, value):
+    result, failed = run_counting(counting64, {variable: str(base)})
+    output = "W.signed" if variable == "W.base" else "W.unsigned"
+    assert f"{output} = {value} at t = {at:g} s: beyond 2^53, the largest integer the engine passes on and " \
+           f"records exactly" in failed
+    if at == 0.0:   # read when the outputs are first exchanged, before any row
+        assert f"system.ssd: initialization failed: {output} = " in failed
+        return
+    assert len(result) == round(at / STEP)   # the rows up to the step before, exact
+    assert [int(v) for v in result["W.signed"]] == [base + k for k in range(len(result))]
