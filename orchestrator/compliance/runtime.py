@@ -97,11 +97,13 @@ def life_cycle(c: Context) -> None:
         slave.initialize()
     except Exception as e:
         c.call_failed("initialization failed", e, "initialize")
+        _abandon(slave, e)
         return
     try:
         rows, stopped_at = slave.run(API_STEPS)
     except Exception as e:
         c.call_failed(f"stepping failed at t = {slave.time(slave.k):g} s", e, "do step")
+        _abandon(slave, e)
         return
     if stopped_at is not None:
         c.report(info(f"the FMU asked to terminate at t = {stopped_at:g} s; the runs compared end there",
@@ -114,10 +116,11 @@ def life_cycle(c: Context) -> None:
             break
     try:
         slave.terminate()
-        slave.free()
     except Exception as e:
-        c.call_failed("terminating or freeing the instance failed", e, "initialize")
+        c.call_failed("terminating the instance failed", e, "initialize")
+        _abandon(slave, e)
         return
+    slave.free()
     c.baseline, c.stopped_at = rows, stopped_at
 
 

@@ -8,10 +8,11 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 
 from cfmu import DEFECTS, CModel, Var, build
 from orchestrator.compliance import check_fmu
-from orchestrator.compliance.runtime import Context
+from orchestrator.compliance.runtime import Context, life_cycle
 from orchestrator.results import write_csv
 
 STEP, STOP = 0.1, 1.0
@@ -233,3 +234,43 @@ def test_no_reference_is_a_warning_and_a_folder_is_no_fmu(tmp_path):
         ("warning", "no reference result")]
     assert check_fmu(tmp_path)[0].message == "not an FMU archive: a folder, not a file"
     assert math.isclose(len(analytic_reference()), STOP / STEP + 1)
+
+
+class _Failing:
+    """A slave whose call ``failing`` raises an FMI error of ``status``; it notes the calls made."""
+
+    output_labels, k = ["y"], 0
+
+    def __init__(self, failing: str, status: int):
+        self.failing, self.status, self.calls = failing, status, []
+
+    def __getattr__(self, call):
+        def made(*args):
+            self.calls.append(call)
+            if call == self.failing:
+                raise FMICallException(f"fmi2{call}", self.status)
+            return ([(1.0,)] * 3, None) if call == "run" else None
+        return made
+
+    def time(self, k):
+        return 0.1 * k
+
+
+@pytest.mark.parametrize("failing, status, calls", [
+    ("instantiate", 3, ["instantiate"]),
+    ("initialize", 3, ["instantiate", "initialize", "free"]),
+    ("run", 3, ["instantiate", "initialize", "run", "free"]),
+    ("run", 4, ["instantiate", "initialize", "run"]),            # after fmi2Fatal nothing more may be called
+    ("terminate", 3, ["instantiate", "initialize", "run", "terminate", "free"]),
+    (None, 0, ["instantiate", "initialize", "run", "terminate", "free"]),
+])
+def test_the_life_cycle_frees_an_instance_whose_call_failed_without_terminating_it(tmp_path, failing, status, calls):
+    # after fmi2Error only free or reset may follow (FMI 2.0, 2.1.3): the baseline's instance is freed so
+    context = Context(tmp_path / "F.fmu", SimpleNamespace(fmiVersion="2.0", coSimulation=None), str(tmp_path), 0.1,
+                      None)
+    slave, told = _Failing(failing, status), []
+    context.slave, context.report = (lambda: slave), told.append
+    life_cycle(context)
+    assert slave.calls == calls
+    assert [f.severity for f in told] == (["error"] if failing else [])
+    assert (context.baseline is None) == (failing is not None)
