@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import statistics
 import sys
 import tempfile
@@ -46,9 +47,20 @@ def sweep_seconds(runs: int, workers: int, stop: float) -> float:
 def sweep_rates(runs: int, workers: int, stop: float) -> tuple[float, float]:
     """Runs per minute of a sweep of ``2 * runs`` runs, and of its second half alone: that sweep's time less
     the time of a sweep of ``runs`` runs, so without what starting a sweep costs (spawning the workers,
-    instantiating the FMUs), which a study of thousands of runs pays once."""
+    instantiating the FMUs), which a study of thousands of runs pays once; NaN when the longer sweep took no
+    longer (too few runs to tell them from the noise)."""
     short, long = sweep_seconds(runs, workers, stop), sweep_seconds(2 * runs, workers, stop)
-    return 60.0 * 2 * runs / long, 60.0 * runs / max(long - short, 1e-9)
+    return 60.0 * 2 * runs / long, 60.0 * runs / (long - short) if long > short else math.nan
+
+
+def median(values) -> float:
+    """The median of the values that are numbers (NaN: none is)."""
+    numbers = [v for v in values if not math.isnan(v)]
+    return statistics.median(numbers) if numbers else math.nan
+
+
+def shown(value: float, digits: int) -> str:
+    return "n/a" if math.isnan(value) else f"{value:.{digits}f}"
 
 
 @contextlib.contextmanager
@@ -108,11 +120,11 @@ def main() -> int:
           f"(no start-up) |")
     print("|---|---|---|")
     for workers in (1, 2):
-        whole, marginal = (statistics.median(r[i] for r in rates[workers]) for i in (0, 1))
-        print(f"| {workers} | {whole:.1f} | {marginal:.1f} |")
+        whole, marginal = (median(r[i] for r in rates[workers]) for i in (0, 1))
+        print(f"| {workers} | {shown(whole, 1)} | {shown(marginal, 1)} |")
     for i, label in ((0, f"whole sweeps of {2 * args.runs}"), (1, "without the start-up")):
-        one, two = (statistics.median(r[i] for r in rates[w]) for w in (1, 2))
-        print(f"speed-up with 2 workers, {label}: {two / one:.2f} (goal >= 1.8)")
+        one, two = (median(r[i] for r in rates[w]) for w in (1, 2))
+        print(f"speed-up with 2 workers, {label}: {shown(two / one, 2)} (goal >= 1.8)")
     startup = {(m, w): [] for m in ("fork", "spawn") for w in (1, 2)}
     for _ in range(max(args.repeats, 5)):
         for key in startup:

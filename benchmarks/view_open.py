@@ -1,6 +1,7 @@
 """Benchmark: how long the replay page of the main job (two runs of 120 s, 6001 steps each) takes to open.
 
-Run with ``./dev python benchmarks/view_open.py [--repeats 5]`` where Debian's chromium is installed.
+Run with ``./dev python benchmarks/view_open.py [--repeats 5] [--stop-time 120]`` where Debian's chromium is
+installed.
 
 The two runs come from the plain loop over the core (the same numbers as the co-simulation);
 the page is written once; then headless Chromium opens it ``--repeats`` times, each in a new
@@ -30,8 +31,9 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--chromium", default="/usr/bin/chromium")
+    p.add_argument("--stop-time", type=float, default=120.0, help="simulated seconds per run (default 120, the main job's)")
     args = p.parse_args(argv)
-    runs = {name: simulate_system(SCENARIOS[name].config, 120.0, SCENARIOS[name].step)
+    runs = {name: simulate_system(SCENARIOS[name].config, args.stop_time, SCENARIOS[name].step)
             for name in ("day_unassisted", "day_assisted")}
     with tempfile.TemporaryDirectory() as folder:
         started = time.perf_counter()

@@ -1,5 +1,9 @@
-"""Fixtures of the application's tests: the project's FMUs, built once per session (only if their sources changed)."""
+"""Fixtures of the application's tests: the project's FMUs, built once per session (only if their sources changed),
+and Debian's Chromium where a test needs a browser."""
 from __future__ import annotations
+
+import os
+import shutil
 
 import pytest
 
@@ -21,3 +25,14 @@ def model_name(request):
 @pytest.fixture
 def fmu_path(built_fmus, model_name):
     return built_fmus[model_name]
+
+
+@pytest.fixture(scope="session")
+def chromium() -> str:
+    """The path of Debian's Chromium; without it the test is skipped, or fails with REQUIRE_BROWSER=1 (as in CI)."""
+    path = shutil.which("chromium") or "/usr/bin/chromium"
+    if not os.path.exists(path):
+        if os.environ.get("REQUIRE_BROWSER") == "1":
+            pytest.fail(f"REQUIRE_BROWSER=1 but no Chromium at {path} (apt-get install chromium)")
+        pytest.skip(f"no Chromium at {path} (apt-get install chromium; .ci/run installs it)")
+    return path
