@@ -14,6 +14,9 @@ _FMI2_PLATFORMS = {"linux64": ".so", "linux32": ".so", "win64": ".dll", "win32":
 _FMI3_SYSTEMS = {"linux": ".so", "windows": ".dll", "darwin": ".dylib"}
 THIS_PLATFORM = {"2": "linux64", "3": "x86_64-linux"}   # where the checks that run the FMU can run it
 
+# the libraries of platforms whose file systems ignore case by default: a library named in another case loads there
+_CASE_BLIND = {".dll": "Windows", ".dylib": "macOS by default"}
+
 FATAL_PACKAGE = "not an FMU archive"   # the start of a finding after which nothing else can be checked
 
 
@@ -49,11 +52,22 @@ def check_package(path: Path) -> tuple[list[Finding], object | None]:
         identifiers = [i.modelIdentifier for i in (md.coSimulation, md.modelExchange) if i is not None]
         platforms = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2
                             and n.split("/")[1]})
+        lowered = {n.lower(): n for n in names}
         for platform in platforms:
             extension = _library_extension(platform, version)
             for identifier in identifiers if extension else ():
-                if f"binaries/{platform}/{identifier}{extension}" not in names:
-                    findings.append(error(f"binaries/{platform}/ has no {identifier}{extension}", cite("binaries", version)))
+                library = f"binaries/{platform}/{identifier}{extension}"
+                if library in names:
+                    continue
+                other = lowered.get(library.lower(), "").rsplit("/", 1)[-1]   # the name in another case
+                if other and extension in _CASE_BLIND:
+                    findings.append(warning(f"binaries/{platform}/ has {other}, not {identifier}{extension}: it loads "
+                                            f"only where file names ignore case ({_CASE_BLIND[extension]})",
+                                            cite("binaries", version)))
+                else:
+                    findings.append(error(f"binaries/{platform}/ has no {identifier}{extension}" +
+                                          (f" (it has {other}: file names there tell case apart)" if other else ""),
+                                          cite("binaries", version)))
         if not platforms and not any(n.startswith("sources/") for n in names):
             findings.append(error("neither binaries/ nor sources/: the FMU cannot be run anywhere", cite("binaries", version)))
     return findings, md

@@ -98,6 +98,20 @@ def test_a_platform_folder_without_the_library_is_an_error(sound_fmus, tmp_path,
         ("error", f"binaries/{folder}/ has no {library}", SECTION[version]["binaries"])]
 
 
+@pytest.mark.parametrize("version, folder, found, severity, said", [
+    # where file names ignore case the library loads (OSP's cpp-fmus ship binaries/win32/chassis.dll for Chassis)
+    (2, "win32", "static.dll", "warning", "has static.dll, not Static.dll: it loads only where file names ignore case "
+                                          "(Windows)"),
+    (3, "aarch64-darwin", "STATIC.dylib", "warning",
+     "has STATIC.dylib, not Static.dylib: it loads only where file names ignore case (macOS by default)"),
+    (2, "linux32", "static.so", "error", "has no Static.so (it has static.so: file names there tell case apart)"),
+])
+def test_a_library_named_in_another_case_is_a_warning_where_case_is_ignored(sound_fmus, tmp_path, version, folder,
+                                                                             found, severity, said):
+    assert package_findings(repacked(sound_fmus[version], tmp_path, add={f"binaries/{folder}/{found}": "x"})) == [
+        (severity, f"binaries/{folder}/ {said}", SECTION[version]["binaries"])]
+
+
 @pytest.mark.parametrize("version, folder", [(2, "x86_64-linux"), (2, "riscv64"), (3, "win64"), (3, "linux"),
                                              (3, "x86_64-plan9")])
 def test_a_folder_that_names_no_platform_of_the_version_is_left_alone(sound_fmus, tmp_path, version, folder):
