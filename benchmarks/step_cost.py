@@ -63,7 +63,7 @@ from truckassist import inattention  # noqa: E402
 from truckassist.inattention import AreaProfile  # noqa: E402
 from truckassist.vehicle import point_ahead  # noqa: E402
 
-from sweep_throughput import sweep_rates  # noqa: E402
+from sweep_throughput import median, shown, sweep_rates  # noqa: E402
 
 SYSTEM = SSP_MODELS / "day_assisted.ssd"
 TIMED_CALLS = {"do_step": "doStep", "get_outputs": "get outputs", "set_inputs": "set inputs"}
@@ -212,10 +212,6 @@ def main_job_run() -> tuple[float, float, float]:
     return 120.0 / process_wall, 120.0 / wall, rss
 
 
-def median(values) -> float:
-    return statistics.median(values)
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3, help="repeats of each measurement (default 3)")
@@ -280,7 +276,8 @@ def main() -> int:
             tuple(median(r[i] for r in rates[w]) for i in (0, 1)) for w in (1, 2))
         print(f"sweep of {2 * args.sweep_runs} runs x {args.stop_time:g} s: {whole_1:.1f} runs per minute with 1 worker, "
               f"{whole_2:.1f} with 2 ({whole_2 / whole_1:.2f} times); without the start-up (the second "
-              f"{args.sweep_runs} runs): {marginal_1:.1f} and {marginal_2:.1f} ({marginal_2 / marginal_1:.2f} times)")
+              f"{args.sweep_runs} runs): {shown(marginal_1, 1)} and {shown(marginal_2, 1)} "
+              f"({shown(marginal_2 / marginal_1, 2)} times)")
     return 0
 
 

@@ -30,6 +30,26 @@ def number(text: str) -> float:
     return math.nan if text == "n/a" else float(text)
 
 
+def test_step_cost_prints_ratios_to_the_plain_loop_and_per_fmu_totals_that_add_up(built_fmus):
+    out = run_script("step_cost.py", "--repeats", "1", "--stop-time", "0.2", "--sweep-runs", "1")
+    rows = re.findall(r"^\| (plain loop over the core|co-simulation, [^|]+) \| ([0-9]+) \| ([0-9.]+) \|$", out, re.M)
+    assert [r[0].split(",")[0] for r in rows] == ["plain loop over the core"] + ["co-simulation"] * 4
+    loop = int(rows[0][1])
+    for _, us, ratio in rows:   # the microseconds are printed rounded to one
+        assert float(ratio) == pytest.approx(int(us) / loop, abs=0.006 + 0.5 * (1 + int(us) / loop) / loop)
+    fmus = re.findall(r"^\| ([A-Za-z]+) \| ([0-9]+) us \| ([0-9]+) us \| ([0-9]+) us \| ([0-9]+) us \| ([0-9]+) us \|$",
+                      out, re.M)
+    assert sorted(f[0] for f in fmus) == ["AssistController", "Driver", "Inattention", "SteeringFeedback",
+                                          "TruckKinematics"]
+    for _, do_step, get, set_, total, _ in fmus:
+        assert abs(int(do_step) + int(get) + int(set_) - int(total)) <= 2
+    whole_1, whole_2, times = map(float, re.search(r"([0-9.]+) runs per minute with 1 worker, ([0-9.]+) with 2 "
+                                                   r"\(([0-9.]+) times\)", out).groups())
+    assert times == pytest.approx(whole_2 / whole_1, abs=0.006 + 0.05 * (1 + whole_2 / whole_1) / whole_1)
+    assert re.search(r"^main job \(day_assisted, 120 s, results written\): [0-9]+ times real time for the whole "
+                     r"process, [0-9]+ times for the run itself; peak RSS [0-9]+ MB$", out, re.M)
+
+
 def test_sweep_throughput_prints_rates_whose_quotients_are_its_speed_ups(built_fmus):
     out = run_script("sweep_throughput.py", "--runs", "1", "--repeats", "1", "--stop-time", "0.1")
     rows = {int(w): (number(a), number(b)) for w, a, b in re.findall(rf"^\| ([12]) \| {NUMBER} \| {NUMBER} \|$", out,
