@@ -199,6 +199,11 @@ def _cmd_run(args) -> int:
 
 # -- info -----------------------------------------------------------------------------------
 
+def _shown(value) -> str:
+    """A value as ``info`` shows it: text quoted, a Binary in hexadecimal (as an SSV writes it)."""
+    return value.hex() if isinstance(value, bytes) else repr(value)
+
+
 def _info_arguments(p):
     p.add_argument("ssp", metavar="SSP", help=".ssd or .ssp file")
     add_time_arguments(p)
@@ -237,15 +242,16 @@ def _print_info(system, execution) -> None:
     if parameters:
         print("system parameters:")
         for name, value in parameters.items():
-            print(f"  {name} = {value!r}")
+            print(f"  {name} = {_shown(value)}")
     print("values set:")
     for name, values in execution.start_values.items():
         for variable, value in values.items():
-            print(f"  {name}.{variable} = {value!r}")
+            print(f"  {name}.{variable} = {_shown(value)}")
     print("unconnected inputs (at their start values):")
     for qualified in flat.unconnected_inputs():
         component, v = execution.variable(qualified, "input")
-        print(f"  {qualified} = {execution.start_values[component].get(v.name, v.start)}")
+        given = execution.start_values[component]
+        print(f"  {qualified} = {_shown(given[v.name]) if v.name in given else v.start}")
     cycles = execution.cycles
     if cycles:
         print("algebraic loops (outputs that depend on each other at once):")

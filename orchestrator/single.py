@@ -126,7 +126,8 @@ def convert_start_values(md: ModelDescription, values: dict[str, str], where: st
         problem = settable_problem(v)
         if problem:
             raise OrchestratorError(f"{where}: variable '{name}' {problem}")
-        converted[name] = convert_value(v.type, text, f"{where}: '{name}'")
+        value = convert_value(v.type, text, f"{where}: '{name}'")
+        converted[name] = value.hex() if isinstance(value, bytes) else value   # fmpy takes a Binary's start as hex
     return converted
 
 

@@ -12,8 +12,9 @@ Integer.
 What carries no semantics for a run (geometry, graphical elements, annotations other
 than the step size) is skipped. What the engine does not run is rejected with one line
 naming the file (the archive and member, inside an ``.ssp``), the line and the element:
-signal dictionaries, model-exchange components, Binary values, parameter sources of
-other types than SSV and SSM.
+signal dictionaries, model-exchange components, parameter sources of other types than
+SSV and SSM. (Binary values are read, from xs:hexBinary; the engine sets them as start
+values and exchanges none.)
 
 References are RFC 3986 URIs: relative ones are percent-decoded and resolved against
 the referencing file, ``file:`` URIs are absolute paths, other schemes are named as not
@@ -448,8 +449,6 @@ def _typed(reader: _Reader, node, what: str) -> tuple[str, etree._Element]:
 
 def _value(reader: _Reader, kind: str, typed, what: str):
     where = f"{reader.where(typed)}: {what}"
-    if kind == "Binary":
-        raise OrchestratorError(f"{where}: Binary values are not supported")
     text = typed.get("value")
     if text is None:
         raise OrchestratorError(f"{where}: no value")

@@ -38,6 +38,8 @@ def _text(value) -> str:
         return "true" if value else "false"
     if isinstance(value, float):
         return repr(value)
+    if isinstance(value, bytes):   # xs:hexBinary
+        return value.hex()
     return str(value)
 
 

@@ -95,9 +95,12 @@ def _convert(kind: str, value, where: str):
                 if value.lower() not in ("true", "false", "1", "0"):
                     raise ValueError
                 return value.lower() in ("true", "1")
+            if kind == "Binary":   # hexadecimal, two digits a byte, as SSP's xs:hexBinary and the CSV files write it
+                return bytes.fromhex(value)
             return value
         except ValueError:
-            raise OrchestratorError(f"{where}: '{value}' is not a valid {kind}") from None
+            hint = " (hexadecimal digits, two a byte)" if kind == "Binary" else ""
+            raise OrchestratorError(f"{where}: '{value}' is not a valid {kind}{hint}") from None
     # typed numbers from Python: the builtins and what registers as one (numpy's int64, float32, ...)
     if kind in REAL_TYPES and isinstance(value, numbers.Real) and not isinstance(value, bool):
         return float(value)
@@ -105,6 +108,8 @@ def _convert(kind: str, value, where: str):
         return int(value)
     if kind == "Boolean" and isinstance(value, bool):
         return value
+    if kind == "Binary" and isinstance(value, (bytes, bytearray)):
+        return bytes(value)
     raise OrchestratorError(f"{where}: {with_article(type(value).__name__)} value cannot set {with_article(kind)} "
                             f"variable")
 

@@ -1,6 +1,9 @@
 """FMI 3.0 co-simulation FMUs (compiled in the tests, tests/cfmu3.py) in simulate, check and run, alone and beside
 FMI 2.0 ones in one system; every value worked out by hand."""
 import dataclasses
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -354,3 +357,56 @@ def test_a_64_bit_integer_beyond_2_53_stops_the_run_naming_it_and_keeps_the_rows
         return
     assert len(result) == round(at / STEP)   # the rows up to the step before, exact
     assert [int(v) for v in result["W.signed"]] == [base + k for k in range(len(result))]
+
+
+# -- Binary start values: given in hexadecimal (an SSV's ssv:Binary, a run's value), set as bytes ------------------
+
+BLOB = CModel("Blob", [Var("blob", "Binary", causality="parameter", start="00"),
+                       Var("size", "Int32", causality="output"), Var("first", "Int32", causality="output")],
+              outputs="V(size) = (int)L(blob); V(first) = L(blob) ? (unsigned char)V(blob)[0] : -1;",
+              dependencies={"size": [], "first": []}, stop_time=0.2, step_size=STEP, fmi_version=3)
+
+
+@pytest.mark.parametrize("bound, values, size, first", [
+    ("", {}, 1, 0),                                     # the FMU's start
+    ('<ssv:Binary value="CAFE01"/>', {}, 3, 0xCA),      # an SSV's xs:hexBinary
+    ('<ssv:Binary value="CAFE01"/>', {"B.blob": "ff"}, 1, 0xFF),   # the run's value over the binding
+])
+def test_a_binary_parameter_takes_its_value_in_hexadecimal_from_a_binding_or_the_run(tmp_path, bound, values, size,
+                                                                                      first):
+    build(BLOB, tmp_path)
+    binding = (f'<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet version="1.0" '
+               f'name="p"><ssv:Parameters><ssv:Parameter name="blob">{bound}</ssv:Parameter></ssv:Parameters>'
+               f'</ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>') if bound else ""
+    path = ssd(tmp_path, f'''\
+        <ssd:System name="Root">
+          <ssd:Elements><ssd:Component name="B" source="Blob.fmu">{binding}</ssd:Component></ssd:Elements>
+        </ssd:System>''', name="blob")
+    recorder = Recorder()
+    with read_system(path) as system:
+        execution = Execution(system, RunConfig(step=STEP, values=values))
+        try:
+            execution.run([recorder])
+        finally:
+            execution.close()
+    assert list(recorder.result["B.size"]) == [size] * 3 and list(recorder.result["B.first"]) == [first] * 3
+
+
+def test_simulate_sets_a_binary_given_in_hexadecimal(tmp_path):
+    result = simulate_single(build(BLOB, tmp_path), SingleRun(start_values={"blob": "01ff"}))
+    assert list(result["size"]) == [2] * 3 and list(result["first"]) == [1] * 3
+
+
+def test_info_shows_a_binary_in_hexadecimal_as_the_ssv_gives_it(tmp_path):
+    build(BLOB, tmp_path)
+    path = ssd(tmp_path, '''\
+        <ssd:System name="Root">
+          <ssd:Elements><ssd:Component name="B" source="Blob.fmu"><ssd:ParameterBindings><ssd:ParameterBinding>
+            <ssd:ParameterValues><ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>
+              <ssv:Parameter name="blob"><ssv:Binary value="CAFE01"/></ssv:Parameter>
+            </ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues>
+          </ssd:ParameterBinding></ssd:ParameterBindings></ssd:Component></ssd:Elements>
+        </ssd:System>''', name="blob")
+    shown = subprocess.run([sys.executable, "-m", "orchestrator", "info", str(path)], capture_output=True, text=True,
+                           cwd=Path(__file__).resolve().parents[2])
+    assert shown.returncode == 0 and "values set:\n  B.blob = cafe01\n" in shown.stdout

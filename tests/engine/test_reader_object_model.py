@@ -234,7 +234,8 @@ MADE = SystemStructure("made", System(
                               Connector("u", "input", "Real", "twice")),
                (ParameterBinding(ParameterSet("values", (
                    Parameter("k", "Real", 2.5, "twice"), Parameter("n", "Integer", 3), Parameter("on", "Boolean", True),
-                   Parameter("label", "String", "a < b"), Parameter("mode", "Enumeration", "fast")),
+                   Parameter("label", "String", "a < b"), Parameter("mode", "Enumeration", "fast"),
+                   Parameter("blob", "Binary", b"\xca\xfe")),
                    units=(UnitDefinition("twice", (0, 1, 0, 0, 0, 0, 0, 0), 2.0, 1.0),)), None, "B.",
                    ParameterMapping((MappingEntry("k", "u", LinearTransformation(2.0, 1.0)),
                                      MappingEntry("n", "m", MappingTransformation("Integer", ((3, 4),)))))),))),

@@ -623,9 +623,6 @@ def test_ssp_2_files_are_read(folder):
      '</ssd:System>', "SignalDictionaries is not supported"),
     ('<ssd:System name="s"><ssd:Elements><ssd:SignalDictionaryReference name="r" dictionary="d"/></ssd:Elements>'
      '</ssd:System>', "SignalDictionaryReference is not supported"),
-    ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu">' +
-     values(("b", "Binary", "00", "")).replace(' value="00"', ' value="00"') + '</ssd:Component></ssd:Elements></ssd:System>',
-     "Binary values are not supported"),
     ('<ssd:System name="s"><ssd:ParameterBindings><ssd:ParameterBinding type="application/json" source="p.json"/>'
      '</ssd:ParameterBindings></ssd:System>',
      "parameter binding of type 'application/json' is not supported (only application/x-ssp-parameter-set)"),

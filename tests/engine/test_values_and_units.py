@@ -5,6 +5,7 @@ The engine's SSP and CLI tests reach these through files and child processes; he
 checked at its edges, against numbers written out by hand.
 """
 import math
+import re
 from types import SimpleNamespace
 
 import numpy as np
@@ -231,3 +232,19 @@ def test_the_units_of_a_model_description_are_read_with_factor_and_offset():
     assert table.get("rpm") == UnitDefinition("rpm", (0, 0, -1, 0, 0, 0, 0, 1), 0.10471975511965977, 0.0)
     assert table.get("1") == RATIO
     assert table.conversion("degF", "degF", "B") is IDENTITY
+
+
+@pytest.mark.parametrize("value, expected", [("cafe01", b"\xca\xfe\x01"), ("CA FE", b"\xca\xfe"), ("", b""),
+                                             (b"\x00\xff", b"\x00\xff"), (bytearray(b"\x01"), b"\x01")])
+def test_a_binary_is_given_in_hexadecimal_as_ssp_writes_it_or_as_bytes(value, expected):
+    assert convert_value("Binary", value, "P") == expected
+
+
+@pytest.mark.parametrize("value, message", [
+    ("caf", "P: 'caf' is not a valid Binary (hexadecimal digits, two a byte)"),
+    ("zz", "P: 'zz' is not a valid Binary (hexadecimal digits, two a byte)"),
+    (12, "P: an int value cannot set a Binary variable"),
+])
+def test_a_binary_that_is_no_hexadecimal_is_refused_naming_it(value, message):
+    with pytest.raises(OrchestratorError, match=f"^{re.escape(message)}$"):
+        convert_value("Binary", value, "P")
