@@ -352,9 +352,8 @@ class FmuInstance:
             beyond = (buffer > EXACT_INTEGER) | (buffer < -EXACT_INTEGER)
             if beyond.any():
                 j = int(np.argmax(beyond))
-                raise SlaveError(f"{self.name}.{names[j]} = {buffer[j]} at t = {self.time:g} s: beyond 2^53, the "
-                                 f"largest integer the engine passes on and records exactly (it holds numbers as "
-                                 f"doubles)")
+                raise SlaveError(f"{self.name}.{names[j]} = {buffer[j]} at t = {self.time:g} s: outside +-2^53, the "
+                                 f"integers the engine passes on and records exactly (it holds numbers as doubles)")
         if self._text_out is not None:
             function, arguments, values, call = self._text_out
             try:
@@ -459,7 +458,8 @@ class Fmu3Instance(FmuInstance):
     """One instantiated FMI 3.0 co-simulation slave (without event mode: clocks are not exchanged).
 
     Numbers of every FMI 3.0 type are exchanged through ``in_values`` and ``out_values`` as
-    doubles (exact for integers up to 2^53); a step after which the FMU asks to end the
+    doubles (exact for integers up to 2^53 in magnitude; an Int64 or UInt64 output beyond that
+    stops the run rather than pass a rounded value on); a step after which the FMU asks to end the
     simulation (``terminateSimulation``) raises :class:`SlaveTerminated`.
     """
 

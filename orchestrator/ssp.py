@@ -90,8 +90,10 @@ class Enumeration:
 class Connector:
     name: str
     kind: str                    # input, output, parameter, calculatedParameter, inout
-    type: str | None             # Real, Integer, Boolean, String, Enumeration, Binary; None: not declared (the
-    unit: str | None = None      # FMU variable's, or for a system's connector that of what it joins: flatten)
+    # Real, Integer, Boolean, String, Enumeration, Binary; None where the SSD declares none: then the FMU
+    # variable's, or for a system's connector the type of the connectors it is joined to (structure.flatten)
+    type: str | None
+    unit: str | None = None
     enumeration: str | None = None
     where: str = field(default="", compare=False)   # file and line, for messages
 

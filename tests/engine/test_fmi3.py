@@ -350,8 +350,8 @@ def test_a_64_bit_integer_beyond_2_53_stops_the_run_naming_it_and_keeps_the_rows
                                                                                           at, value):
     result, failed = run_counting(counting64, {variable: str(base)})
     output = "W.signed" if variable == "W.base" else "W.unsigned"
-    assert f"{output} = {value} at t = {at:g} s: beyond 2^53, the largest integer the engine passes on and " \
-           f"records exactly" in failed
+    assert f"{output} = {value} at t = {at:g} s: outside +-2^53, the integers the engine passes on and records " \
+           f"exactly" in failed
     if at == 0.0:   # read when the outputs are first exchanged, before any row
         assert f"system.ssd: initialization failed: {output} = " in failed
         return
