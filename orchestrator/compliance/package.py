@@ -59,7 +59,7 @@ def check_package(path: Path) -> tuple[list[Finding], object | None]:
                 library = f"binaries/{platform}/{identifier}{extension}"
                 if library in names:
                     continue
-                other = lowered.get(library.lower(), "").rsplit("/", 1)[-1]   # the name in another case
+                other = lowered.get(library.lower(), "").split("/")[-1]   # the name in another case
                 if other and extension in _CASE_BLIND:
                     findings.append(warning(f"binaries/{platform}/ has {other}, not {identifier}{extension}: it loads "
                                             f"only where file names ignore case ({_CASE_BLIND[extension]})",

@@ -112,6 +112,21 @@ def test_a_library_named_in_another_case_is_a_warning_where_case_is_ignored(soun
         (severity, f"binaries/{folder}/ {said}", SECTION[version]["binaries"])]
 
 
+@pytest.mark.parametrize("model_exchange_binary", [True, False], ids=["both", "model exchange's missing"])
+def test_each_interfaces_library_is_looked_for(sound, tmp_path, model_exchange_binary):
+    # an FMU of both interfaces with two identifiers needs both libraries in each platform folder
+    version, fmu = sound
+    with zipfile.ZipFile(fmu) as z:
+        description = z.read("modelDescription.xml").decode()
+    both = description.replace("<CoSimulation", '<ModelExchange modelIdentifier="StaticME"/><CoSimulation', 1)
+    assert both.count("<ModelExchange") == 1
+    folder = OWN_BINARY[version].rsplit("/", 1)[0]
+    added = {"modelDescription.xml": both, **({f"{folder}/StaticME.so": "x"} if model_exchange_binary else {})}
+    findings = package_findings(repacked(fmu, tmp_path, drop={"modelDescription.xml"}, add=added))
+    assert findings == ([] if model_exchange_binary else
+                        [("error", f"{folder}/ has no StaticME.so", SECTION[version]["binaries"])])
+
+
 @pytest.mark.parametrize("version, folder", [(2, "x86_64-linux"), (2, "riscv64"), (3, "win64"), (3, "linux"),
                                              (3, "x86_64-plan9")])
 def test_a_folder_that_names_no_platform_of_the_version_is_left_alone(sound_fmus, tmp_path, version, folder):

@@ -391,25 +391,27 @@ def test_the_flat_ssd_written_says_what_it_left_out_or_with_strict_refuses_it(fo
 
 
 def test_the_flat_ssd_flattens_into_the_same_flat_system(folder, tmp_path):
-    # a way through a sub-system's connector with a unit conversion, a connection's own linear transformation, a
-    # bound enumeration, a binding of the sub-system: the flat SSD (one level, its FMUs by their qualified names)
-    # holds all of it
+    # a way through a sub-system's connector with a unit conversion, a connection's own linear transformation, one
+    # that converts nothing, a bound enumeration, a binding of the sub-system: the flat SSD (one level, its FMUs by
+    # their qualified names) holds all of it
     inner = (f'<ssd:System name="S">{connectors(("x", "input", "Real", ""))}'
              f'{values(("P.speed", "Real", "5", ""))}<ssd:Elements>{component("P", "Plant")}</ssd:Elements>'
              f'<ssd:Connections>{connection("x", "P.vin")}</ssd:Connections></ssd:System>')
     gear = component("R", "Gear", bindings=values(("mode", "Enumeration", "fast", "")))
     scaled = connection("C.y", "G.u", '<ssc:LinearTransformation factor="2" offset="1"/>')
-    body = root(component("V", "Speedo") + C + G + inner + gear, connection("V.v", "S.x") + scaled, after=UNITS)
+    body = root(component("V", "Speedo") + C + G + inner + gear + component("H", "Gain"),
+                connection("V.v", "S.x") + scaled + connection("C.y", "H.u"), after=UNITS)
     path = ssd(folder, body.replace('<ssd:System name="Root">', '<ssd:System name="Root" description="a test">', 1))
     flat_path = write_flat_ssd(read_system(path), tmp_path / "out" / "flat.ssd")
     assert schema_problems(flat_path) == []
     before, after = flatten(read_system(path), FmuModel), flatten(read_system(flat_path), FmuModel)
-    assert list(after.components) == ["V", "C", "G", "S.P", "R"] == list(before.components)
+    assert list(after.components) == ["V", "C", "G", "S.P", "R", "H"] == list(before.components)
     assert [after.components[n].model.path for n in after.components] == \
         [before.components[n].model.path for n in before.components]
     assert [(r.start, r.end, r.affine.factor, r.affine.offset) for r in after.routes] == \
         [(r.start, r.end, r.affine.factor, r.affine.offset) for r in before.routes] == [
-            ("C.y", "G.u", 2.0, 1.0), ("V.v", "S.P.vin", pytest.approx(1 / 3.6, rel=1e-15), 0.0)]
+            ("C.y", "G.u", 2.0, 1.0), ("V.v", "S.P.vin", pytest.approx(1 / 3.6, rel=1e-15), 0.0),
+            ("C.y", "H.u", 1.0, 0.0)]
     assert after.start_values() == before.start_values() and before.start_values()["S.P"] == {"speed": 5.0}
     assert before.start_values()["R"] == {"mode": 2}
     with read_system(flat_path) as flat:
@@ -419,7 +421,8 @@ def test_the_flat_ssd_flattens_into_the_same_flat_system(folder, tmp_path):
         assert [(b.parameter_set.parameters[0].name, b.parameter_set.parameters[0].type) for b in elements["R"].bindings] \
             == [("mode", "Integer")]   # an enumeration's start value as its number
         assert [(k.start_element, k.end_element, k.transformation is not None, k.suppress_unit_conversion)
-                for k in flat.system.connections] == [("C", "G", True, True), ("V", "S.P", True, True)]
+                for k in flat.system.connections] == [("C", "G", True, True), ("V", "S.P", True, True),
+                                                      ("C", "H", False, False)]
         assert elements["V"].source == "../Speedo.fmu" and elements["V"].bindings == ()   # no start value, no binding
         assert (flat.system.name, flat.system.description) == ("Root", "a test")
         assert flat.default_experiment == DefaultExperiment(0.0, 1.0)

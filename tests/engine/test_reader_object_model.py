@@ -228,8 +228,8 @@ def test_a_structure_written_back_reads_into_the_same_structure(tmp_path, experi
 
 MADE = SystemStructure("made", System(
     "Root",
-    (System("Inner", (Component("A", "a.fmu"),), (Connector("e", "output", "Enumeration"),
-                                                  Connector("spare", "input", None))),
+    (System("Inner", (Component("A", "a.fmu"),), (Connector("spare", "input", None),
+                                                  Connector("e", "output", "Enumeration"))),
      Component("B", "b.fmu", (Connector("mode", "input", "Enumeration", None, "Mode"),
                               Connector("u", "input", "Real", "twice")),
                (ParameterBinding(ParameterSet("values", (

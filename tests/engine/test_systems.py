@@ -643,6 +643,8 @@ def test_ssp_2_files_are_read(folder):
     ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu">' +
      connectors(("x", "input", "Real", ""), ("x", "output", "Real", "")) + '</ssd:Component></ssd:Elements></ssd:System>',
      "component 'A' has two connectors named 'x'"),
+    ('<ssd:System name="s">' + connectors(("x", "input", "Real", ""), ("x", "output", None, "")) + '</ssd:System>',
+     "system 's' has two connectors named 'x'"),
     ('<ssd:System name="s"><ssd:Elements><ssd:Component name="A" source="a.fmu"/><ssd:System name="A"/>'
      '</ssd:Elements></ssd:System>', "system 's' has two elements named 'A'"),
 ])
