@@ -468,20 +468,19 @@ def _type_undeclared(nodes: dict[str, _Node]) -> None:
         group, types, todo = [], set(), [node.name]
         while todo:
             name = todo.pop()
-            if name in done:
-                continue
-            done.add(name)
-            group.append(nodes[name])
-            for other in joined.get(name, ()):
-                if nodes[other].type is None:
-                    todo.append(other)
-                else:
-                    types.add(nodes[other].type)
+            if name not in done:
+                done.add(name)
+                group.append(nodes[name])
+                for other in joined.get(name, ()):
+                    if nodes[other].type is None:
+                        todo.append(other)
+                    else:
+                        types.add(nodes[other].type)
         if len(types) > 1 and not types <= _NUMBERED:
             raise OrchestratorError(f"{node.where}: connector '{node.name}' declares no type, and the connectors it is "
                                     f"joined to have several ({', '.join(sorted(types))}): declare its type")
         if types:
-            kind = "Integer" if types == _NUMBERED else types.pop()
+            kind = next(iter(types)) if len(types) == 1 else "Integer"   # an Integer joined to an Enumeration
             for untyped in group:
                 untyped.type = kind
 

@@ -154,6 +154,22 @@ def test_numbers_of_different_kinds_are_not_connected(folder, source, message):
         flat_of(folder, root(C + component("N", "Count"), connection(source, "N.i")))
 
 
+def test_a_system_connector_of_a_declared_type_is_held_to_it(folder):
+    inner = (f'<ssd:System name="S">{connectors(("x", "input", "Integer", ""))}<ssd:Elements>{G}</ssd:Elements>'
+             f'<ssd:Connections>{connection("x", "G.u")}</ssd:Connections></ssd:System>')
+    with pytest.raises(OrchestratorError, match=r"connection C\.y -> S\.x: connects a Real to an Integer$"):
+        flat_of(folder, root(C + inner, connection("C.y", "S.x")))
+
+
+def test_a_connector_without_a_type_joined_to_an_integer_and_an_enumeration_carries_their_number(folder):
+    # Integer and Enumeration may be connected, so a connector joined to both is no ambiguity
+    own = connectors(("p", "parameter", None, "")) + values(("p", "Integer", "2", ""))
+    flat = flat_of(folder, root(component("N", "Count") + component("R", "Gear"),
+                                connection("p", "N.i") + connection("p", "R.mode"), own=own))
+    values_set = flat.start_values()
+    assert (values_set["N"], values_set["R"]) == ({"i": 2}, {"mode": 2})
+
+
 # -- units along the way, and of the values given ---------------------------------------------------------
 
 def test_a_way_through_a_connector_without_a_unit_converts_from_its_start_to_its_end(folder):

@@ -229,3 +229,13 @@ def test_rows_kept_are_due_to_be_written_a_second_after_the_last_write(tmp_path,
     file.flush()
     now[0] = 101.5
     assert not file.due()
+
+
+@pytest.mark.parametrize("column, said", [
+    ("u", "'abc' at t = 1 s is not a number"),     # the first text that is no number, at its time
+    ("n", None), ("flag", None),                    # numbers, Booleans
+])
+def test_a_column_of_text_that_is_no_number_is_said_with_its_first_such_value(tmp_path, column, said):
+    path = tmp_path / "in.csv"
+    path.write_text("time,u,n,flag\n0,1.5,1,true\n1,abc,2,false\n2,def,3,true\n")
+    assert results.not_a_number(read_csv(path), column) == said
