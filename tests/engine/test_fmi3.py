@@ -367,6 +367,18 @@ BLOB = CModel("Blob", [Var("blob", "Binary", causality="parameter", start="00"),
               dependencies={"size": [], "first": []}, stop_time=0.2, step_size=STEP, fmi_version=3)
 
 
+def blob_system(folder, bound: str):
+    """A system of one Blob FMU, B, its parameter bound to the SSV value element ``bound`` (none if empty)."""
+    build(BLOB, folder)
+    binding = (f'<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet version="1.0" '
+               f'name="p"><ssv:Parameters><ssv:Parameter name="blob">{bound}</ssv:Parameter></ssv:Parameters>'
+               f'</ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>') if bound else ""
+    return ssd(folder, f'''\
+        <ssd:System name="Root">
+          <ssd:Elements><ssd:Component name="B" source="Blob.fmu">{binding}</ssd:Component></ssd:Elements>
+        </ssd:System>''', name="blob")
+
+
 @pytest.mark.parametrize("bound, values, size, first", [
     ("", {}, 1, 0),                                     # the FMU's start
     ('<ssv:Binary value="CAFE01"/>', {}, 3, 0xCA),      # an SSV's xs:hexBinary
@@ -374,14 +386,7 @@ BLOB = CModel("Blob", [Var("blob", "Binary", causality="parameter", start="00"),
 ])
 def test_a_binary_parameter_takes_its_value_in_hexadecimal_from_a_binding_or_the_run(tmp_path, bound, values, size,
                                                                                       first):
-    build(BLOB, tmp_path)
-    binding = (f'<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet version="1.0" '
-               f'name="p"><ssv:Parameters><ssv:Parameter name="blob">{bound}</ssv:Parameter></ssv:Parameters>'
-               f'</ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>') if bound else ""
-    path = ssd(tmp_path, f'''\
-        <ssd:System name="Root">
-          <ssd:Elements><ssd:Component name="B" source="Blob.fmu">{binding}</ssd:Component></ssd:Elements>
-        </ssd:System>''', name="blob")
+    path = blob_system(tmp_path, bound)
     recorder = Recorder()
     with read_system(path) as system:
         execution = Execution(system, RunConfig(step=STEP, values=values))
@@ -398,15 +403,7 @@ def test_simulate_sets_a_binary_given_in_hexadecimal(tmp_path):
 
 
 def test_info_shows_a_binary_in_hexadecimal_as_the_ssv_gives_it(tmp_path):
-    build(BLOB, tmp_path)
-    path = ssd(tmp_path, '''\
-        <ssd:System name="Root">
-          <ssd:Elements><ssd:Component name="B" source="Blob.fmu"><ssd:ParameterBindings><ssd:ParameterBinding>
-            <ssd:ParameterValues><ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>
-              <ssv:Parameter name="blob"><ssv:Binary value="CAFE01"/></ssv:Parameter>
-            </ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues>
-          </ssd:ParameterBinding></ssd:ParameterBindings></ssd:Component></ssd:Elements>
-        </ssd:System>''', name="blob")
+    path = blob_system(tmp_path, '<ssv:Binary value="CAFE01"/>')
     shown = subprocess.run([sys.executable, "-m", "orchestrator", "info", str(path)], capture_output=True, text=True,
                            cwd=Path(__file__).resolve().parents[2])
     assert shown.returncode == 0 and "values set:\n  B.blob = cafe01\n" in shown.stdout
