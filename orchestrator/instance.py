@@ -27,6 +27,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFre
 
 from . import OrchestratorError, RunFailed
 from .messages import STATUS_NAMES, MessageLog
+from .values import EXACT_INTEGER
 
 __all__ = ["FmuModel", "FmuInstance", "Fmu3Instance", "SlaveError", "SlaveTerminated", "finite_problem",
            "left_by_python", "python_failure"]
@@ -35,9 +36,6 @@ __all__ = ["FmuModel", "FmuInstance", "Fmu3Instance", "SlaveError", "SlaveTermin
 _CTYPES = {"Real": (c_double, np.float64, "Real"), "Integer": (c_int, np.int32, "Integer"),
            "Enumeration": (c_int, np.int32, "Integer"), "Boolean": (c_int, np.int32, "Boolean")}
 _FMI2_TERMINATED = 3  # fmi2StatusKind: fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated
-
-
-EXACT_INTEGER = 2 ** 53   # the integers a double holds exactly, and so the engine's store of numbers
 
 
 class SlaveError(RunFailed):

@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .values import EXACT_INTEGER
+
 __all__ = ["write_csv", "read_csv", "read_options", "write_options", "RESULT_DTYPES", "ResultFile", "partial_path",
            "not_a_number"]
 
@@ -271,6 +273,21 @@ def not_a_number(table: np.ndarray, name: str) -> str | None:
         return None
     k = next((k for k, text in enumerate(table[name]) if not _is_number(str(text))), 0)
     return f"'{table[name][k]}' at t = {table['time'][k]:g} s is not a number"
+
+
+def inexact_integer(table: np.ndarray, name: str) -> str | None:
+    """Where a number column of a :func:`read_csv` table holds an integer of 2^53 or more in magnitude, said in
+    words: its doubles hold such a number only rounded (9007199254740993 reads as 9007199254740992), so it cannot
+    be fed to a 64-bit integer exactly. None when it holds none."""
+    values = table[name]
+    if values.dtype == object:
+        return None
+    beyond = np.abs(values) >= EXACT_INTEGER
+    if not beyond.any():
+        return None
+    k = int(np.argmax(beyond))
+    return (f"{values[k]:.17g} at t = {table['time'][k]:g} s is 2^53 or more in magnitude, which a table's numbers "
+            f"(read as doubles) do not hold exactly")
 
 
 def write_options(path: str | os.PathLike, start_time: float, stop_time: float, step_size: float,

@@ -20,8 +20,8 @@ from . import OrchestratorError, RunFailed
 from .experiment import Times, fmu_times, resolve_experiment
 from .instance import FmuModel, SlaveError, left_by_python, python_failure
 from .messages import MessageLog
-from .results import ResultFile, not_a_number
-from .values import REAL_TYPES, convert_value, settable_problem
+from .results import ResultFile, inexact_integer, not_a_number
+from .values import REAL_TYPES, WIDE_INTEGERS, convert_value, settable_problem
 
 __all__ = ["SingleRun", "simulate_single", "convert_start_values", "recorded_outputs", "check_inputs",
            "unknown_inputs"]
@@ -163,7 +163,8 @@ _NOT_FROM_A_TABLE = {"String", "Binary", "Clock"}   # fmpy's table of inputs set
 def check_inputs(md: ModelDescription, table: np.ndarray, where: str) -> None:
     """Refuse a table of inputs that fmpy would misread: its first column not time, another column naming no
     input of the FMU (fmpy would print a warning and leave the column out), an input it cannot set from a
-    column (a String, Binary or clock, an array), or a value in a column that is not a number."""
+    column (a String, Binary or clock, an array), a value in a column that is not a number, or one of 2^53 or more
+    for a 64-bit integer (fmpy would pass it on rounded)."""
     columns = table.dtype.names
     if not columns or columns[0] != "time":
         raise OrchestratorError(f"{where}: inputs: the first column must be 'time'")
@@ -181,7 +182,7 @@ def check_inputs(md: ModelDescription, table: np.ndarray, where: str) -> None:
         if getattr(variable, "dimensions", None):
             raise OrchestratorError(f"{where}: input column '{name}': an array input cannot be fed from a table of "
                                     f"inputs (one value per column)")
-        text = not_a_number(table, name)
+        text = not_a_number(table, name) or (inexact_integer(table, name) if variable.type in WIDE_INTEGERS else None)
         if text:
             raise OrchestratorError(f"{where}: input column '{name}': {text}")
 

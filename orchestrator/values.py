@@ -7,7 +7,13 @@ import sys
 
 from . import OrchestratorError
 
-__all__ = ["convert_value", "initial_of", "settable_problem", "with_article", "REAL_TYPES"]
+__all__ = ["convert_value", "initial_of", "settable_problem", "with_article", "REAL_TYPES", "EXACT_INTEGER",
+           "WIDE_INTEGERS"]
+
+# the integers a double holds exactly: the engine's store of numbers and the tables read from CSV hold doubles, so
+# an FMI 3.0 Int64 or UInt64 beyond this passes through them rounded
+EXACT_INTEGER = 2 ** 53
+WIDE_INTEGERS = ("Int64", "UInt64")
 
 # FMI 2.0, 2.2.7: the default of ``initial`` by causality (and variability, for outputs and locals)
 _DEFAULT_INITIAL = {"parameter": "exact", "calculatedParameter": "calculated", "input": None, "independent": None}

@@ -228,12 +228,16 @@ def compare_with_reference(path: Path, md, reference: dict, unzip_dir: str, new_
         return [error(f"{where}: the reference has no rows", REFERENCE_RULES)]
     findings = []
     if inputs is not None:
-        from ..results import not_a_number
+        from ..results import inexact_integer, not_a_number
         from ..single import unknown_inputs
+        from ..values import WIDE_INTEGERS
 
         variables = {v.name: v for v in md.modelVariables}
         for name in inputs.dtype.names[1:]:
-            text = not_a_number(inputs, name) if variables.get(name) and variables[name].type not in _TEXT else None
+            kind = variables[name].type if name in variables else None
+            if kind is None or kind in _TEXT:   # a column naming no input: said below; text is fed as it is
+                continue
+            text = not_a_number(inputs, name) or (inexact_integer(inputs, name) if kind in WIDE_INTEGERS else None)
             if text:
                 return [error(f"the reference cannot be read: {Path(reference['inputs']).name}: input column "
                               f"'{name}': {text}", REFERENCE_RULES)]

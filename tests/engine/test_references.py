@@ -476,6 +476,21 @@ def test_inputs_that_are_no_numbers_are_the_references_fault_not_a_failed_simula
     assert made == []   # nothing run
 
 
+def test_a_64_bit_integer_input_the_table_cannot_hold_exactly_is_the_references_fault(tmp_path):
+    md = description(1.0)
+    md.modelVariables.append(SimpleNamespace(name="big", type="Int64", causality="input"))
+    (tmp_path / "M_in.csv").write_text('"time","big"\n0,9007199254740993\n1,1\n')
+    paths = {"result": str(write_csv(tmp_path / "M_ref.csv", reference_of({"y": [0.0, 0.0]}, times=[0.0, 1.0]))),
+             "inputs": str(tmp_path / "M_in.csv")}
+    made = []
+    findings = compare_with_reference(tmp_path / "M.fmu", md, paths, str(tmp_path),
+                                      lambda: made.append(ScriptedSlave(md)) or made[-1])
+    assert [(f.severity, f.message) for f in findings] == [
+        ("error", "the reference cannot be read: M_in.csv: input column 'big': 9007199254740992 at t = 0 s is 2^53 or "
+                  "more in magnitude, which a table's numbers (read as doubles) do not hold exactly")]
+    assert made == []
+
+
 def test_a_string_inputs_text_is_fed_as_it_is(tmp_path):
     md = description(1.0)
     md.modelVariables.append(SimpleNamespace(name="label", type="String", causality="input"))

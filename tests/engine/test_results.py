@@ -239,3 +239,17 @@ def test_a_column_of_text_that_is_no_number_is_said_with_its_first_such_value(tm
     path = tmp_path / "in.csv"
     path.write_text("time,u,n,flag\n0,1.5,1,true\n1,abc,2,false\n2,def,3,true\n")
     assert results.not_a_number(read_csv(path), column) == said
+
+
+@pytest.mark.parametrize("value, said", [
+    ("9007199254740991", None),                                        # 2^53 - 1: exact
+    ("9007199254740993", "9007199254740992 at t = 1 s is 2^53 or more"),   # read rounded to 2^53
+    ("-9007199254740992", "-9007199254740992 at t = 1 s is 2^53 or more"),
+    ("abc", None),                                                     # text: not_a_number's to say
+])
+def test_an_integer_a_double_does_not_hold_exactly_is_said_with_its_time(tmp_path, value, said):
+    path = tmp_path / "in.csv"
+    path.write_text(f"time,big\n0,1\n1,{value}\n")
+    found = results.inexact_integer(read_csv(path), "big")
+    assert found == (None if said is None else said + " in magnitude, which a table's numbers (read as doubles) do "
+                                                      "not hold exactly")

@@ -151,6 +151,30 @@ def test_a_column_that_fmpy_would_misread_is_refused_naming_it(tmp_path, column,
     assert str(refused.value) == f"{fmu}: {message}" and not isinstance(refused.value, RunFailed)
 
 
+WIDE_INPUT = CModel("WideInput", [Var("big", "Int64", causality="input", start=0), Var("y", "Float64", causality="output")],
+                    outputs="V(y) = (double)V(big);", dependencies={"y": ["big"]}, stop_time=1.0, step_size=0.5,
+                    fmi_version=3)
+
+
+def test_a_64_bit_integer_a_table_cannot_hold_exactly_is_refused_naming_it(tmp_path):
+    # the table's numbers are doubles, and fmpy would feed 2^53 + 1 as 2^53 (2^64 - 1 to a UInt64 as 0)
+    fmu = build(WIDE_INPUT, tmp_path)
+    (tmp_path / "in.csv").write_text("time,big\n0,1\n0.5,9007199254740993\n")
+    with pytest.raises(OrchestratorError) as refused:
+        simulate_single(fmu, SingleRun(inputs=read_csv(tmp_path / "in.csv")))
+    assert str(refused.value) == (f"{fmu}: input column 'big': 9007199254740992 at t = 0.5 s is 2^53 or more in "
+                                  f"magnitude, which a table's numbers (read as doubles) do not hold exactly")
+    (tmp_path / "in.csv").write_text("time,big\n0,1\n0.5,9007199254740991\n")   # 2^53 - 1 passes, exactly
+    assert simulate_single(fmu, SingleRun(inputs=read_csv(tmp_path / "in.csv")))["y"][-1] == 9007199254740991.0
+
+
+def test_a_real_input_of_2_53_or_more_is_fed_as_it_is(tmp_path):
+    # a double of any size is what a Real input takes: only 64-bit integers are held to 2^53
+    fmu = build(MIXED, tmp_path)
+    inputs = np.array([(0.0, 1e20), (1.0, 1e20)], dtype=[("time", "f8"), ("u", "f8")])
+    assert simulate_single(fmu, SingleRun(inputs=inputs))["y"][-1] == 1e20
+
+
 def test_what_is_no_fmu_file_is_refused(tmp_path):
     with pytest.raises(OrchestratorError, match="no such FMU file"):
         simulate_single(tmp_path / "none.fmu", SingleRun())
