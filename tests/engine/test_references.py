@@ -477,9 +477,10 @@ def test_inputs_that_are_no_numbers_are_the_references_fault_not_a_failed_simula
 
 
 def test_a_64_bit_integer_input_the_table_cannot_hold_exactly_is_the_references_fault(tmp_path):
+    # after a column that names no input (said only when the inputs can be read)
     md = description(1.0)
     md.modelVariables.append(SimpleNamespace(name="big", type="Int64", causality="input"))
-    (tmp_path / "M_in.csv").write_text('"time","big"\n0,9007199254740993\n1,1\n')
+    (tmp_path / "M_in.csv").write_text('"time","other","big"\n0,1,9007199254740993\n1,1,1\n')
     paths = {"result": str(write_csv(tmp_path / "M_ref.csv", reference_of({"y": [0.0, 0.0]}, times=[0.0, 1.0]))),
              "inputs": str(tmp_path / "M_in.csv")}
     made = []
@@ -489,6 +490,16 @@ def test_a_64_bit_integer_input_the_table_cannot_hold_exactly_is_the_references_
         ("error", "the reference cannot be read: M_in.csv: input column 'big': 9007199254740992 at t = 0 s is 2^53 or "
                   "more in magnitude, which a table's numbers (read as doubles) do not hold exactly")]
     assert made == []
+
+
+def test_a_real_input_of_2_53_or_more_is_fed_by_the_checks_as_it_is(tmp_path):
+    (tmp_path / "M_in.csv").write_text('"time","u"\n0,1e20\n1,1e20\n')
+    paths = {"result": str(write_csv(tmp_path / "M_ref.csv", reference_of({"y": [0.0, 0.0]}, times=[0.0, 1.0]))),
+             "inputs": str(tmp_path / "M_in.csv")}
+    made = []
+    findings = compare_with_reference(tmp_path / "M.fmu", description(1.0), paths, str(tmp_path),
+                                      lambda: made.append(ScriptedSlave(description(1.0))) or made[-1])
+    assert not any("2^53" in f.message for f in findings) and made[0].given[0][1]["u"] == 1e20
 
 
 def test_a_string_inputs_text_is_fed_as_it_is(tmp_path):
