@@ -460,17 +460,25 @@ def test_the_cross_check_inputs_are_fed_to_the_runs(tmp_path):
     assert made[0].given[-1] == (0.75, {"u": 0.75, "k": 1.0})
 
 
+def compared_with_inputs(tmp_path, inputs: str, md=None):
+    """The findings of comparing a scripted FMU of ``md`` (the default description's) with a reference of two rows,
+    fed the ``_in.csv`` text ``inputs``; and the scripted slaves made."""
+    md = md or description(1.0)
+    (tmp_path / "M_in.csv").write_text(inputs)
+    paths = {"result": str(write_csv(tmp_path / "M_ref.csv", reference_of({"y": [0.0, 0.0]}, times=[0.0, 1.0]))),
+             "inputs": str(tmp_path / "M_in.csv")}
+    made = []
+    findings = compare_with_reference(tmp_path / "M.fmu", md, paths, str(tmp_path),
+                                      lambda: made.append(ScriptedSlave(md)) or made[-1])
+    return findings, made
+
+
 @pytest.mark.parametrize("column, text, message", [
     ("u", "abc", "input column 'u': 'abc' at t = 1 s is not a number"),
     ("k", "tru", "input column 'k': 'tru' at t = 1 s is not a number"),   # a Boolean's text, mistyped
 ])
 def test_inputs_that_are_no_numbers_are_the_references_fault_not_a_failed_simulation(tmp_path, column, text, message):
-    (tmp_path / "M_in.csv").write_text(f'"time","{column}"\n0,true\n1,{text}\n')
-    paths = {"result": str(write_csv(tmp_path / "M_ref.csv", reference_of({"y": [0.0, 0.0]}, times=[0.0, 1.0]))),
-             "inputs": str(tmp_path / "M_in.csv")}
-    made = []
-    findings = compare_with_reference(tmp_path / "M.fmu", description(1.0), paths, str(tmp_path),
-                                      lambda: made.append(ScriptedSlave(description(1.0))) or made[-1])
+    findings, made = compared_with_inputs(tmp_path, f'"time","{column}"\n0,true\n1,{text}\n')
     assert [(f.severity, f.message, f.section) for f in findings] == [
         ("error", f"the reference cannot be read: M_in.csv: {message}", REFERENCE_RULES)]
     assert made == []   # nothing run
@@ -480,12 +488,7 @@ def test_a_64_bit_integer_input_the_table_cannot_hold_exactly_is_the_references_
     # after a column that names no input (said only when the inputs can be read)
     md = description(1.0)
     md.modelVariables.append(SimpleNamespace(name="big", type="Int64", causality="input"))
-    (tmp_path / "M_in.csv").write_text('"time","other","big"\n0,1,9007199254740993\n1,1,1\n')
-    paths = {"result": str(write_csv(tmp_path / "M_ref.csv", reference_of({"y": [0.0, 0.0]}, times=[0.0, 1.0]))),
-             "inputs": str(tmp_path / "M_in.csv")}
-    made = []
-    findings = compare_with_reference(tmp_path / "M.fmu", md, paths, str(tmp_path),
-                                      lambda: made.append(ScriptedSlave(md)) or made[-1])
+    findings, made = compared_with_inputs(tmp_path, '"time","other","big"\n0,1,9007199254740993\n1,1,1\n', md)
     assert [(f.severity, f.message) for f in findings] == [
         ("error", "the reference cannot be read: M_in.csv: input column 'big': 9007199254740992 at t = 0 s is 2^53 or "
                   "more in magnitude, which a table's numbers (read as doubles) do not hold exactly")]
@@ -493,24 +496,15 @@ def test_a_64_bit_integer_input_the_table_cannot_hold_exactly_is_the_references_
 
 
 def test_a_real_input_of_2_53_or_more_is_fed_by_the_checks_as_it_is(tmp_path):
-    (tmp_path / "M_in.csv").write_text('"time","u"\n0,1e20\n1,1e20\n')
-    paths = {"result": str(write_csv(tmp_path / "M_ref.csv", reference_of({"y": [0.0, 0.0]}, times=[0.0, 1.0]))),
-             "inputs": str(tmp_path / "M_in.csv")}
-    made = []
-    findings = compare_with_reference(tmp_path / "M.fmu", description(1.0), paths, str(tmp_path),
-                                      lambda: made.append(ScriptedSlave(description(1.0))) or made[-1])
+    findings, made = compared_with_inputs(tmp_path, '"time","u"\n0,1e20\n1,1e20\n')
     assert not any("2^53" in f.message for f in findings) and made[0].given[0][1]["u"] == 1e20
 
 
 def test_a_string_inputs_text_is_fed_as_it_is(tmp_path):
     md = description(1.0)
     md.modelVariables.append(SimpleNamespace(name="label", type="String", causality="input"))
-    (tmp_path / "M_in.csv").write_text('"time","label"\n0,abc\n1,def\n')
-    paths = {"result": str(write_csv(tmp_path / "M_ref.csv", reference_of({"y": [0.0, 0.0]}, times=[0.0, 1.0]))),
-             "inputs": str(tmp_path / "M_in.csv")}
-    made = []
-    assert compare_with_reference(tmp_path / "M.fmu", md, paths, str(tmp_path),
-                                  lambda: made.append(ScriptedSlave(md)) or made[-1]) == []
+    findings, made = compared_with_inputs(tmp_path, '"time","label"\n0,abc\n1,def\n', md)
+    assert findings == []
     assert [given["label"] for _, given in made[0].given] == ["abc", "abc"]   # held from t = 0 to the step
 
 
