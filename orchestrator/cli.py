@@ -199,9 +199,12 @@ def _cmd_run(args) -> int:
 
 # -- info -----------------------------------------------------------------------------------
 
-def _shown(value) -> str:
-    """A value as ``info`` shows it: text quoted, a Binary in hexadecimal (as an SSV writes it)."""
-    return value.hex() if isinstance(value, bytes) else repr(value)
+def _shown(value, quoted: bool = True) -> str:
+    """A value as ``info`` shows it: a Binary in hexadecimal (as an SSV writes it), else as Python writes it
+    (``quoted``: text in quotes)."""
+    if isinstance(value, bytes):
+        return value.hex()
+    return repr(value) if quoted else str(value)
 
 
 def _info_arguments(p):
@@ -250,8 +253,7 @@ def _print_info(system, execution) -> None:
     print("unconnected inputs (at their start values):")
     for qualified in flat.unconnected_inputs():
         component, v = execution.variable(qualified, "input")
-        given = execution.start_values[component]
-        print(f"  {qualified} = {_shown(given[v.name]) if v.name in given else v.start}")
+        print(f"  {qualified} = {_shown(execution.start_values[component].get(v.name, v.start), quoted=False)}")
     cycles = execution.cycles
     if cycles:
         print("algebraic loops (outputs that depend on each other at once):")
