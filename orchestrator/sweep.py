@@ -61,12 +61,14 @@ from pathlib import Path
 import numpy as np
 
 from . import OrchestratorError
+from .values import with_article
 
 __all__ = ["SweepSpec", "Run", "runs_of", "SweepStore", "run_sweep", "run_one", "SweepSummary", "statistics",
            "start_method", "MAX_ATTEMPTS"]
 
 MAX_ATTEMPTS = 3   # tries of a run whose worker was lost; also: workers in a row that exit before they start
 _STARTED = "started"   # a local worker's first message: it runs, so a later loss is its run's
+_NUMBERS = {"Real", "Integer", "Enumeration", "Boolean"}   # the SSP types a statistic can be taken of
 
 
 @dataclass(frozen=True)
@@ -604,6 +606,7 @@ def _reachable(scheduler: str) -> None:
 def _check_spec(spec: SweepSpec, system) -> None:
     """Refuse a sweep whose names, values or metrics function are wrong before any worker starts."""
     from .execution import Execution, RunConfig
+    from .structure import fmu_type
 
     metrics_function = _metrics_function(spec)
     fixed = dict(spec.fixed)
@@ -628,7 +631,11 @@ def _check_spec(spec: SweepSpec, system) -> None:
                                             values=values, strict=spec.strict))
     try:
         for name in spec.stats:
-            execution.variable(name, f"statistic of {name}")
+            _, variable = execution.variable(name, f"statistic of {name}")
+            kind = fmu_type(variable)
+            if kind not in _NUMBERS or getattr(variable, "dimensions", None):   # else every run would fail on it
+                what = "an array" if kind in _NUMBERS else with_article(kind)
+                raise OrchestratorError(f"statistic of {name}: {what} has no min, max, mean or RMS (numbers only)")
         for name in getattr(metrics_function, "variables", None) or ():
             execution.variable(name, f"metrics '{spec.metrics}'")
         for name, vals in spec.grid:

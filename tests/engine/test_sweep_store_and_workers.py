@@ -10,6 +10,7 @@ run in this process: what runs only in child processes is invisible to coverage 
 import math
 import multiprocessing
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -530,6 +531,43 @@ def test_a_sweep_with_wrong_names_or_values_is_refused_before_any_run(spec, tmp_
         else:
             with pytest.raises(OrchestratorError, match=message):
                 run_sweep(spec(**change), store, workers=1, progress=False)
+            assert store.rows() == []
+    finally:
+        store.close()
+
+
+# an FMI 3.0 FMU with outputs of every kind a statistic might be asked of
+OUTPUTS = CModel("Outputs", [Var("n", "Int32", causality="output", initial="exact", start=0),
+                             Var("on", "Boolean", causality="output", initial="exact", start=0),
+                             Var("label", "String", causality="output"),
+                             Var("blob", "Binary", causality="output", initial="exact", start="00"),
+                             Var("vec", "Float64", causality="output", dimensions=(2,))],
+                  outputs='strcpy(V(label), "text"); A(vec)[0] = t; A(vec)[1] = 2 * t;', step="V(n) += 1; V(on) = 1;",
+                  dependencies={"n": [], "on": [], "label": [], "blob": [], "vec": []}, stop_time=1.0, step_size=0.5,
+                  fmi_version=3)
+
+
+@pytest.mark.parametrize("stat, said", [
+    ("O.label", "statistic of O.label: a String has no min, max, mean or RMS (numbers only)"),
+    ("O.blob", "statistic of O.blob: a Binary has no min, max, mean or RMS (numbers only)"),
+    ("O.vec", "statistic of O.vec: an array has no min, max, mean or RMS (numbers only)"),
+    ("O.n", 2.0), ("O.on", 1.0),   # numbers, and Booleans as 0 and 1: their max over the run
+])
+def test_a_statistic_of_what_is_no_number_is_refused_before_any_run(tmp_path, stat, said):
+    """``said``: the refusal, or the statistic's max where there is none."""
+    # each run would fail on it: a String's text is no float, a Binary or an array is not recorded
+    build(OUTPUTS, tmp_path)
+    path = ssd(tmp_path, f'''<ssd:System name="Root"><ssd:Elements>{component("O", "Outputs")}</ssd:Elements>
+        </ssd:System>''', name="outputs")
+    store = SweepStore(tmp_path / "s.sqlite")
+    try:
+        spec = SweepSpec(ssp=str(path), stats=(stat,))
+        if not isinstance(said, str):
+            summary = run_sweep(spec, store, workers=1, progress=False)
+            assert summary.ok == 1 and store.rows()[0][f"{stat}.max"] == said
+        else:
+            with pytest.raises(OrchestratorError, match=f"^{re.escape(said)}$"):
+                run_sweep(spec, store, workers=1, progress=False)
             assert store.rows() == []
     finally:
         store.close()
