@@ -29,7 +29,7 @@ from .observer import Observer
 from .ssp import SystemStructure
 from .structure import FlatSystem, flatten, fmu_type
 
-__all__ = ["RunConfig", "Execution", "simulate"]
+__all__ = ["RunConfig", "Execution", "simulate", "recordable"]
 
 
 @dataclass(frozen=True)
@@ -148,14 +148,14 @@ class Execution:
         """Every output of every component that can be recorded (not Binary, not an array, not a clock),
         and the root system's output connectors."""
         names = [f"{name}.{v.name}" for name, c in self.flat.components.items()
-                 for v in c.model.description.modelVariables if v.causality == "output" and _recordable(v)]
+                 for v in c.model.description.modelVariables if v.causality == "output" and recordable(v)]
         return names + list(self.flat.outputs)
 
     def unrecorded_outputs(self) -> list[str]:
         """The outputs :meth:`output_variables` leaves out, with their type."""
         return [f"{name}.{v.name} ({'an array' if getattr(v, 'dimensions', None) else v.type})"
                 for name, c in self.flat.components.items()
-                for v in c.model.description.modelVariables if v.causality == "output" and not _recordable(v)]
+                for v in c.model.description.modelVariables if v.causality == "output" and not recordable(v)]
 
     def variable_type(self, qualified: str) -> str:
         """The SSP type (Real, Integer, Boolean, String, Enumeration) of a variable, whatever its FMI version's name."""
@@ -410,7 +410,8 @@ class Execution:
             model.close()
 
 
-def _recordable(variable) -> bool:
+def recordable(variable) -> bool:
+    """Whether a variable's values can be recorded (and exchanged): not a Binary, a clock or an array."""
     return variable.type not in ("Binary", "Clock") and not getattr(variable, "dimensions", None)
 
 

@@ -68,7 +68,6 @@ __all__ = ["SweepSpec", "Run", "runs_of", "SweepStore", "run_sweep", "run_one", 
 
 MAX_ATTEMPTS = 3   # tries of a run whose worker was lost; also: workers in a row that exit before they start
 _STARTED = "started"   # a local worker's first message: it runs, so a later loss is its run's
-_NUMBERS = {"Real", "Integer", "Enumeration", "Boolean"}   # the SSP types a statistic can be taken of
 
 
 @dataclass(frozen=True)
@@ -605,8 +604,7 @@ def _reachable(scheduler: str) -> None:
 
 def _check_spec(spec: SweepSpec, system) -> None:
     """Refuse a sweep whose names, values or metrics function are wrong before any worker starts."""
-    from .execution import Execution, RunConfig
-    from .structure import fmu_type
+    from .execution import Execution, RunConfig, recordable
 
     metrics_function = _metrics_function(spec)
     fixed = dict(spec.fixed)
@@ -632,9 +630,8 @@ def _check_spec(spec: SweepSpec, system) -> None:
     try:
         for name in spec.stats:
             _, variable = execution.variable(name, f"statistic of {name}")
-            kind = fmu_type(variable)
-            if kind not in _NUMBERS or getattr(variable, "dimensions", None):   # else every run would fail on it
-                what = "an array" if kind in _NUMBERS else with_article(kind)
+            if not recordable(variable) or variable.type == "String":   # else every run would fail on it
+                what = "an array" if getattr(variable, "dimensions", None) else with_article(variable.type)
                 raise OrchestratorError(f"statistic of {name}: {what} has no min, max, mean or RMS (numbers only)")
         for name in getattr(metrics_function, "variables", None) or ():
             execution.variable(name, f"metrics '{spec.metrics}'")
